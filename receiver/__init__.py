@@ -1,0 +1,1 @@
+"""inkface receiver: art sets, expression mapping, morphing, GL rendering, sinks, daemon."""

@@ -1,0 +1,107 @@
+"""The ``inkface`` command: one front door that dispatches to subcommand modules.
+
+Each subcommand lives in its own module exposing ``configure(parser)`` and
+``run(args) -> int``; modules are imported only when their command runs, so
+``inkface --help`` stays fast. A command that is not built has no entry here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+from typing import Protocol, cast
+
+from protocol import InkfaceError, __version__
+
+logger = logging.getLogger(__name__)
+
+
+class CommandModule(Protocol):
+    def configure(self, parser: argparse.ArgumentParser) -> None: ...
+
+    def run(self, args: argparse.Namespace) -> int: ...
+
+
+# name -> (module, one-line help). Keep alphabetical.
+COMMANDS: dict[str, tuple[str, str]] = {}
+
+# `inkface bench NAME`: name -> (module, one-line help).
+BENCHES: dict[str, tuple[str, str]] = {}
+
+
+def _load(module_name: str) -> CommandModule:
+    return cast(CommandModule, importlib.import_module(module_name))
+
+
+
+def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="inkface",
+        description="Performance-driven hand-drawn animation over an 80-bit stream.",
+    )
+    parser.add_argument("--version", action="version", version=f"inkface {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    chosen = _chosen(argv, COMMANDS)
+    for name, (module_name, help_text) in sorted(COMMANDS.items()):
+        child = sub.add_parser(name, help=help_text, description=help_text)
+        if name == chosen:
+            _load(module_name).configure(child)
+            child.set_defaults(_module=module_name)
+    if BENCHES:
+        _add_bench(sub, argv)
+    return parser
+
+
+def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser], argv: Sequence[str]) -> None:
+    bench = sub.add_parser("bench", help="benchmarks that print their figures as JSON")
+    bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")
+    rest = list(argv)[list(argv).index("bench") + 1 :] if "bench" in argv else []
+    chosen = _chosen(rest, BENCHES)
+    for name, (module_name, help_text) in sorted(BENCHES.items()):
+        child = bench_sub.add_parser(name, help=help_text, description=help_text)
+        if name == chosen:
+            _load(module_name).configure(child)
+            child.set_defaults(_module=module_name)
+
+
+def _chosen(argv: Sequence[str], table: dict[str, tuple[str, str]]) -> str | None:
+    for word in argv:
+        if word in table:
+            return word
+    return None
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = logging.WARNING - 10 * min(verbosity, 2)
+    logging.basicConfig(level=level, format="inkface: %(levelname)s: %(message)s", stream=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``inkface`` command line; returns the process exit code."""
+    words = sys.argv[1:] if argv is None else argv
+    parser = _build_parser(words)
+    args = parser.parse_args(words)
+    _configure_logging(args.verbose)
+    module_name = getattr(args, "_module", None)
+    if module_name is None:
+        parser.print_help()
+        return 2 if words else 0
+    try:
+        return _load(module_name).run(args)
+    except InkfaceError as error:
+        print(f"inkface: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"inkface: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("inkface: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""inkface sender: video capture, the colour-based face tracker, calibration, daemon."""

@@ -1,11 +1,77 @@
 """inkface wire protocol: parameters, datagrams, sessions, decimation, recordings, FAPs.
 
 Pure and sans-IO: no sockets, no clock reads, no threads. Time is passed in.
+docs/protocol.md is the normative description.
 """
 
 from __future__ import annotations
 
+from ._datagram import (
+    AUTH_TAG_BYTES,
+    KIND_FAP,
+    KIND_PARAMETERS,
+    MAX_FRAMES_PER_DATAGRAM,
+    Datagram,
+    DatagramHeader,
+    DeltaFrame,
+    HeldFrame,
+    KeyFrame,
+    RawDatagram,
+    StreamInfo,
+    apply_frames,
+    decode_datagram,
+    delta_frame,
+    encode_datagram,
+    join_datagram,
+    split_datagram,
+)
+from ._decimate import Decimator, decimate
 from ._errors import InkfaceError, ProtocolError
+from ._events import (
+    DatagramMalformed,
+    DuplicateDropped,
+    Event,
+    FrameReceived,
+    FramesLost,
+    LateDropped,
+    StreamRestarted,
+    StreamStarted,
+)
+from ._fap import (
+    AU,
+    DEFAULT_CALIBRATION,
+    FAP_COUNT,
+    FAP_NAMES,
+    FAP_UNITS,
+    NEUTRAL_ON_GRID,
+    PARAMETER_FAPS,
+    FaceCalibration,
+    fap_number,
+    faps_from_parameters,
+    parameters_from_faps,
+)
+from ._fap_file import FapSequence, format_fap, parse_fap, read_fap, write_fap
+from ._fap_packet import (
+    FAP_STEPS,
+    STREAM_FAPS,
+    FapBodyDecoder,
+    FapDatagram,
+    FapFrame,
+    decode_fap_datagram,
+    decode_fap_frame,
+    encode_fap_datagram,
+    encode_fap_frame,
+    fap_frame_bits,
+    fap_frame_from_parameters,
+    parameters_from_fap_frame,
+)
+from ._fap_recording import (
+    fap_from_recording,
+    read_fap_recording,
+    recording_calibration,
+    recording_from_fap,
+)
+from ._osf import OSF_PORT, OSF_RECORD_SIZE, OsfRecord, decode_osf, encode_osf
 from ._params import (
     EYES_SLICE,
     MOUTH_SLICE,
@@ -19,22 +85,145 @@ from ._params import (
     quantisation_step,
     quantise,
 )
+from ._recording import (
+    IFP_MAGIC,
+    RecordedFrame,
+    Recording,
+    RecordingDecoder,
+    RecordingEncoder,
+    RecordingEnd,
+    RecordingHeader,
+    RecordingItem,
+    RecordingTruncated,
+    iter_recording_bytes,
+    read_recording,
+    recording_bytes,
+    recording_from_bytes,
+    write_recording,
+)
+from ._session import (
+    ReceiverConfig,
+    ReceiverCounters,
+    ReceiverSession,
+    SenderConfig,
+    SenderCounters,
+    SenderSession,
+)
+from ._vmc import VMC_MAX_BUNDLE_BYTES, VMC_PORT, VmcReceiver, parse_vmc, vmc_bundles
 
 __version__ = "0.1.0"
 
 __all__ = [
+    # parameters
     "EYES_SLICE",
-    "InkfaceError",
     "MOUTH_SLICE",
     "NEUTRAL",
     "PARAMETERS",
     "PARAM_COUNT",
     "POSE_SLICE",
     "ParameterSpec",
-    "ProtocolError",
-    "__version__",
     "dequantise",
     "param_index",
     "quantisation_step",
     "quantise",
+    # errors
+    "InkfaceError",
+    "ProtocolError",
+    # datagrams
+    "AUTH_TAG_BYTES",
+    "KIND_FAP",
+    "KIND_PARAMETERS",
+    "MAX_FRAMES_PER_DATAGRAM",
+    "Datagram",
+    "DatagramHeader",
+    "DeltaFrame",
+    "HeldFrame",
+    "KeyFrame",
+    "RawDatagram",
+    "StreamInfo",
+    "apply_frames",
+    "decode_datagram",
+    "delta_frame",
+    "encode_datagram",
+    "join_datagram",
+    "split_datagram",
+    # sessions and their events
+    "DatagramMalformed",
+    "DuplicateDropped",
+    "Event",
+    "FrameReceived",
+    "FramesLost",
+    "LateDropped",
+    "ReceiverConfig",
+    "ReceiverCounters",
+    "ReceiverSession",
+    "SenderConfig",
+    "SenderCounters",
+    "SenderSession",
+    "StreamRestarted",
+    "StreamStarted",
+    # decimation
+    "Decimator",
+    "decimate",
+    # recordings
+    "IFP_MAGIC",
+    "RecordedFrame",
+    "Recording",
+    "RecordingDecoder",
+    "RecordingEncoder",
+    "RecordingEnd",
+    "RecordingHeader",
+    "RecordingItem",
+    "RecordingTruncated",
+    "iter_recording_bytes",
+    "read_recording",
+    "recording_bytes",
+    "recording_from_bytes",
+    "write_recording",
+    # MPEG-4 FAPs: conversion, FAP frames, .fap files
+    "AU",
+    "DEFAULT_CALIBRATION",
+    "FAP_COUNT",
+    "FAP_NAMES",
+    "FAP_STEPS",
+    "FAP_UNITS",
+    "NEUTRAL_ON_GRID",
+    "PARAMETER_FAPS",
+    "STREAM_FAPS",
+    "FaceCalibration",
+    "FapBodyDecoder",
+    "FapDatagram",
+    "FapFrame",
+    "FapSequence",
+    "decode_fap_datagram",
+    "decode_fap_frame",
+    "encode_fap_datagram",
+    "encode_fap_frame",
+    "fap_frame_bits",
+    "fap_frame_from_parameters",
+    "fap_from_recording",
+    "fap_number",
+    "faps_from_parameters",
+    "format_fap",
+    "parameters_from_fap_frame",
+    "parameters_from_faps",
+    "parse_fap",
+    "read_fap",
+    "read_fap_recording",
+    "recording_calibration",
+    "recording_from_fap",
+    "write_fap",
+    # bridges: OpenSeeFace and VMC
+    "OSF_PORT",
+    "OSF_RECORD_SIZE",
+    "OsfRecord",
+    "VMC_MAX_BUNDLE_BYTES",
+    "VMC_PORT",
+    "VmcReceiver",
+    "decode_osf",
+    "encode_osf",
+    "parse_vmc",
+    "vmc_bundles",
+    # version
+    "__version__",
 ]

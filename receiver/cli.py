@@ -26,10 +26,25 @@ class CommandModule(Protocol):
 
 
 # name -> (module, one-line help). Keep alphabetical.
-COMMANDS: dict[str, tuple[str, str]] = {}
+COMMANDS: dict[str, tuple[str, str]] = {
+    "artset": ("receiver.cmd_artset", "art-set tools: validate, list, ..."),
+    "bridge": ("sender.cmd_bridge", "relay OpenSeeFace / VMC / our stream over UDP, converting"),
+    "demo": ("receiver.cmd_demo", "the whole system on a built-in sample: writes a side-by-side video"),
+    "fap": ("sender.cmd_fap", "MPEG-4 .fap files: import into / export from .ifp recordings"),
+    "play": ("sender.cmd_play", "stream a recording over UDP or to standard output, with its timing"),
+    "receive": ("receiver.cmd_receive", "receive a parameter stream and render it with an art set"),
+    "render": ("receiver.cmd_render", "render a recording (.ifp/.fap) offline to a video, PNGs, a pipe or a window"),
+    "send": ("sender.cmd_send", "track a face in a video or webcam and stream it over UDP"),
+    "train": ("sender.cmd_train", "per-user training: pick the user's frame for each drawing"),
+}
 
 # `inkface bench NAME`: name -> (module, one-line help).
-BENCHES: dict[str, tuple[str, str]] = {}
+BENCHES: dict[str, tuple[str, str]] = {
+    "bandwidth": ("sender.bench_bandwidth", "bits per second of a real tracked stream at 30/15/10 fps"),
+    "link": ("receiver.bench_link", "a tracked stream through an emulated 2400/800-baud link"),
+    "morph": ("receiver.bench_morph", "warp-table approximation error, mapping and reference-frame cost"),
+    "render": ("receiver.bench_render", "GL frame time (readback included) vs the numpy reference at 640x480"),
+}
 
 
 def _load(module_name: str) -> CommandModule:

@@ -1,0 +1,432 @@
+"""Datagram format v1: header, stream block, key/delta/held frame records, auth trailer slot.
+
+This file knows bit layouts and the Rice code; it knows nothing about time, sockets or
+what a receiver does with a lost datagram (that is _session.py). docs/protocol.md section 3
+is the normative description; the constants below are its numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+from ._bits import BitReader, BitWriter
+from ._errors import ProtocolError
+from ._params import PARAM_COUNT
+
+__all__ = [
+    "AUTH_TAG_BYTES",
+    "CLOCK_MODULUS",
+    "HEADER_BYTES",
+    "KIND_FAP",
+    "KIND_PARAMETERS",
+    "MAX_FRAMES_PER_DATAGRAM",
+    "SEQ_MODULUS",
+    "STREAM_BLOCK_BYTES",
+    "TIMESTAMP_MODULUS",
+    "VERSION",
+    "Datagram",
+    "DatagramHeader",
+    "DeltaFrame",
+    "FrameRecord",
+    "HeldFrame",
+    "KeyFrame",
+    "RawDatagram",
+    "StreamInfo",
+    "apply_frames",
+    "decode_datagram",
+    "delta_frame",
+    "encode_datagram",
+    "join_datagram",
+    "split_datagram",
+]
+
+VERSION: Final = 1
+KIND_PARAMETERS: Final = 0
+KIND_FAP: Final = 1
+_KIND_NAMES: Final = {KIND_PARAMETERS: "parameter frames", KIND_FAP: "FAP frames"}
+MAX_FRAMES_PER_DATAGRAM: Final = 8
+SEQ_MODULUS: Final = 1 << 7
+CLOCK_MODULUS: Final = 1 << 24
+TIMESTAMP_MODULUS: Final = 1 << 16
+HEADER_BYTES: Final = 2
+STREAM_BLOCK_BYTES: Final = 8
+AUTH_TAG_BYTES: Final = 4
+RICE_MAX_SHIFT: Final = 3
+RICE_ESCAPE: Final = 8  # a unary prefix of this many 1 bits is followed by the raw 8-bit value
+
+Codes = tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class DatagramHeader:
+    """The two header bytes every v1 datagram starts with (any payload kind)."""
+
+    kind: int
+    auth: bool
+    key: bool
+    count: int
+    seq: int
+    version: int = VERSION
+
+
+@dataclass(frozen=True, slots=True)
+class StreamInfo:
+    """The 8-byte stream block of a key datagram.
+
+    ``clock`` is the frame clock (mod 2**24) of the datagram's first frame,
+    ``timestamp_ms`` the sender's clock in milliseconds (mod 2**16) when it was captured.
+    """
+
+    stream_id: int
+    fps_centi: int
+    clock: int
+    timestamp_ms: int
+
+    @property
+    def fps(self) -> float:
+        return self.fps_centi / 100.0
+
+
+@dataclass(frozen=True, slots=True)
+class KeyFrame:
+    """First frame of a key datagram: all ten codes, absolute."""
+
+    tracked: bool
+    codes: Codes
+
+
+@dataclass(frozen=True, slots=True)
+class DeltaFrame:
+    """A tracked frame as ten signed differences (-128..127, mod 256) from the previous frame."""
+
+    shift: int
+    deltas: Codes
+
+
+@dataclass(frozen=True, slots=True)
+class HeldFrame:
+    """A frame without a face: the codes stay those of the previous frame."""
+
+
+FrameRecord = KeyFrame | DeltaFrame | HeldFrame
+
+
+@dataclass(frozen=True, slots=True)
+class Datagram:
+    """A parameter-frame datagram (kind 0), field for field.
+
+    ``stream`` is present exactly when ``frames[0]`` is a KeyFrame (a key datagram).
+    ``auth_tag`` is the 4-byte trailer of an authenticated datagram (docs/protocol.md,
+    "Authentication"); this codec carries it but does not check it.
+    """
+
+    seq: int
+    frames: tuple[FrameRecord, ...]
+    stream: StreamInfo | None = None
+    auth_tag: bytes | None = None
+
+    @property
+    def is_key(self) -> bool:
+        return self.stream is not None
+
+
+@dataclass(frozen=True, slots=True)
+class RawDatagram:
+    """Any v1 datagram split into header, stream block, opaque body and auth tag.
+
+    Used for payload kinds whose body this module does not parse (FAP frames).
+    """
+
+    header: DatagramHeader
+    stream: StreamInfo | None
+    body: bytes
+    auth_tag: bytes | None
+
+
+# --- header and stream block -------------------------------------------------------------
+
+
+def _check(field: str, value: int, low: int, high: int) -> None:
+    if not low <= value <= high:
+        raise ProtocolError(f"field {field} is {value}, it must be {low}..{high}")
+
+
+def _pack_header(header: DatagramHeader) -> bytes:
+    _check("version", header.version, VERSION, VERSION)
+    _check("kind", header.kind, 0, 1)
+    _check("count", header.count, 1, MAX_FRAMES_PER_DATAGRAM)
+    _check("seq", header.seq, 0, SEQ_MODULUS - 1)
+    word = (
+        header.version << 14
+        | header.kind << 12
+        | int(header.auth) << 11
+        | int(header.key) << 10
+        | (header.count - 1) << 7
+        | header.seq
+    )
+    return word.to_bytes(2, "big")
+
+
+def _unpack_header(data: bytes) -> DatagramHeader:
+    if len(data) < HEADER_BYTES:
+        raise ProtocolError(
+            f"datagram is {len(data)} bytes, the shortest is 3 (2-byte header + body)"
+        )
+    word = int.from_bytes(data[:2], "big")
+    version = word >> 14
+    if version != VERSION:
+        raise ProtocolError(
+            f"field version is {version}, this receiver speaks only version {VERSION}"
+        )
+    kind = (word >> 12) & 3
+    if kind not in _KIND_NAMES:
+        raise ProtocolError(
+            f"field kind is {kind}, it must be 0 (parameters) or 1 (FAP); 2..3 are reserved"
+        )
+    return DatagramHeader(
+        kind=kind,
+        auth=bool(word >> 11 & 1),
+        key=bool(word >> 10 & 1),
+        count=((word >> 7) & 7) + 1,
+        seq=word & 0x7F,
+    )
+
+
+def _pack_stream(stream: StreamInfo) -> bytes:
+    _check("stream_id", stream.stream_id, 0, 255)
+    _check("fps_centi", stream.fps_centi, 1, 0xFFFF)
+    _check("clock", stream.clock, 0, CLOCK_MODULUS - 1)
+    _check("timestamp_ms", stream.timestamp_ms, 0, TIMESTAMP_MODULUS - 1)
+    return (
+        bytes([stream.stream_id])
+        + stream.fps_centi.to_bytes(2, "big")
+        + stream.clock.to_bytes(3, "big")
+        + stream.timestamp_ms.to_bytes(2, "big")
+    )
+
+
+def _unpack_stream(block: bytes) -> StreamInfo:
+    fps_centi = int.from_bytes(block[1:3], "big")
+    if fps_centi == 0:
+        raise ProtocolError(
+            "field fps_centi is 0, it must be 1..65535 (hundredths of a frame per second)"
+        )
+    return StreamInfo(
+        stream_id=block[0],
+        fps_centi=fps_centi,
+        clock=int.from_bytes(block[3:6], "big"),
+        timestamp_ms=int.from_bytes(block[6:8], "big"),
+    )
+
+
+def split_datagram(data: bytes) -> RawDatagram:
+    """Header, stream block, body and auth tag of any v1 datagram; ProtocolError if malformed.
+
+    The body is not parsed (and may be empty here); kind-specific decoders check it.
+    """
+    data = bytes(data)
+    header = _unpack_header(data)
+    offset = HEADER_BYTES
+    stream = None
+    tail = AUTH_TAG_BYTES if header.auth else 0
+    need = offset + (STREAM_BLOCK_BYTES if header.key else 0) + tail + 1
+    if len(data) < need:
+        raise ProtocolError(
+            f"datagram is {len(data)} bytes, a {'key ' if header.key else ''}datagram"
+            f"{' with an auth tag' if header.auth else ''} needs at least {need}"
+        )
+    if header.key:
+        stream = _unpack_stream(data[offset : offset + STREAM_BLOCK_BYTES])
+        offset += STREAM_BLOCK_BYTES
+    body = data[offset : len(data) - tail]
+    auth_tag = data[len(data) - tail :] if header.auth else None
+    return RawDatagram(header=header, stream=stream, body=body, auth_tag=auth_tag)
+
+
+def join_datagram(raw: RawDatagram) -> bytes:
+    """Inverse of split_datagram (checks every field)."""
+    header = raw.header
+    if header.key != (raw.stream is not None):
+        raise ProtocolError(
+            f"key flag is {int(header.key)} but the stream block is "
+            f"{'absent' if raw.stream is None else 'present'}"
+        )
+    if header.auth != (raw.auth_tag is not None):
+        raise ProtocolError(
+            f"auth flag is {int(header.auth)} but the auth tag is "
+            f"{'absent' if raw.auth_tag is None else 'present'}"
+        )
+    if raw.auth_tag is not None and len(raw.auth_tag) != AUTH_TAG_BYTES:
+        raise ProtocolError(
+            f"field auth_tag is {len(raw.auth_tag)} bytes, it must be {AUTH_TAG_BYTES}"
+        )
+    if not raw.body:
+        raise ProtocolError("datagram body is 0 bytes, it must be at least 1")
+    parts = [_pack_header(header)]
+    if raw.stream is not None:
+        parts.append(_pack_stream(raw.stream))
+    parts.append(raw.body)
+    if raw.auth_tag is not None:
+        parts.append(raw.auth_tag)
+    return b"".join(parts)
+
+
+# --- frame records (kind 0) --------------------------------------------------------------
+
+
+def _zigzag(delta: int) -> int:
+    return 2 * delta if delta >= 0 else -2 * delta - 1
+
+
+def _unzigzag(value: int) -> int:
+    return value >> 1 if not value & 1 else -((value + 1) >> 1)
+
+
+def _rice_bits(value: int, shift: int) -> int:
+    quotient = value >> shift
+    return quotient + 1 + shift if quotient < RICE_ESCAPE else RICE_ESCAPE + 8
+
+
+def _write_rice(writer: BitWriter, value: int, shift: int) -> None:
+    quotient = value >> shift
+    if quotient < RICE_ESCAPE:
+        writer.write((1 << (quotient + 1)) - 2, quotient + 1)  # quotient ones, then a zero
+        if shift:
+            writer.write(value & ((1 << shift) - 1), shift)
+    else:
+        writer.write((1 << RICE_ESCAPE) - 1, RICE_ESCAPE)
+        writer.write(value, 8)
+
+
+def _read_rice(reader: BitReader, shift: int, field: str) -> int:
+    quotient = 0
+    while quotient < RICE_ESCAPE and reader.read(1, field):
+        quotient += 1
+    if quotient == RICE_ESCAPE:
+        value = reader.read(8, field)
+        if value >> shift < RICE_ESCAPE:
+            raise ProtocolError(
+                f"field {field} escapes the value {value}, which must be coded without escape "
+                f"(escape only for values >= {RICE_ESCAPE << shift} at k={shift})"
+            )
+        return value
+    return (quotient << shift) | (reader.read(shift, field) if shift else 0)
+
+
+def _check_codes(field: str, values: Codes, low: int, high: int) -> None:
+    if len(values) != PARAM_COUNT:
+        raise ProtocolError(f"field {field} has {len(values)} values, it must have {PARAM_COUNT}")
+    for i, value in enumerate(values):
+        if not isinstance(value, int) or not low <= value <= high:
+            raise ProtocolError(f"field {field}[{i}] is {value!r}, it must be {low}..{high}")
+
+
+def _write_frame(writer: BitWriter, frame: FrameRecord, index: int, key: bool) -> None:
+    if index == 0 and key:
+        if not isinstance(frame, KeyFrame):
+            raise ProtocolError(
+                f"frame 0 of a key datagram is a {type(frame).__name__}, it must be a KeyFrame"
+            )
+        _check_codes("codes", frame.codes, 0, 255)
+        writer.write(int(frame.tracked), 1)
+        for code in frame.codes:
+            writer.write(code, 8)
+    elif isinstance(frame, DeltaFrame):
+        _check("shift", frame.shift, 0, RICE_MAX_SHIFT)
+        _check_codes("deltas", frame.deltas, -128, 127)
+        writer.write(1 << 2 | frame.shift, 3)
+        for delta in frame.deltas:
+            _write_rice(writer, _zigzag(delta), frame.shift)
+    elif isinstance(frame, HeldFrame):
+        writer.write(0, 1)
+    else:
+        raise ProtocolError(
+            f"frame {index} is a {type(frame).__name__}; a KeyFrame may only come first "
+            "in a key datagram"
+        )
+
+
+def _read_frame(reader: BitReader, index: int, key: bool) -> FrameRecord:
+    if index == 0 and key:
+        tracked = bool(reader.read(1, "frame 0 tracked"))
+        codes = tuple(reader.read(8, f"frame 0 code {i}") for i in range(PARAM_COUNT))
+        return KeyFrame(tracked=tracked, codes=codes)
+    if not reader.read(1, f"frame {index} tracked"):
+        return HeldFrame()
+    shift = reader.read(2, f"frame {index} shift")
+    deltas = tuple(
+        _unzigzag(_read_rice(reader, shift, f"frame {index} delta {i}")) for i in range(PARAM_COUNT)
+    )
+    return DeltaFrame(shift=shift, deltas=deltas)
+
+
+def encode_datagram(datagram: Datagram) -> bytes:
+    """Bytes of a parameter datagram; ProtocolError for any field out of range."""
+    count = len(datagram.frames)
+    _check("count", count, 1, MAX_FRAMES_PER_DATAGRAM)
+    writer = BitWriter()
+    for index, frame in enumerate(datagram.frames):
+        _write_frame(writer, frame, index, datagram.is_key)
+    header = DatagramHeader(
+        kind=KIND_PARAMETERS,
+        auth=datagram.auth_tag is not None,
+        key=datagram.is_key,
+        count=count,
+        seq=datagram.seq,
+    )
+    raw = RawDatagram(
+        header=header, stream=datagram.stream, body=writer.getvalue(), auth_tag=datagram.auth_tag
+    )
+    return join_datagram(raw)
+
+
+def decode_datagram(data: bytes) -> Datagram:
+    """Parse a parameter datagram (kind 0) strictly; ProtocolError naming field, value and limit.
+
+    Every accepted ``data`` satisfies ``encode_datagram(decode_datagram(data)) == data``.
+    """
+    raw = split_datagram(data)
+    if raw.header.kind != KIND_PARAMETERS:
+        raise ProtocolError(
+            f"field kind is {raw.header.kind} ({_KIND_NAMES[raw.header.kind]}), "
+            f"this decoder reads kind {KIND_PARAMETERS} (parameter frames)"
+        )
+    reader = BitReader(raw.body)
+    frames = tuple(_read_frame(reader, i, raw.header.key) for i in range(raw.header.count))
+    reader.check_padding()
+    return Datagram(seq=raw.header.seq, frames=frames, stream=raw.stream, auth_tag=raw.auth_tag)
+
+
+# --- frames <-> codes --------------------------------------------------------------------
+
+
+def delta_frame(previous: Codes, codes: Codes) -> DeltaFrame:
+    """The cheapest DeltaFrame that turns ``previous`` into ``codes`` (ties: smallest shift)."""
+    deltas = tuple(((c - p + 128) & 0xFF) - 128 for p, c in zip(previous, codes, strict=True))
+    values = [_zigzag(d) for d in deltas]
+    costs = [sum(_rice_bits(v, shift) for v in values) for shift in range(RICE_MAX_SHIFT + 1)]
+    return DeltaFrame(shift=costs.index(min(costs)), deltas=deltas)
+
+
+def apply_frames(datagram: Datagram, previous: Codes | None) -> list[tuple[Codes, bool]]:
+    """(codes, tracked) for each frame, given the codes of the frame before the datagram.
+
+    ``previous`` may be None only for a key datagram. ProtocolError if a delta datagram
+    arrives without a reference.
+    """
+    out: list[tuple[Codes, bool]] = []
+    current = previous
+    for frame in datagram.frames:
+        if isinstance(frame, KeyFrame):
+            current = frame.codes
+            out.append((current, frame.tracked))
+            continue
+        if current is None:
+            raise ProtocolError("delta datagram without a reference frame; wait for a key datagram")
+        if isinstance(frame, DeltaFrame):
+            current = tuple((c + d) & 0xFF for c, d in zip(current, frame.deltas, strict=True))
+            out.append((current, True))
+        else:
+            out.append((current, False))
+    return out

@@ -1,0 +1,339 @@
+"""Receiver session: datagrams -> events (loss, reordering, duplicates, restarts).
+
+This file knows the receiver's decoding position and what each arriving datagram does to
+it; it knows nothing about sockets or clocks: the arrival time ``now`` (seconds) is
+passed in. docs/protocol.md section 4.2.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+from ._datagram import (
+    AUTH_TAG_BYTES,
+    CLOCK_MODULUS,
+    KIND_PARAMETERS,
+    SEQ_MODULUS,
+    TIMESTAMP_MODULUS,
+    RawDatagram,
+    StreamInfo,
+    apply_frames,
+    decode_datagram,
+    split_datagram,
+)
+from ._errors import ProtocolError
+from ._events import (
+    DatagramMalformed,
+    DuplicateDropped,
+    Event,
+    FrameReceived,
+    FramesLost,
+    LateDropped,
+    StreamRestarted,
+    StreamStarted,
+)
+
+__all__ = ["BodyDecoder", "ReceiverConfig", "ReceiverCounters", "ReceiverSession", "Verifier"]
+
+Codes = tuple[int, ...]
+Verifier = Callable[[bytes, bytes], bool]
+"""Given (datagram up to the tag, tag): whether the tag is right."""
+BodyDecoder = Callable[[RawDatagram], Sequence[tuple[Codes, bool]]]
+"""Decodes the body of another payload kind into absolute (codes, tracked) frames."""
+
+_HALF_SEQ = SEQ_MODULUS // 2
+
+
+def _signed(value: int, modulus: int) -> int:
+    """``value`` mod ``modulus`` in [-modulus/2, modulus/2)."""
+    half = modulus // 2
+    return (value + half) % modulus - half
+
+
+@dataclass(frozen=True, slots=True)
+class ReceiverConfig:
+    """How patient a ReceiverSession is."""
+
+    max_pending: int = 32
+    """Datagrams held while waiting for a missing earlier one (reordering). When more
+    wait, the gap is given up and decoding resumes at the next key datagram."""
+    reorder_frames: int = 256
+    """A key datagram of the current stream at most this many frames behind the decoded
+    position is a late datagram; further behind, it is taken as a restarted sender."""
+
+
+@dataclass(frozen=True, slots=True)
+class ReceiverCounters:
+    datagrams: int = 0
+    """Every datagram given to receive_datagram."""
+    frames_decoded: int = 0
+    malformed: int = 0
+    """Datagrams that broke the format or failed authentication (included in datagrams)."""
+    unauthenticated: int = 0
+    """Of the malformed: missing or wrong auth tag (only with a verifier)."""
+    lost: int = 0
+    """Frames that will never be decoded (gaps, undecodable deltas)."""
+    duplicates: int = 0
+    late: int = 0
+    restarts: int = 0
+
+
+@dataclass(slots=True)
+class _Unit:
+    """A parsed datagram waiting to be applied."""
+
+    seq: int
+    count: int
+    stream: StreamInfo | None
+    resolve: Callable[[Codes | None], list[tuple[Codes, bool]]]
+
+
+class ReceiverSession:
+    """Datagrams in (with the time they arrived), events out, in frame-clock order.
+
+    Never raises for bad input: a malformed datagram becomes a DatagramMalformed event
+    and a count. ``body_decoders`` adds payload kinds (e.g. FAP frames, kind 1);
+    ``verifier`` makes an auth tag mandatory (docs/protocol.md, "Authentication").
+    """
+
+    def __init__(
+        self,
+        config: ReceiverConfig | None = None,
+        *,
+        body_decoders: Mapping[int, BodyDecoder] | None = None,
+        verifier: Verifier | None = None,
+    ) -> None:
+        self.config = config if config is not None else ReceiverConfig()
+        self._decoders = dict(body_decoders or {})
+        self._verifier = verifier
+        self._counts: dict[str, int] = asdict(ReceiverCounters())
+        self.stream_id: int | None = None
+        self.fps: float | None = None
+        self._next_clock = 0
+        self._next_ext = 0
+        self._reference: Codes | None = None
+        self._chain_ok = False
+        self._anchor = (0, 0)  # (extended clock, timestamp_ms) of the last key datagram
+        self._last_progress = 0.0
+        self._pending: dict[int, _Unit] = {}
+        self._early: list[_Unit] = []  # before the first key datagram: order of arrival
+        self._decoded: deque[int] = deque(maxlen=SEQ_MODULUS)
+        self._key_clocks: deque[int] = deque(maxlen=16)
+
+    @property
+    def counters(self) -> ReceiverCounters:
+        return ReceiverCounters(**self._counts)
+
+    @property
+    def synchronised(self) -> bool:
+        """Whether the next in-sequence delta datagram can be decoded."""
+        return self._chain_ok
+
+    def receive_datagram(self, data: bytes, now: float) -> list[Event]:
+        """Apply one datagram that arrived at ``now`` (seconds); the events it caused."""
+        self._counts["datagrams"] += 1
+        try:
+            unit = self._parse(bytes(data))
+        except ProtocolError as error:
+            self._counts["malformed"] += 1
+            return [DatagramMalformed(str(error))]
+        events: list[Event] = []
+        self._check_idle(now)
+        if unit.stream is not None:
+            self._on_key(unit, now, events)
+        else:
+            self._on_delta(unit, now, events)
+        return events
+
+    # -- parsing
+
+    def _parse(self, data: bytes) -> _Unit:
+        raw = split_datagram(data)
+        if self._verifier is not None:
+            self._authenticate(data, raw)
+        if raw.header.kind == KIND_PARAMETERS:
+            datagram = decode_datagram(data)
+
+            def resolve(reference: Codes | None) -> list[tuple[Codes, bool]]:
+                return apply_frames(datagram, reference)
+
+            return _Unit(datagram.seq, len(datagram.frames), datagram.stream, resolve)
+        decoder = self._decoders.get(raw.header.kind)
+        if decoder is None:
+            raise ProtocolError(
+                f"field kind is {raw.header.kind}, this receiver has no decoder for it"
+            )
+        frames = [(tuple(int(c) for c in codes), bool(tracked)) for codes, tracked in decoder(raw)]
+        if len(frames) != raw.header.count:
+            raise ProtocolError(
+                f"body holds {len(frames)} frames, field count is {raw.header.count}"
+            )
+        return _Unit(raw.header.seq, raw.header.count, raw.stream, lambda _reference: frames)
+
+    def _authenticate(self, data: bytes, raw: RawDatagram) -> None:
+        assert self._verifier is not None
+        if raw.auth_tag is None:
+            self._counts["unauthenticated"] += 1
+            raise ProtocolError("field auth is 0, this receiver requires an auth tag")
+        if not self._verifier(data[:-AUTH_TAG_BYTES], raw.auth_tag):
+            self._counts["unauthenticated"] += 1
+            raise ProtocolError(
+                f"field auth_tag is {raw.auth_tag.hex()}, it does not match the key"
+            )
+
+    # -- key datagrams
+
+    def _on_key(self, unit: _Unit, now: float, events: list[Event]) -> None:
+        stream = unit.stream
+        assert stream is not None
+        if self.stream_id is None:
+            events.append(StreamStarted(stream.stream_id, stream.fps, stream.clock))
+            self._resync(unit, stream.clock, now, events, fresh=True)
+            return
+        if stream.stream_id != self.stream_id:
+            self._restart(unit, now, events)
+            return
+        diff = _signed(stream.clock - self._next_clock, CLOCK_MODULUS)
+        if diff < 0:
+            if stream.clock in self._key_clocks:
+                self._drop(DuplicateDropped(unit.seq), "duplicates", events)
+            elif -diff <= self.config.reorder_frames:
+                self._drop(LateDropped(unit.seq), "late", events)
+            else:
+                self._restart(unit, now, events)
+            return
+        fps = self.fps or stream.fps
+        if diff > self.config.reorder_frames + 2 * fps * max(0.0, now - self._last_progress):
+            self._restart(unit, now, events)
+            return
+        if diff == 0 and self._chain_ok and self._ext(unit.seq) == self._next_ext:
+            self._note_key(stream, self._next_clock)
+            self._apply(unit, self._next_ext, now, events)
+            self._drain(now, events)
+            return
+        self._lose(diff, events)
+        self._resync(unit, self._next_clock + diff, now, events, fresh=False)
+
+    def _restart(self, unit: _Unit, now: float, events: list[Event]) -> None:
+        stream = unit.stream
+        assert stream is not None and self.stream_id is not None
+        self._counts["restarts"] += 1
+        events.append(StreamRestarted(stream.stream_id, stream.fps, stream.clock, self.stream_id))
+        self._early += list(self._pending.values())  # re-sorted against the new key
+        self._pending.clear()
+        self._resync(unit, stream.clock, now, events, fresh=True)
+
+    def _resync(
+        self, unit: _Unit, clock: int, now: float, events: list[Event], *, fresh: bool
+    ) -> None:
+        """Decode from key datagram ``unit`` on, its first frame at extended ``clock``.
+
+        Waiting datagrams after it (by sequence number) stay pending; those before it are
+        dropped: for a ``fresh`` (new) stream they are counted lost here, otherwise they
+        lie in the gap that the caller already counted from the frame clocks.
+        """
+        stream = unit.stream
+        assert stream is not None
+        waiting = self._early + list(self._pending.values())
+        self._early, self._pending = [], {}
+        self.stream_id, self.fps = stream.stream_id, stream.fps
+        ext = self._next_ext + (unit.seq - self._next_ext) % SEQ_MODULUS
+        orphans = 0
+        for other in waiting:
+            offset = _signed(other.seq - unit.seq, SEQ_MODULUS)
+            if offset > 0:
+                self._pending[ext + offset] = other
+            elif fresh:
+                orphans += other.count
+        if orphans:
+            self._counts["lost"] += orphans
+            events.append(FramesLost(None, orphans))
+        self._next_clock = clock
+        self._reference = None
+        self._chain_ok = True
+        self._decoded.clear()
+        self._note_key(stream, clock)
+        self._apply(unit, ext, now, events)
+        self._drain(now, events)
+
+    def _note_key(self, stream: StreamInfo, clock: int) -> None:
+        self._anchor = (clock, stream.timestamp_ms)
+        self._key_clocks.append(stream.clock)
+
+    # -- delta datagrams
+
+    def _on_delta(self, unit: _Unit, now: float, events: list[Event]) -> None:
+        if self.stream_id is None:
+            self._early.append(unit)
+            if len(self._early) > self.config.max_pending:
+                dropped = self._early.pop(0)
+                self._counts["lost"] += dropped.count
+                events.append(FramesLost(None, dropped.count))
+            return
+        if not self._chain_ok:
+            return  # undecodable; its frames are counted lost when the next key datagram comes
+        ext = self._ext(unit.seq)
+        if ext < self._next_ext:
+            if ext in self._decoded:
+                self._drop(DuplicateDropped(unit.seq), "duplicates", events)
+            else:
+                self._drop(LateDropped(unit.seq), "late", events)
+        elif ext in self._pending:
+            self._drop(DuplicateDropped(unit.seq), "duplicates", events)
+        elif ext == self._next_ext:
+            self._apply(unit, ext, now, events)
+            self._drain(now, events)
+        else:
+            self._pending[ext] = unit
+            if len(self._pending) > self.config.max_pending:
+                self._chain_ok = False
+                self._pending.clear()
+
+    # -- shared
+
+    def _ext(self, seq: int) -> int:
+        return self._next_ext + _signed(seq - self._next_ext, SEQ_MODULUS)
+
+    def _check_idle(self, now: float) -> None:
+        """After half a sequence-number cycle of silence the numbers are ambiguous: resync."""
+        if (
+            self._chain_ok
+            and self.fps is not None
+            and now - self._last_progress > _HALF_SEQ / self.fps
+        ):
+            self._chain_ok = False
+            self._pending.clear()
+
+    def _drain(self, now: float, events: list[Event]) -> None:
+        while self._next_ext in self._pending:
+            self._apply(self._pending.pop(self._next_ext), self._next_ext, now, events)
+
+    def _apply(self, unit: _Unit, ext: int, now: float, events: list[Event]) -> None:
+        frames = unit.resolve(self._reference)  # a delta is only applied with a reference
+        for codes, tracked in frames:
+            events.append(FrameReceived(self._next_clock, codes, tracked, self._latency_ms(now)))
+            self._next_clock += 1
+        if frames:
+            self._reference = frames[-1][0]
+        self._counts["frames_decoded"] += len(frames)
+        self._decoded.append(ext)
+        self._next_ext = ext + 1
+        self._last_progress = now
+
+    def _latency_ms(self, now: float) -> float:
+        anchor_clock, anchor_ms = self._anchor
+        fps = self.fps or 1.0
+        sent = anchor_ms + (self._next_clock - anchor_clock) * 1000.0 / fps
+        diff = (now * 1000.0 - sent) % TIMESTAMP_MODULUS
+        return diff - TIMESTAMP_MODULUS if diff >= TIMESTAMP_MODULUS / 2 else diff
+
+    def _lose(self, count: int, events: list[Event]) -> None:
+        if count > 0:
+            self._counts["lost"] += count
+            events.append(FramesLost(self._next_clock, count))
+
+    def _drop(self, event: Event, counter: str, events: list[Event]) -> None:
+        self._counts[counter] += 1
+        events.append(event)

@@ -1,0 +1,642 @@
+"""Checking an art-set manifest: the one pass behind validate_artset and load_artset.
+
+This file knows every rule of the format (listed in receiver/artset.py's docstring) and
+reports each broken one as a Problem with the file, the drawing and the manifest line;
+it knows nothing about warping or rendering. Private: use receiver.artset.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import re
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from protocol import PARAMETERS
+
+from ._tomllines import TomlLines
+from .artset import (
+    FORMAT,
+    PART_K,
+    PART_REGION,
+    PART_SLICE,
+    ArtSet,
+    Drawing,
+    Head,
+    Layout,
+    Meta,
+    Part,
+    Problem,
+    Region,
+)
+from .images import ImageError, read_png
+from .mapping import PartMapping
+
+_KNOWN = {
+    "": {"format", "meta", "layout", "heads", "eyes", "mouths"},
+    "meta": {"name", "style", "author", "licence", "canvas", "description"},
+    "layout": {"pupil_midpoint", "neutral_pupil", "eyes", "mouth"},
+    "heads": {"name", "image", "mask"},
+    "eyes": {"name", "image", "training", "lines", "crop", "fill"},
+    "mouths": {"name", "image", "training", "lines", "crop", "fill"},
+}
+
+
+class Loader:
+    """One pass over a manifest: parse, check, load images, collect problems."""
+
+    def __init__(self, manifest: Path) -> None:
+        self.manifest = manifest
+        self.root = manifest.parent
+        self.file = os.fspath(manifest)
+        self.problems: list[Problem] = []
+        self.lines = TomlLines("")
+        self.digest = hashlib.sha256()
+
+    def run(self) -> tuple[ArtSet | None, list[Problem]]:
+        doc = self._read()
+        if doc is None:
+            return None, self.problems
+        self._unknown_keys(doc)
+        fmt = doc.get("format")
+        if fmt != FORMAT:
+            self.error(
+                f"format is {fmt!r}, this reader knows format {FORMAT}",
+                line=self.lines.key("", 0, "format"),
+            )
+        meta = self._meta(doc.get("meta"))
+        layout = self._layout(doc.get("layout"), meta.canvas if meta else None)
+        heads = self._heads(doc.get("heads"), meta.canvas if meta else None, layout)
+        parts = [self._part(name, doc.get(name), layout) for name in ("eyes", "mouths")]
+        errors = any(p.severity == "error" for p in self.problems)
+        if errors or meta is None or layout is None or heads is None or None in parts:
+            return None, self.problems
+        eyes, mouths = parts
+        assert eyes is not None and mouths is not None
+        warnings = tuple(p for p in self.problems if p.severity == "warning")
+        artset = ArtSet(
+            meta, layout, heads, eyes, mouths, self.root, self.digest.hexdigest(), warnings
+        )
+        return artset, self.problems
+
+    # -- reporting
+
+    def error(self, message: str, drawing: str | None = None, line: int | None = None) -> None:
+        self.problems.append(Problem(self.file, message, drawing, line, "error"))
+
+    def warn(self, message: str, drawing: str | None = None, line: int | None = None) -> None:
+        self.problems.append(Problem(self.file, message, drawing, line, "warning"))
+
+    # -- sections
+
+    def _read(self) -> dict[str, Any] | None:
+        try:
+            raw = self.manifest.read_bytes()
+        except OSError as error:
+            self.error(f"can't read manifest: {error.strerror or error}")
+            return None
+        self.digest.update(raw)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as error:
+            self.error(f"manifest is not UTF-8 ({error.reason} at byte {error.start})")
+            return None
+        self.lines = TomlLines(text)
+        try:
+            return tomllib.loads(text)
+        except tomllib.TOMLDecodeError as error:
+            message = str(error)
+            line = None
+            if "(at line " in message:
+                try:
+                    line = int(message.split("(at line ")[1].split(",")[0])
+                except ValueError:
+                    line = None
+            self.error(f"TOML syntax: {message}", line=line)
+            return None
+
+    def _unknown_keys(self, doc: dict[str, Any]) -> None:
+        for key in doc:
+            if key not in _KNOWN[""]:
+                self.warn(f"unknown key {key!r} (ignored)", line=self.lines.key("", 0, key))
+        for table in ("meta", "layout"):
+            if isinstance(doc.get(table), dict):
+                for key in doc[table]:
+                    if key not in _KNOWN[table]:
+                        self.warn(
+                            f"unknown key [{table}].{key} (ignored)",
+                            line=self.lines.key(table, 0, key),
+                        )
+        for table in ("heads", "eyes", "mouths"):
+            entries = doc.get(table)
+            if isinstance(entries, list):
+                for index, entry in enumerate(entries):
+                    if isinstance(entry, dict):
+                        for key in entry:
+                            if key not in _KNOWN[table]:
+                                self.warn(
+                                    f"unknown key {key!r} (ignored)",
+                                    f"{table}[{index}]",
+                                    self.lines.key(table, index, key),
+                                )
+
+    def _meta(self, meta: object) -> Meta | None:
+        line = self.lines.table("meta")
+        if not isinstance(meta, dict):
+            self.error("missing [meta] table", line=line)
+            return None
+        where: Callable[[str], int | None] = lambda key: self.lines.key("meta", 0, key)  # noqa: E731
+        name = meta.get("name")
+        if not isinstance(name, str) or not name.strip():
+            self.error(f"[meta] name must be a non-empty string, got {name!r}", line=where("name"))
+            name = ""
+        texts = {}
+        for key in ("style", "author", "licence"):
+            value = meta.get(key, "")
+            if not isinstance(value, str):
+                self.error(f"[meta] {key} must be a string, got {value!r}", line=where(key))
+                value = ""
+            elif not value:
+                self.warn(f"[meta] {key} is missing", line=line)
+            texts[key] = value
+        canvas = meta.get("canvas")
+        if not _int_pair(canvas, positive=True):
+            self.error(
+                f"[meta] canvas must be [width, height], positive integers, got {canvas!r}",
+                line=where("canvas"),
+            )
+            return None
+        assert isinstance(canvas, list)
+        return Meta(
+            name,
+            texts["style"],
+            texts["author"],
+            texts["licence"],
+            (int(canvas[0]), int(canvas[1])),
+        )
+
+    def _layout(self, layout: object, canvas: tuple[int, int] | None) -> Layout | None:
+        if not isinstance(layout, dict):
+            self.error("missing [layout] table", line=self.lines.table("layout"))
+            return None
+        where: Callable[[str], int | None] = lambda key: self.lines.key("layout", 0, key)  # noqa: E731
+        points: dict[str, tuple[float, float]] = {}
+        for key in ("pupil_midpoint", "neutral_pupil"):
+            value = layout.get(key)
+            if not _number_list(value, 2):
+                self.error(
+                    f"[layout] {key} must be 2 finite numbers, got {value!r}", line=where(key)
+                )
+                continue
+            assert isinstance(value, list)
+            points[key] = (float(value[0]), float(value[1]))
+        if canvas and "pupil_midpoint" in points:
+            px, py = points["pupil_midpoint"]
+            if not (0 <= px <= canvas[0] and 0 <= py <= canvas[1]):
+                self.warn(
+                    f"[layout] pupil_midpoint {[px, py]} is off the {canvas[0]}x{canvas[1]} canvas",
+                    line=where("pupil_midpoint"),
+                )
+        regions: dict[str, Region] = {}
+        for key in ("eyes", "mouth"):
+            region = self._region(key, layout.get(key), canvas, where(key))
+            if region:
+                regions[key] = region
+        if len(points) < 2 or len(regions) < 2:
+            return None
+        return Layout(
+            points["pupil_midpoint"], points["neutral_pupil"], regions["eyes"], regions["mouth"]
+        )
+
+    def _region(
+        self, key: str, value: object, canvas: tuple[int, int] | None, line: int | None
+    ) -> Region | None:
+        if not (isinstance(value, list) and len(value) == 4 and all(_is_int(v) for v in value)):
+            self.error(
+                f"[layout] {key} must be [x, y, width, height] integers, got {value!r}", line=line
+            )
+            return None
+        x, y, w, h = (int(v) for v in value)
+        if w <= 0 or h <= 0:
+            self.error(f"[layout] {key} region has size {w}x{h}; both must be > 0", line=line)
+            return None
+        if canvas and (x < 0 or y < 0 or x + w > canvas[0] or y + h > canvas[1]):
+            self.error(
+                f"[layout] {key} region [{x}, {y}, {w}, {h}] is off the "
+                f"{canvas[0]}x{canvas[1]} canvas "
+                f"(spans x {x}..{x + w}, y {y}..{y + h})",
+                line=line,
+            )
+            return None
+        return Region(x, y, w, h)
+
+    def _entries(self, table: str, value: object) -> list[dict[str, Any]] | None:
+        if value is None:
+            self.error(f"no [[{table}]] drawings (at least 1 needed, 3 or more expected)")
+            return None
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            self.error(
+                f"{table} must be an array of tables ([[{table}]])",
+                line=self.lines.key("", 0, table),
+            )
+            return None
+        if not value:
+            self.error(f"no [[{table}]] drawings (at least 1 needed)")
+            return None
+        return value
+
+    def _names(self, table: str, entries: list[dict[str, Any]]) -> list[str]:
+        names: list[str] = []
+        seen: dict[str, int] = {}
+        for index, entry in enumerate(entries):
+            name = entry.get("name")
+            line = self.lines.key(table, index, "name")
+            if not isinstance(name, str) or not name:
+                self.error(
+                    f"name must be a non-empty string, got {name!r}", f"{table}[{index}]", line
+                )
+                name = f"#{index}"
+            elif name in seen:
+                self.error(
+                    f"duplicate name {name!r} (also {table}[{seen[name]}])",
+                    f"{table}[{index}]",
+                    line,
+                )
+            seen.setdefault(name, index)
+            names.append(name)
+        return names
+
+    def _file(
+        self, label: str, ref: object, line: int | None, key: str = "image"
+    ) -> tuple[Path, str] | None:
+        if not isinstance(ref, str) or not ref:
+            self.error(f"{key} must be a file name, got {ref!r}", label, line)
+            return None
+        unset = [a or b for a, b in _ENV_VAR.findall(ref) if (a or b) not in os.environ]
+        if unset:
+            self.error(
+                f"{key} {ref!r} uses the environment variable {unset[0]}, which is not set",
+                label,
+                line,
+            )
+            return None
+        path = self.root / os.path.expandvars(os.path.expanduser(ref))
+        if not path.is_file():
+            self.error(f"{key} {ref!r} not found ({path})", label, line)
+            return None
+        return path, ref
+
+    def _read_image(
+        self, label: str, ref: object, line: int | None, key: str = "image"
+    ) -> tuple[npt.NDArray[np.uint8], str, bytes] | None:
+        found = self._file(label, ref, line, key)
+        if found is None:
+            return None
+        path, text = found
+        try:
+            data = path.read_bytes()
+            image = read_png(path)
+        except (OSError, ImageError) as error:
+            self.error(f"{key} {text!r}: {error}", label, line)
+            return None
+        self.digest.update(text.encode() + b"\0" + data)
+        return image, text, data
+
+    def _image(
+        self,
+        table: str,
+        index: int,
+        label: str,
+        entry: dict[str, Any],
+        size: tuple[int, int] | None,
+        what: str,
+    ) -> npt.NDArray[np.uint8] | None:
+        line = self.lines.key(table, index, "image")
+        loaded = self._read_image(label, entry.get("image"), line)
+        if loaded is None:
+            return None
+        image, ref, _ = loaded
+        if "crop" in entry:
+            crop = entry["crop"]
+            crop_line = self.lines.key(table, index, "crop")
+            if not (
+                isinstance(crop, list)
+                and len(crop) == 4
+                and all(_is_int(v) for v in crop)
+                and crop[2] > 0
+                and crop[3] > 0
+            ):
+                self.error(
+                    "crop must be [x, y, width, height] integers with width, height > 0, "
+                    f"got {crop!r}",
+                    label,
+                    crop_line,
+                )
+                return None
+            image = _crop(image, *(int(v) for v in crop))
+            ref = f"{ref} cropped to {crop}"
+            line = crop_line
+        height, width = image.shape[:2]
+        if size and (width, height) != size:
+            self.error(
+                f"image {ref!r} is {width}x{height} pixels, {what} is {size[0]}x{size[1]}",
+                label,
+                line,
+            )
+            return None
+        if "fill" in entry:
+            fill = entry["fill"]
+            if not (
+                isinstance(fill, list)
+                and len(fill) == 3
+                and all(_is_int(v) and 0 <= v <= 255 for v in fill)
+            ):
+                self.error(
+                    f"fill must be [r, g, b] integers 0..255, got {fill!r}",
+                    label,
+                    self.lines.key(table, index, "fill"),
+                )
+                return None
+            image = _fill(image, fill)
+        image.flags.writeable = False
+        return image
+
+    def _mask(
+        self, index: int, label: str, entry: dict[str, Any], image: npt.NDArray[np.uint8]
+    ) -> npt.NDArray[np.uint8] | None:
+        line = self.lines.key("heads", index, "mask")
+        loaded = self._read_image(label, entry["mask"], line, "mask")
+        if loaded is None:
+            return None
+        mask, ref, data = loaded
+        if mask.shape[:2] != image.shape[:2]:
+            self.error(
+                f"mask {ref!r} is {mask.shape[1]}x{mask.shape[0]} pixels, "
+                f"the canvas is {image.shape[1]}x{image.shape[0]}",
+                label,
+                line,
+            )
+            return None
+        has_alpha = len(data) > 25 and data[25] in (4, 6)  # PNG colour type: grey+alpha, RGBA
+        factor = mask[..., 3] if has_alpha else mask[..., 0]
+        out = image.copy()
+        out[..., 3] = (image[..., 3].astype(np.uint16) * factor + 127) // 255
+        return out
+
+    def _heads(
+        self, value: object, canvas: tuple[int, int] | None, layout: Layout | None
+    ) -> tuple[Head, ...] | None:
+        entries = self._entries("heads", value)
+        if entries is None:
+            return None
+        names = self._names("heads", entries)
+        heads: list[Head] = []
+        for index, (entry, name) in enumerate(zip(entries, names, strict=True)):
+            label = f"heads {name!r}"
+            image = self._image("heads", index, label, entry, canvas, "the canvas")
+            if image is not None and "mask" in entry:
+                image = self._mask(index, label, entry, image)
+                if image is not None:
+                    image.flags.writeable = False
+            if image is None:
+                continue
+            if layout:
+                self._check_feathering(
+                    image, layout, label, self.lines.key("heads", index, "image")
+                )
+            heads.append(Head(name, image))
+        return tuple(heads) if len(heads) == len(entries) else None
+
+    def _check_feathering(
+        self, image: npt.NDArray[np.uint8], layout: Layout, label: str, line: int | None
+    ) -> None:
+        for key, region in (("eyes", layout.eyes), ("mouth", layout.mouth)):
+            x0, y0 = region.x + region.width // 4, region.y + region.height // 4
+            core = image[
+                y0 : y0 + max(region.height // 2, 1), x0 : x0 + max(region.width // 2, 1), 3
+            ]
+            if core.size and float(core.mean()) > 128:
+                self.warn(
+                    f"alpha over the middle of the {key} region averages {core.mean():.0f}/255; "
+                    "feather it to ~0 there or the part won't show",
+                    label,
+                    line,
+                )
+
+    def _part(self, table: str, value: object, layout: Layout | None) -> Part | None:
+        entries = self._entries(table, value)
+        if entries is None:
+            return None
+        region = getattr(layout, PART_REGION[table]) if layout else None
+        names = self._names(table, entries)
+        drawings: list[Drawing] = []
+        line_count: tuple[int, str] | None = None
+        for index, (entry, name) in enumerate(zip(entries, names, strict=True)):
+            label = f"{table} {name!r}"
+            size = (region.width, region.height) if region else None
+            image = self._image(
+                table, index, label, entry, size, f"the {PART_REGION[table]} region"
+            )
+            training = self._training(table, index, label, entry.get("training"))
+            lines = self._control_lines(table, index, label, entry.get("lines"), size)
+            if lines is not None:
+                if line_count is None:
+                    line_count = (len(lines), name)
+                elif len(lines) != line_count[0]:
+                    self.error(
+                        f"has {len(lines)} control lines, "
+                        f"{table} {line_count[1]!r} has {line_count[0]} "
+                        "(every drawing of a part needs the same lines in the same order)",
+                        label,
+                        self.lines.key(table, index, "lines"),
+                    )
+            if image is not None and training is not None and lines is not None:
+                drawings.append(Drawing(name, image, lines, training))
+        if len(entries) < 3:
+            self.warn(
+                f"only {len(entries)} [[{table}]] drawing(s); 3 or more are expected "
+                "(the mapping falls back to 1-D interpolation or the nearest drawing)",
+                line=self.lines.table(table, 0),
+            )
+        if line_count is not None and line_count[0] == 0:
+            self.warn(
+                f"{table} drawings have no control lines; in-betweens will cross-fade",
+                line=self.lines.table(table, 0),
+            )
+        if len(drawings) != len(entries) or region is None:
+            return None
+        mapping = PartMapping(
+            np.stack([d.training for d in drawings]), tuple(names), log_warnings=False
+        )
+        for message in mapping.warnings:
+            if len(entries) >= 3:  # the < 3 case was reported above
+                self.warn(f"training points: {message}", line=self.lines.table(table, 0))
+        return Part(table, region, tuple(drawings), mapping)
+
+    def _training(
+        self, table: str, index: int, label: str, value: object
+    ) -> npt.NDArray[np.float64] | None:
+        k = PART_K[table]
+        line = self.lines.key(table, index, "training")
+        if not _number_list(value, k):
+            got = f"{len(value)} values" if isinstance(value, list) else repr(value)
+            self.error(
+                f"training must be {k} finite numbers ({_training_names(table)}), got {got}",
+                label,
+                line,
+            )
+            return None
+        assert isinstance(value, list)
+        training = np.array(value, dtype=np.float64)
+        specs = PARAMETERS[PART_SLICE[table]]
+        for spec, number in zip(specs, training, strict=True):
+            if not spec.low <= number <= spec.high:
+                self.warn(
+                    f"training {spec.name} = {number:g} is outside its range "
+                    f"{spec.low:g}..{spec.high:g} {spec.unit}",
+                    label,
+                    line,
+                )
+        training.flags.writeable = False
+        return training
+
+    def _control_lines(
+        self, table: str, index: int, label: str, value: object, size: tuple[int, int] | None
+    ) -> npt.NDArray[np.float32] | None:
+        key_line = self.lines.key(table, index, "lines")
+        if not isinstance(value, list):
+            self.error(
+                f"lines must be a list of [[x0, y0], [x1, y1]] segments, got {value!r}",
+                label,
+                key_line,
+            )
+            return None
+        ok = True
+        stray: list[tuple[int, int | None, bool]] = []  # (line number, manifest line, far)
+        for number, segment in enumerate(value):
+            line = self.lines.item(table, index, "lines", number)
+            if not (
+                isinstance(segment, list)
+                and len(segment) == 2
+                and all(_number_list(p, 2) for p in segment)
+            ):
+                self.error(
+                    f"control line {number} must be [[x0, y0], [x1, y1]] finite numbers, "
+                    f"got {segment!r}",
+                    label,
+                    line,
+                )
+                ok = False
+                continue
+            (x0, y0), (x1, y1) = segment
+            if math.hypot(x1 - x0, y1 - y0) < 1e-3:
+                self.error(
+                    f"control line {number} has zero length (P = Q = {[x0, y0]})", label, line
+                )
+                ok = False
+            if size and _off_drawing(segment, size, 0.5):
+                stray.append((number, line, _off_drawing(segment, size, 0.25 * max(size))))
+        if stray:
+            self._stray_lines(stray, label, size, len(value))
+            ok = ok and not any(far for _, _, far in stray)
+        if not ok:
+            return None
+        lines = np.array(value, dtype=np.float32).reshape(len(value), 2, 2)
+        lines.flags.writeable = False
+        return lines
+
+    def _stray_lines(
+        self,
+        stray: list[tuple[int, int | None, bool]],
+        label: str,
+        size: tuple[int, int] | None,
+        total: int,
+    ) -> None:
+        """One problem per drawing for control lines off the drawing: an error when an
+        endpoint is farther out than a quarter of the drawing (surely wrong coordinates)."""
+        assert size is not None
+        numbers = ", ".join(str(n) for n, _, _ in stray[:8]) + (", ..." if len(stray) > 8 else "")
+        far = any(f for _, _, f in stray)
+        message = (
+            f"{len(stray)} of {total} control lines leave the {size[0]}x{size[1]} drawing "
+            f"(lines {numbers})"
+        )
+        if far:
+            self.error(
+                message + "; control lines are in the drawing's own pixels (canvas coordinates "
+                "minus the region's x, y)",
+                label,
+                stray[0][1],
+            )
+        else:
+            self.warn(message, label, stray[0][1])
+
+
+_ENV_VAR = re.compile(r"\$\{(\w+)\}|\$(\w+)")
+
+
+def _crop(
+    image: npt.NDArray[np.uint8], x: int, y: int, width: int, height: int
+) -> npt.NDArray[np.uint8]:
+    """The rectangle [x, x+width) x [y, y+height) of image; transparent past its edges."""
+    out = np.zeros((height, width, 4), dtype=np.uint8)
+    h, w = image.shape[:2]
+    x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + width, w), min(y + height, h)
+    if x1 > x0 and y1 > y0:
+        out[y0 - y : y1 - y, x0 - x : x1 - x] = image[y0:y1, x0:x1]
+    return out
+
+
+def _fill(image: npt.NDArray[np.uint8], colour: list[int]) -> npt.NDArray[np.uint8]:
+    """image "over" an opaque colour, in uint8 (straight alpha in, alpha 255 out)."""
+    alpha = image[..., 3:4].astype(np.uint32)
+    rgb = (
+        image[..., :3].astype(np.uint32) * alpha
+        + np.array(colour, dtype=np.uint32) * (255 - alpha)
+        + 127
+    ) // 255
+    out = np.empty_like(image)
+    out[..., :3] = rgb.astype(np.uint8)
+    out[..., 3] = 255
+    return out
+
+
+def _off_drawing(segment: list[list[float]], size: tuple[int, int], margin: float) -> bool:
+    """True when an endpoint lies more than ``margin`` pixels outside [0, W] x [0, H]."""
+    return not all(
+        -margin <= x <= size[0] + margin and -margin <= y <= size[1] + margin for x, y in segment
+    )
+
+
+def _training_names(table: str) -> str:
+    return ", ".join(p.name for p in PARAMETERS[PART_SLICE[table]])
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _int_pair(value: object, positive: bool = False) -> bool:
+    return (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(_is_int(v) and (not positive or v > 0) for v in value)
+    )
+
+
+def _number_list(value: object, count: int) -> bool:
+    return (
+        isinstance(value, list)
+        and len(value) == count
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value
+        )
+    )

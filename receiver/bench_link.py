@@ -1,0 +1,241 @@
+"""``inkface bench link``: a real tracked stream through an emulated slow link.
+
+The stream: the tracker's parameters for a video in ../shared/data/video (tracked once,
+cached), or ``--input REC.ifp``, or the built-in sample video when neither exists. The
+path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession) paced in
+real time -> UDP -> ``LinkRelay`` (``--baud`` of UDP payload, serialisation and queueing,
+``--loss``, ``--jitter-ms``) -> UDP -> a ReceiverSession on loopback. Latency is the
+sender's capture timestamp to the decoded frame (one host, one clock).
+
+Prints {"baud", "fps", "frames_sent", "frames_delivered", "delivered_fps",
+"latency_ms_p50", "latency_ms_p95", "payload_bits_per_s", "max_queue_ms",
+"param_error_max", ...} (``--json``: that object alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from receiver.linkemu import LinkConfig, LinkRelay
+
+__all__ = ["configure", "run", "run_link", "tracked_recording"]
+
+DEFAULT_VIDEO = "liveportrait_d3.mp4"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--baud", type=float, default=2400.0, help="link rate, bits/s of UDP payload")
+    parser.add_argument("--fps", type=int, choices=(30, 15, 10), default=30, help="stream rate")
+    parser.add_argument("--loss", type=float, default=0.0, help="datagram loss probability")
+    parser.add_argument("--jitter-ms", type=float, default=0.0, help="extra delay, uniform 0..J ms")
+    parser.add_argument("--count-headers", action="store_true",
+                        help="count 28 bytes of IPv4+UDP header per datagram against the baud")
+    parser.add_argument("--input", type=Path, metavar="REC.ifp", help="a recording instead of tracking")
+    parser.add_argument("--video", type=Path, metavar="VIDEO", help="video to track (default: shared data)")
+    parser.add_argument("--seconds", type=float, help="stream only the first S seconds")
+    parser.add_argument("--frames-per-datagram", type=int, help="default: the sender's choice")
+    parser.add_argument("--key-file", type=Path, metavar="FILE", help="authenticate (adds the tag's bits)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the link's impairments")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _shared_video() -> Path | None:
+    root = Path(os.environ.get("INKFACE_SHARED_DATA", Path(__file__).resolve().parents[1].parent
+                               / "shared" / "data"))
+    path = root / "video" / DEFAULT_VIDEO
+    return path if path.is_file() else None
+
+
+def tracked_recording(video: Path | None = None) -> Any:
+    """The tracker's recording of ``video`` (default: shared data, else the sample), cached."""
+    from protocol import Recording, read_recording, write_recording
+    from sender.capture import open_source
+    from sender.sample_video import _cache_dir, sample_video_path
+    from sender.tracker import FaceTracker, TrackerConfig
+
+    path = Path(video) if video is not None else (_shared_video() or sample_video_path())
+    stat = path.stat()
+    tracker_src = Path(__file__).resolve().parents[1] / "sender" / "tracker.py"
+    version = tracker_src.stat().st_mtime_ns if tracker_src.exists() else 0
+    key = hashlib.sha256(f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}|{version}".encode()).hexdigest()[:16]
+    cached = _cache_dir().parent / "bench-link" / f"{path.stem}-{key}.ifp"
+    if cached.is_file():
+        return read_recording(cached)
+    tracker = FaceTracker(TrackerConfig())
+    params, tracked = [], []
+    with open_source(str(path)) as source:
+        fps = source.fps
+        for frame in source:
+            m = tracker.update(frame)
+            tracked.append(bool(m.tracked))
+            params.append(m.parameters if m.tracked else np.full(10, np.nan))
+    recording = Recording.from_parameters(fps, np.array(params), np.array(tracked),
+                                          metadata={"source": str(path), "tool": "inkface bench link"})
+    cached.parent.mkdir(parents=True, exist_ok=True)
+    write_recording(cached, recording)
+    return recording
+
+
+class _Receiver(threading.Thread):
+    """A ReceiverSession on a loopback socket, recording what it decodes."""
+
+    def __init__(self, key: bytes | None) -> None:
+        super().__init__(name="bench-receiver", daemon=True)
+        from protocol import ReceiverSession
+        from protocol._auth import ReplayGuard
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.guard = ReplayGuard(key, clock=time.time) if key else None
+        self.session = ReceiverSession(verifier=self.guard)
+        self.frames: dict[int, tuple[tuple[int, ...], float]] = {}
+        self.first_clock: int | None = None
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        from protocol import FrameReceived
+
+        while not self.stop.is_set():
+            try:
+                data = self.sock.recv(2048)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            for event in self.session.receive_datagram(data, time.time()):
+                if isinstance(event, FrameReceived):
+                    self.frames[event.clock] = (event.codes, event.latency_ms)
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return round(float(np.percentile(values, q)), 2) if values else None
+
+
+def run_link(recording: Any, baud: float = 2400.0, fps: int = 30, loss: float = 0.0,
+             jitter_ms: float = 0.0, seconds: float | None = None, count_headers: bool = False,
+             frames_per_datagram: int | None = None, key: bytes | None = None,
+             seed: int = 0) -> dict[str, Any]:
+    """Stream ``recording`` through the emulated link; the benchmark's figures."""
+    from protocol import dequantise
+    from sender._wire import make_decimator, make_encoder
+
+    factor = max(1, int(round(recording.fps / fps)))
+    stream_fps = recording.fps / factor
+    receiver = _Receiver(key)
+    receiver.start()
+    link = LinkConfig(baud=baud, count_headers=count_headers, loss=loss, jitter_s=jitter_ms / 1000.0,
+                      seed=seed)
+    relay = LinkRelay(receiver.sock.getsockname(), link).start()
+    decimator = make_decimator(factor)
+    encoder = make_encoder(stream_fps, "ours", key, per_datagram=frames_per_datagram, clock=time.time)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    params = recording.parameters()
+    count = len(params) if seconds is None else min(len(params), int(seconds * recording.fps))
+    sent_values: list[Any] = []
+    sent_codes: list[Any] = []
+    payload = 0
+    start = time.monotonic()
+    try:
+        for i in range(count):
+            delay = start + i / recording.fps - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            tracked = bool(recording.tracked[i])
+            for values, ok, when in decimator.push(params[i] if tracked else None, tracked, time.time()):
+                codes, datagrams = encoder.encode(values, ok, when)
+                sent_codes.append(codes)
+                sent_values.append(values if ok else None)
+                for data in datagrams:
+                    sock.sendto(data, relay.address)
+                    payload += len(data)
+        for data in encoder.flush(time.time()):
+            sock.sendto(data, relay.address)
+            payload += len(data)
+        duration = time.monotonic() - start
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            if len(receiver.frames) >= len(sent_codes) and relay.model.next_deadline() is None:
+                break
+            time.sleep(0.02)
+        time.sleep(0.05)
+    finally:
+        sock.close()
+        relay.close()
+        receiver.stop.set()
+        receiver.join(timeout=2)
+        receiver.sock.close()
+    return _figures(receiver, relay, sent_codes, sent_values, payload, duration, baud, stream_fps,
+                    dequantise, link)
+
+
+def _figures(receiver: _Receiver, relay: LinkRelay, sent_codes: list[Any], sent_values: list[Any],
+             payload: int, duration: float, baud: float, fps: float, dequantise: Any,
+             link: LinkConfig) -> dict[str, Any]:
+    delivered = receiver.frames
+    clocks = sorted(delivered)
+    base = clocks[0] if clocks else 0
+    errors, code_errors = [], []
+    for clock in clocks:
+        index = clock - base
+        if 0 <= index < len(sent_codes):
+            got = np.array(delivered[clock][0], dtype=np.uint8)
+            code_errors.append(int(np.abs(got.astype(int) - sent_codes[index].astype(int)).max()))
+            if sent_values[index] is not None:
+                errors.append(float(np.abs(dequantise(got) - sent_values[index]).max()))
+    latencies = [delivered[c][1] for c in clocks]
+    stats = relay.model.stats
+    waits = stats.queue_delays_s
+    quarter = max(1, len(waits) // 4)
+    early, late = (float(np.mean(waits[:quarter])) if waits else 0.0,
+                   float(np.mean(waits[-quarter:])) if waits else 0.0)
+    return {
+        "baud": baud, "fps": round(fps, 3),
+        "frames_sent": len(sent_codes), "frames_delivered": len(delivered),
+        "delivered_fps": round(len(delivered) / duration, 2) if duration > 0 else None,
+        "latency_ms_p50": _pct(latencies, 50), "latency_ms_p95": _pct(latencies, 95),
+        "payload_bits_per_s": round(8 * payload / duration, 1) if duration > 0 else None,
+        "max_queue_ms": round(stats.max_queue_s * 1000, 2),
+        "param_error_max": round(max(errors), 5) if errors else None,
+        "code_error_max": max(code_errors) if code_errors else None,
+        "queue_ms_first_quarter": round(early * 1000, 2), "queue_ms_last_quarter": round(late * 1000, 2),
+        "queue_growing": bool(late > early + 0.05),
+        "datagrams": stats.offered, "link_lost": stats.lost, "receiver_lost": receiver.session.counters.lost,
+        "loss": link.loss, "jitter_ms": link.jitter_s * 1000, "count_headers": link.count_headers,
+        "duration_s": round(duration, 2),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from receiver._addr import read_key
+
+    if args.input is not None:
+        from protocol import read_recording
+
+        recording = read_recording(args.input)
+        source = str(args.input)
+    else:
+        recording = tracked_recording(args.video)
+        source = str(recording.metadata.get("source", "tracked video"))
+    result = run_link(recording, args.baud, args.fps, args.loss, args.jitter_ms, args.seconds,
+                      args.count_headers, args.frames_per_datagram, read_key(args.key_file), args.seed)
+    result["source"] = source
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"link {result['baud']:g} baud, {result['fps']:g} fps: {result['frames_delivered']}/"
+          f"{result['frames_sent']} frames delivered, latency p50 {result['latency_ms_p50']} ms "
+          f"p95 {result['latency_ms_p95']} ms, {result['payload_bits_per_s']} bit/s payload, "
+          f"max queue {result['max_queue_ms']} ms")
+    print(json.dumps(result))
+    return 0

@@ -1,0 +1,74 @@
+"""``inkface receive``: render a stream of face parameters with an art set.
+
+Input: ``--listen HOST:PORT`` (UDP), ``--stdin`` (an .ifp stream, e.g. from
+``inkface play --stdout``) or a recording path (.ifp / .fap).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import socket
+import sys
+from pathlib import Path
+
+from receiver._addr import host_port, peer, read_key
+from receiver.daemon import ReceiverConfig, ReceiverDaemon
+
+__all__ = ["configure", "run", "STATS_KEYS"]
+
+STATS_KEYS = ("datagrams", "frames_decoded", "malformed", "foreign", "lost", "duplicates", "late",
+              "rendered", "render_ms_p50", "render_ms_p95", "latency_ms_p50", "latency_ms_p95")
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", nargs="?", type=Path, metavar="PATH",
+                        help="a recording to render (.ifp or .fap)")
+    parser.add_argument("--listen", type=host_port, metavar="HOST:PORT",
+                        help="UDP address to bind (the only one bound)")
+    parser.add_argument("--stdin", action="store_true", help="read an .ifp stream from standard input")
+    parser.add_argument("--artset", required=True, metavar="NAME", help="art set name or folder")
+    parser.add_argument("--sink", required=True, metavar="SINK",
+                        help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/")
+    parser.add_argument("--frames", type=int, metavar="N", help="stop after N rendered frames")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
+    parser.add_argument("--stats-json", type=Path, metavar="FILE",
+                        help="write stats here every second and at exit")
+    parser.add_argument("--fps", type=float, default=30.0, help="render rate (default 30)")
+    parser.add_argument("--size", default="640x480", metavar="WxH", help="output size (default 640x480)")
+    parser.add_argument("--peer", type=peer, action="append", default=[], metavar="HOST[:PORT]",
+                        help="accept only this sender (repeatable); default: the first sender")
+    parser.add_argument("--key-file", type=Path, metavar="FILE",
+                        help="pre-shared key: accept only authenticated datagrams")
+    parser.add_argument("--training", type=Path, metavar="PROFILE",
+                        help="training profile: per-part training points replacing the art set's")
+
+
+def _sources(args: argparse.Namespace) -> int:
+    return sum(1 for given in (args.listen is not None, args.stdin, args.input is not None) if given)
+
+
+def run(args: argparse.Namespace) -> int:
+    if _sources(args) != 1:
+        print("inkface: error: give exactly one input: --listen HOST:PORT, --stdin or a recording PATH",
+              file=sys.stderr)
+        return 2
+    from receiver.sinks import parse_size
+
+    peers = tuple((socket.gethostbyname(host), port) for host, port in args.peer)
+    config = ReceiverConfig(
+        artset=args.artset, sink=args.sink, listen=args.listen, stdin=args.stdin, path=args.input,
+        frames=args.frames, duration_s=args.duration, stats_json=args.stats_json, fps=args.fps,
+        size=parse_size(args.size), peers=peers, key=read_key(args.key_file), training=args.training,
+    )
+    daemon = ReceiverDaemon(config)
+    previous = {sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        stats = daemon.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if args.sink != "-":
+        print(json.dumps({k: stats.get(k) for k in STATS_KEYS}), file=sys.stderr)
+    return 0

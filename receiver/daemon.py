@@ -1,0 +1,546 @@
+"""The receiver daemon: UDP (or a recording stream) -> session -> playout -> render -> sink.
+
+``ReceiverDaemon`` is a thin loop on one thread. Between render ticks it waits on the
+socket and takes datagrams in bounded batches (a flood costs at most a fixed slice of
+each frame period: ``input_budget``); at each tick (``fps``) it asks the playout core
+for the expression of now, renders it and hands the frame to the sink. A recording
+stream (``--stdin`` or a path) is rendered on its own media clock instead: every output
+frame at ``k / fps``, as fast as the frames come, so a piped recording renders whole.
+
+Who may drive the face: only datagrams to the bound address; from the first sender
+whose datagram decoded (others are ``foreign``), or only from ``peers`` when given;
+after ``relock_s`` of silence a new sender may take over. With a key, every datagram
+must carry a valid tag (``protocol._auth``), and copies are refused.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import select
+import socket
+import sys
+import tempfile
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from protocol import (
+    KIND_FAP,
+    NEUTRAL,
+    FrameReceived,
+    RawDatagram,
+    ReceiverSession,
+    StreamRestarted,
+    StreamStarted,
+    dequantise,
+    join_datagram,
+    quantise,
+)
+from receiver.playout import Playout, PlayoutConfig
+
+__all__ = ["ReceiverConfig", "ReceiverDaemon", "ReceiverStats", "NetworkInput", "fap_body_decoder",
+           "make_renderer", "write_json_atomic"]
+
+logger = logging.getLogger(__name__)
+
+Peer = tuple[str, int | None]
+
+
+@dataclass(frozen=True, slots=True)
+class ReceiverConfig:
+    """Everything ``inkface receive`` can be told."""
+
+    artset: str
+    """Art set name or folder."""
+    sink: str
+    """Sink spec (``window``, ``null``, ``-``, ``out.mp4``, ``folder/``)."""
+    listen: tuple[str, int] | None = None
+    """UDP address to bind (the only one bound). Exactly one of listen/stdin/path."""
+    stdin: bool = False
+    """Read an ``.ifp`` stream from standard input (``inkface play --stdout``)."""
+    path: Path | None = None
+    """Read a recording file (``.ifp``, or ``.fap``)."""
+    frames: int | None = None
+    """Stop after rendering this many frames. Default: until the input ends / a signal."""
+    duration_s: float | None = None
+    """Stop after this many seconds (network input). Default: no limit."""
+    stats_json: Path | None = None
+    """Write the stats here, atomically, every second and at exit."""
+    fps: float = 30.0
+    """Render rate (frames per second). Default 30."""
+    size: tuple[int, int] = (640, 480)
+    """Output width, height. Default 640x480."""
+    peers: tuple[Peer, ...] = ()
+    """Allow-list of senders (host, port or None for any port). Default: first sender."""
+    key: bytes | None = None
+    """Pre-shared key: only authenticated datagrams are taken. Default none."""
+    training: Path | None = None
+    """Training profile with per-part training points replacing the art set's."""
+    relock_s: float = 3.0
+    """After this long without a datagram from the locked sender, another may take over."""
+    input_budget: float = 0.25
+    """Largest fraction of a frame period spent on datagrams before rendering."""
+    playout: PlayoutConfig | None = None
+    """Jitter buffer policy; default: PlayoutConfig at the stream's fps."""
+    idle_exit_s: float | None = None
+    """Network input: stop after this long without any datagram once one came."""
+
+
+@dataclass(slots=True)
+class ReceiverStats:
+    datagrams: int = 0
+    foreign: int = 0
+    rendered: int = 0
+    dropped_ticks: int = 0
+    render_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    display_latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    input_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    started: float = field(default_factory=time.monotonic)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _pct(values: deque[float] | list[float], q: float) -> float | None:
+    return round(float(np.percentile(np.fromiter(values, float), q)), 3) if values else None
+
+
+def fap_body_decoder() -> Callable[[RawDatagram], list[tuple[tuple[int, ...], bool]]]:
+    """A ReceiverSession body decoder for FAP datagrams (payload kind 1)."""
+    from protocol._fap_packet import decode_fap_datagram, parameters_from_fap_frame
+
+    last: list[tuple[int, ...]] = [tuple(int(c) for c in quantise(NEUTRAL))]
+
+    def decode(raw: RawDatagram) -> list[tuple[tuple[int, ...], bool]]:
+        datagram = decode_fap_datagram(join_datagram(raw))
+        out = []
+        for frame in datagram.frames:
+            if frame is None:
+                out.append((last[0], False))
+                continue
+            codes = tuple(int(c) for c in quantise(parameters_from_fap_frame(frame)))
+            last[0] = codes
+            out.append((codes, True))
+        return out
+
+    return decode
+
+
+class NetworkInput:
+    """The UDP side: bound socket, sender lock-on, session; frames into a Playout."""
+
+    def __init__(self, config: ReceiverConfig, playout: Playout, stats: ReceiverStats) -> None:
+        assert config.listen is not None
+        self.config = config
+        self.playout = playout
+        self.stats = stats
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(config.listen)
+        self.sock.setblocking(False)
+        self.guard = None
+        verifier = None
+        if config.key is not None:
+            from protocol._auth import ReplayGuard
+
+            self.guard = ReplayGuard(config.key)
+            verifier = self.guard
+        self.session = ReceiverSession(body_decoders={KIND_FAP: fap_body_decoder()}, verifier=verifier)
+        self.locked: tuple[str, int] | None = None
+        self.last_heard = -math.inf
+        self.last_any = -math.inf
+        self.fps: float | None = None
+        self._decoded_at: dict[int, tuple[float, float]] = {}
+        self._pending_display: deque[tuple[int, float, float]] = deque(maxlen=512)
+
+    @property
+    def address(self) -> tuple[str, int]:
+        host, port = self.sock.getsockname()[:2]
+        return str(host), int(port)
+
+    def _allowed(self, addr: tuple[str, int]) -> bool:
+        if not self.config.peers:
+            return True
+        return any(addr[0] == host and (port is None or port == addr[1]) for host, port in self.config.peers)
+
+    def wait(self, timeout: float) -> bool:
+        readable, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
+        return bool(readable)
+
+    def drain(self, deadline: float) -> int:
+        """Take datagrams until none is waiting or ``deadline`` (monotonic) passes."""
+        taken = 0
+        while time.monotonic() < deadline:
+            for _ in range(64):
+                try:
+                    data, addr = self.sock.recvfrom(2048)
+                except (BlockingIOError, InterruptedError):
+                    return taken
+                taken += 1
+                self._one(data, addr[:2])
+        return taken
+
+    def _one(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.stats.datagrams += 1
+        mono, wall = time.monotonic(), time.time()
+        self.last_any = mono
+        if not self._allowed(addr):
+            self.stats.foreign += 1
+            return
+        if self.locked is not None and addr != self.locked:
+            if mono - self.last_heard <= self.config.relock_s:
+                self.stats.foreign += 1
+                return
+        if self.guard is not None:
+            self.guard.now = wall
+        events = self.session.receive_datagram(data, wall)
+        decoded = False
+        for event in events:
+            if isinstance(event, FrameReceived):
+                decoded = True
+                self._frame(event, mono)
+            elif isinstance(event, StreamStarted | StreamRestarted):
+                decoded = True
+                self.fps = event.fps
+                if isinstance(event, StreamRestarted):
+                    self.playout.reset()
+        if decoded:
+            if self.locked != addr:
+                if self.locked is not None:
+                    logger.info("receiver: sender %s:%d took over", *addr)
+                self.locked = addr
+            self.last_heard = mono
+
+    def _frame(self, event: FrameReceived, mono: float) -> None:
+        fps = self.fps or 30.0
+        media = event.clock / fps
+        self.playout.push(media, event.parameters(), event.tracked, mono)
+        self.stats.latency_ms.append(event.latency_ms)
+        self._decoded_at[event.clock] = (mono, event.latency_ms)
+        if len(self._decoded_at) > 512:
+            for clock in sorted(self._decoded_at)[:256]:
+                del self._decoded_at[clock]
+
+    def shown(self, media_time: float, done: float) -> None:
+        """A frame showing ``media_time`` finished rendering at ``done`` (monotonic)."""
+        if not math.isfinite(media_time):
+            return
+        fps = self.fps or 30.0
+        clock = int(math.floor(media_time * fps + 1e-6))
+        entry = self._decoded_at.pop(clock, None)
+        if entry is not None:
+            decoded, latency = entry
+            self.stats.display_latency_ms.append(latency + (done - decoded) * 1000.0)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class ReceiverDaemon:
+    """Runs a ReceiverConfig; ``run()`` returns the final stats dict."""
+
+    def __init__(self, config: ReceiverConfig, *, renderer: Any = None, sink: Any = None,
+                 on_render: Callable[[npt.NDArray[np.uint8], Any], None] | None = None) -> None:
+        self.config = config
+        self.stats = ReceiverStats()
+        self._stop = threading.Event()
+        self._on_render = on_render
+        self._renderer = renderer
+        self._sink = sink
+        self.playout = Playout(config.playout or PlayoutConfig(frame_interval_s=1 / 30))
+        self.network = NetworkInput(config, self.playout, self.stats) if config.listen else None
+        self._stream_counts: dict[str, int] = {}
+        self._last_stats_write = 0.0
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    @property
+    def address(self) -> tuple[str, int] | None:
+        return self.network.address if self.network is not None else None
+
+    # ----------------------------------------------------------------- run
+    def run(self) -> dict[str, Any]:
+        renderer = self._renderer or make_renderer(self.config.artset, self.config.size, self.config.training)
+        sink = self._sink
+        if sink is None:
+            from receiver.sinks import open_sink
+
+            sink = open_sink(self.config.sink, self.config.size, self.config.fps)
+        ok = False
+        try:
+            renderer.render(NEUTRAL, 0)  # warm up (shaders, caches) before the clock starts
+            self.stats.started = time.monotonic()
+            if self.network is not None:
+                self._run_network(renderer, sink)
+            else:
+                self._run_stream(renderer, sink)
+            ok = True
+        finally:
+            if self._sink is None:
+                if ok:
+                    sink.close()
+                else:
+                    abort = getattr(sink, "abort", sink.close)
+                    abort()
+            if self._renderer is None:
+                renderer.release()
+            if self.network is not None:
+                self.network.close()
+            self._write_stats(final=True)
+        return self.snapshot()
+
+    def _render(self, renderer: Any, sink: Any, params: npt.NDArray[np.float64], expression: Any) -> None:
+        start = time.perf_counter()
+        frame = renderer.render(params, self.stats.rendered)
+        self.stats.render_ms.append((time.perf_counter() - start) * 1000.0)
+        sink.write(frame)
+        self.stats.rendered += 1
+        if self._on_render is not None:
+            self._on_render(frame, expression)
+
+    def _done(self) -> bool:
+        frames = self.config.frames
+        return self._stop.is_set() or (frames is not None and self.stats.rendered >= frames)
+
+    def _run_network(self, renderer: Any, sink: Any) -> None:
+        from receiver.sinks import SinkClosed
+
+        net = self.network
+        assert net is not None
+        period = 1.0 / self.config.fps
+        start = time.monotonic()
+        next_tick = start
+        budget = self.config.input_budget * period
+        while not self._done():
+            now = time.monotonic()
+            if self.config.duration_s is not None and now - start >= self.config.duration_s:
+                break
+            idle = self.config.idle_exit_s
+            if idle is not None and math.isfinite(net.last_any) and now - net.last_any > idle:
+                break
+            if now < next_tick:
+                if net.wait(next_tick - now):
+                    t0 = time.perf_counter()
+                    net.drain(min(next_tick, time.monotonic() + budget))
+                    self.stats.input_ms.append((time.perf_counter() - t0) * 1000.0)
+                continue
+            if net.fps and abs(self.playout.config.frame_interval_s - 1 / net.fps) > 1e-9:
+                self._retime(net.fps)
+            expression = self.playout.expression_at(now)
+            try:
+                self._render(renderer, sink, expression.params, expression)
+            except SinkClosed:
+                break
+            net.shown(expression.media_time, time.monotonic())
+            next_tick += period
+            late = time.monotonic() - next_tick
+            if late > period:
+                skipped = int(late // period)
+                self.stats.dropped_ticks += skipped
+                next_tick += skipped * period
+            self._write_stats()
+
+    def _retime(self, fps: float) -> None:
+        """The stream's fps became known: playout at that frame interval."""
+        old = self.playout.config
+        self.playout.config = PlayoutConfig(**{**{f: getattr(old, f) for f in old.__dataclass_fields__},
+                                              "frame_interval_s": 1 / fps,
+                                              "min_delay_s": max(old.min_delay_s, 1 / fps)})
+
+    def _run_stream(self, renderer: Any, sink: Any) -> None:
+        from receiver.sinks import SinkClosed
+
+        frames = _recording_frames(self.config, self._stream_counts)
+        period = 1.0 / self.config.fps
+        buffered: list[tuple[float, npt.NDArray[np.float64], bool]] = []
+        tick = 0
+        ended = False
+        while not self._done():
+            target = tick * period
+            while not ended and (len(buffered) < 2 or buffered[-1][0] < target):
+                item = next(frames, None)
+                if item is None:
+                    ended = True
+                    break
+                buffered.append(item)
+            if not buffered or (ended and target > buffered[-1][0] + period / 2):
+                break
+            while len(buffered) >= 2 and buffered[1][0] <= target:
+                buffered.pop(0)
+            params = _at(buffered, target)
+            try:
+                self._render(renderer, sink, params, None)
+            except SinkClosed:
+                break
+            tick += 1
+            self._write_stats()
+
+    # ----------------------------------------------------------------- stats
+    def snapshot(self) -> dict[str, Any]:
+        s = self.stats
+        out: dict[str, Any] = {"datagrams": s.datagrams}
+        if self.network is not None:
+            c = self.network.session.counters
+            out.update(frames_decoded=c.frames_decoded, malformed=c.malformed, foreign=s.foreign,
+                       lost=c.lost, duplicates=c.duplicates + self.playout.counters.duplicates,
+                       late=c.late + self.playout.counters.late, unauthenticated=c.unauthenticated,
+                       restarts=c.restarts)
+        else:
+            out.update(frames_decoded=self._stream_counts.get("frames", 0), malformed=0, foreign=0,
+                       lost=0, duplicates=0, late=0)
+        elapsed = max(time.monotonic() - s.started, 1e-9)
+        out.update(
+            rendered=s.rendered, dropped_ticks=s.dropped_ticks,
+            render_fps=round(s.rendered / elapsed, 2),
+            render_ms_p50=_pct(s.render_ms, 50), render_ms_p95=_pct(s.render_ms, 95),
+            latency_ms_p50=_pct(s.latency_ms, 50), latency_ms_p95=_pct(s.latency_ms, 95),
+            display_latency_ms_p50=_pct(s.display_latency_ms, 50),
+            display_latency_ms_p95=_pct(s.display_latency_ms, 95),
+            input_ms_max=round(max(s.input_ms), 3) if s.input_ms else None,
+            playout_delay_ms=round(self.playout.delay_s * 1000, 1),
+            playout_jumps=self.playout.counters.jumps, elapsed_s=round(elapsed, 3),
+        )
+        if self.network is not None and self.network.locked is not None:
+            out["peer"] = f"{self.network.locked[0]}:{self.network.locked[1]}"
+        out.update(s.extra)
+        return out
+
+    def _write_stats(self, final: bool = False) -> None:
+        path = self.config.stats_json
+        if path is None:
+            return
+        now = time.monotonic()
+        if not final and now - self._last_stats_write < 1.0:
+            return
+        self._last_stats_write = now
+        write_json_atomic(path, self.snapshot())
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            json.dump(data, handle, indent=1, sort_keys=True)
+            handle.write("\n")
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _at(buffered: list[tuple[float, npt.NDArray[np.float64], bool]], t: float) -> npt.NDArray[np.float64]:
+    t0, p0, _ = buffered[0]
+    if len(buffered) < 2 or t <= t0:
+        return p0
+    t1, p1, _ = buffered[1]
+    if t1 <= t0:
+        return p1
+    u = min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+    return p0 + (p1 - p0) * u
+
+
+def _recording_frames(config: ReceiverConfig, counts: dict[str, int]) -> Iterator[tuple[float, Any, bool]]:
+    """(time s, params (10,), tracked) of a recording file or an .ifp stream on stdin."""
+    from protocol import RecordedFrame, RecordingDecoder, RecordingTruncated
+
+    hold = NEUTRAL.copy()
+    if config.path is not None and not config.stdin:
+        recording = _read_any(config.path)
+        times = recording.frame_times()
+        for t, params, tracked in zip(times, recording.parameters(), recording.tracked, strict=True):
+            counts["frames"] = counts.get("frames", 0) + 1
+            yield float(t), params, bool(tracked)
+        return
+    decoder = RecordingDecoder()
+    stream = sys.stdin.buffer
+    while True:
+        chunk = stream.read1(65536) if hasattr(stream, "read1") else stream.read(65536)
+        items = decoder.feed(chunk) if chunk else decoder.close()
+        for item in items:
+            if isinstance(item, RecordedFrame):
+                counts["frames"] = counts.get("frames", 0) + 1
+                params = dequantise(np.array(item.codes, dtype=np.uint8))
+                hold = params if item.tracked else hold
+                yield item.time, params, item.tracked
+            elif isinstance(item, RecordingTruncated):
+                logger.warning("recording on standard input ended early after %d frames", item.frames)
+        if not chunk or decoder.finished:
+            return
+
+
+class _ReferenceRenderer:
+    """The numpy reference renderer behind the Renderer surface (when GL is unavailable)."""
+
+    def __init__(self, artset: Any, size: tuple[int, int], training: Any) -> None:
+        self.artset, self.size, self.training = artset, size, training
+
+    def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
+        from receiver.reference import render_reference
+
+        return render_reference(self.artset, params, self.size, head_index=frame_index,
+                                training=self.training)
+
+    def release(self) -> None:
+        pass
+
+
+def load_training(path: Path | None) -> dict[str, Any] | None:
+    """Per-part training points from a training profile (JSON ``{"eyes": [[4 numbers], ...],
+    "mouths": [[3 numbers], ...]}``, or whatever ``receiver.training`` reads when present)."""
+    if path is None:
+        return None
+    try:
+        from receiver import training as training_module  # type: ignore[attr-defined]
+    except ImportError:
+        training_module = None
+    if training_module is not None and hasattr(training_module, "load_training_points"):
+        points: dict[str, Any] = training_module.load_training_points(path)
+        return points
+    data = json.loads(Path(path).read_text())
+    parts = data.get("parts", data) if isinstance(data, dict) else {}
+    return {name: np.asarray(parts[name], dtype=np.float64) for name in ("eyes", "mouths") if name in parts}
+
+
+def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None = None) -> Any:
+    """The GL renderer (``receiver.gl``) for an art set; the numpy reference without GL."""
+    from receiver.artset import load_artset
+
+    artset = load_artset(artset_name)
+    points = load_training(training)
+    try:
+        from receiver import gl
+    except ImportError as error:
+        logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
+        return _ReferenceRenderer(artset, size, points)
+    ctx = gl.create_context()
+    kwargs: dict[str, Any] = {"size": size}
+    if points:
+        kwargs["training"] = points
+    try:
+        return gl.Renderer(ctx, artset, **kwargs)
+    except TypeError:
+        kwargs.pop("training", None)
+        if points:
+            logger.warning("this GL renderer takes no training points: --training ignored")
+        return gl.Renderer(ctx, artset, **kwargs)
+
+
+def _read_any(path: Path) -> Any:
+    if Path(path).suffix.lower() == ".fap":
+        from protocol._fap_recording import read_fap_recording
+
+        return read_fap_recording(path)
+    from protocol import read_recording
+
+    return read_recording(path)
+

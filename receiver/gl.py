@@ -1,0 +1,481 @@
+"""The GL renderer: ten parameters + an art set -> one RGBA frame, on the GPU or llvmpipe.
+
+This is the only module of the project that imports moderngl. It draws exactly what
+``receiver.reference.render_reference(..., method="tables")`` computes (its docstring
+has the conventions stage by stage), with GL doing the arithmetic:
+
+1. Every drawing is premultiplied once (``reference.premultiply``) and uploaded once, at
+   construction: per part one RGBA8 texture array (one layer per drawing, GL_LINEAR,
+   CLAMP_TO_EDGE), one RGBA8 texture per head (GL_NEAREST: it is copied 1:1), and a
+   background image if one is given. Nothing but a few kilobytes of vertex data and
+   uniforms goes to GL per frame.
+2. A part is the quad mesh of ``receiver.warp.WarpTables`` drawn as triangle strips (one
+   strip per mesh row, primitive restart between rows; each cell split along its
+   top-left -> bottom-right diagonal, like ``WarpTables.triangles()`` and
+   ``warp.mesh_field``). Vertex positions are the table's grid (a static buffer);
+   per vertex three source positions, ``grid + tables.texcoord_offsets(i, others)`` for
+   the blend's three drawings (the paper's fast path), are the only per-frame upload
+   (33 x 33 x 6 floats = 26 kB per part). The fragment shader sums the three
+   premultiplied bilinear samples with the blend weights; blending
+   (ONE, ONE_MINUS_SRC_ALPHA) puts the part "over" the transparent canvas in its region
+   (the viewport).
+3. The head ``heads[frame_index % len(heads)]`` goes "over" the canvas (same blending).
+4. The output framebuffer is cleared to the background colour (or gets the background
+   image, stretched to the output), and the canvas is drawn over it as one quad placed
+   by ``reference.canvas_to_output`` (scale to fit, rotation about the pupil midpoint,
+   translation by the pupil offset), sampled GL_LINEAR / CLAMP_TO_EDGE.
+5. ``glReadPixels`` of the RGBA8 output into a numpy array (``out=`` reuses one).
+
+No image is ever flipped: image row 0 is framebuffer row 0 (clip y = 2 y / H - 1), so
+the readback comes top row first, like every array in the project.
+
+Differences from the reference, all below a level or two: the canvas is an RGBA8
+framebuffer (the reference keeps float32), and the GPU/llvmpipe filters with limited
+sub-texel precision (8 bits on llvmpipe). ``tests/receiver/test_gl.py`` holds the
+measured bounds (mean absolute difference per channel <= 2 and a maximum).
+
+Determinism: the same parameters and frame index give bit-identical frames on the same
+machine (no time, no randomness, no state carried between frames).
+
+Threads: a moderngl context is current on the thread that made it; call ``render`` from
+that thread.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Mapping
+from importlib import resources
+from typing import Any
+
+import moderngl
+import numpy as np
+import numpy.typing as npt
+
+from protocol import NEUTRAL, PARAM_COUNT, InkfaceError
+
+from .artset import ArtSet, Part
+from .mapping import PartMapping
+from .reference import canvas_to_output, premultiply
+from .warp import WarpTables
+
+__all__ = ["Renderer", "RendererError", "create_context", "strip_indices"]
+
+RESTART = 0xFFFFFFFF  # moderngl enables GL_PRIMITIVE_RESTART_FIXED_INDEX: -1 as u4
+
+Background = tuple[int, int, int] | tuple[int, int, int, int] | npt.NDArray[np.uint8]
+
+
+class RendererError(InkfaceError):
+    """No usable GL (no EGL, no context) or a renderer set up with impossible values."""
+
+
+def create_context() -> moderngl.Context:
+    """The one place the project makes a GL context: standalone, offscreen, EGL.
+
+    Mesa's llvmpipe on a machine without a GPU (``apt-get install libegl1 libgl1``), the
+    GPU's driver otherwise. RendererError with the reason if EGL can't give a context.
+    """
+    try:
+        return moderngl.create_context(standalone=True, backend="egl", require=330)  # type: ignore[arg-type]
+    except Exception as error:  # noqa: BLE001 - glcontext raises plain Exceptions
+        reason = " ".join(str(error).split()) or type(error).__name__
+        raise RendererError(
+            f"cannot create an OpenGL 3.3 context through EGL ({reason}); "
+            "install Mesa's EGL (apt-get install libegl1 libgl1) or a GPU driver"
+        ) from error
+
+
+def _shader(name: str) -> str:
+    return resources.files("receiver").joinpath("shaders", name).read_text(encoding="utf-8")
+
+
+def strip_indices(rows: int, cols: int) -> npt.NDArray[np.uint32]:
+    """Index buffer drawing an (rows x cols)-cell mesh as one triangle strip per row.
+
+    Vertex [r, c] is r * (cols + 1) + c. Row r's strip goes bottom, top, bottom, top:
+    [r+1, 0], [r, 0], [r+1, 1], [r, 1], ... so every cell is split along its top-left ->
+    bottom-right diagonal (the triangles of ``WarpTables.triangles()``); rows are
+    separated by the primitive-restart index.
+    """
+    c = np.arange(cols + 1, dtype=np.uint32)
+    strips = []
+    for r in range(rows):
+        pair = np.stack([(r + 1) * (cols + 1) + c, r * (cols + 1) + c], axis=1).ravel()
+        strips.append(pair)
+        if r != rows - 1:
+            strips.append(np.array([RESTART], dtype=np.uint32))
+    return np.concatenate(strips).astype(np.uint32)
+
+
+class _PartGL:
+    """The GL objects and per-frame scratch of one part."""
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        program: moderngl.Program,
+        part: Part,
+        mapping: PartMapping,
+        tables: WarpTables,
+    ) -> None:
+        self.part = part
+        self.mapping = mapping
+        self.tables = tables
+        self.slice = part.parameter_slice
+        width, height = part.size
+        self.size = (width, height)
+        region = part.region
+        self.viewport = (region.x, region.y, width, height)
+        layers = np.stack([premultiply(d.image) for d in part.drawings])
+        self.texture = ctx.texture_array((width, height, len(part.drawings)), 4, layers.tobytes())
+        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.texture.repeat_x = False  # CLAMP_TO_EDGE
+        self.texture.repeat_y = False
+        grid = np.ascontiguousarray(tables.grid, dtype=np.float32)
+        self.grid = grid
+        rows, cols = grid.shape[0] - 1, grid.shape[1] - 1
+        self.positions = ctx.buffer(grid.tobytes())
+        self.sources = np.empty((rows + 1, cols + 1, 3, 2), dtype=np.float32)
+        self.sources[:] = grid[:, :, None, :]
+        self.source_buffer = ctx.buffer(self.sources.tobytes(), dynamic=True)
+        self.indices = ctx.buffer(strip_indices(rows, cols).tobytes())
+        self.vao = ctx.vertex_array(
+            program,
+            [
+                (self.positions, "2f", "position"),
+                (self.source_buffer, "2f 2f 2f", "source0", "source1", "source2"),
+            ],
+            index_buffer=self.indices,
+            index_element_size=4,
+        )
+        self.layers = (0.0, 0.0, 0.0)
+        self.weights = (1.0, 0.0, 0.0)
+
+    def prepare(self, values: npt.NDArray[np.float64]) -> None:
+        """CPU side of a frame: the blend, and the three drawings' source positions."""
+        blend = self.mapping.blend(values[self.slice])
+        indices = [int(i) for i in blend.indices]
+        weights = [float(w) for w in blend.weights]
+        for k in range(3):
+            if weights[k] > 0.0:
+                offsets = self.tables.texcoord_offsets(indices[k], blend.others(k))
+                np.add(self.grid, offsets, out=self.sources[:, :, k, :])
+            else:
+                self.sources[:, :, k, :] = self.grid  # not sampled in effect (weight 0)
+        self.layers = (float(indices[0]), float(indices[1]), float(indices[2]))
+        self.weights = (weights[0], weights[1], weights[2])
+
+    def upload(self) -> None:
+        self.source_buffer.write(self.sources)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.source_buffer, self.positions, self.indices, self.texture):
+            obj.release()
+
+
+class Renderer:
+    """Renders frames of one art set at one output size with a context it is given.
+
+    ctx: a moderngl context (``create_context()``; tests use the ``gl_context`` fixture).
+    size: (width, height) of the output.
+    background: an RGB or RGBA colour (0..255, straight alpha), or an (h, w, 3|4) uint8
+        image, stretched to the output (bilinear).
+    training: optional per-part training points replacing the art set's defaults,
+        ``{"eyes": (D_eyes, 4), "mouths": (D_mouths, 3)}`` in physical units (a user's
+        training profile, issue 9); a part not named keeps its own mapping.
+    grid, alphas, cache: passed to ``WarpTables.build`` (the defaults are the reference's).
+
+    Every GL object is made here; ``render`` makes none. ``release()`` frees them
+    (idempotent); the context itself belongs to the caller.
+    """
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        artset: ArtSet,
+        size: tuple[int, int] = (640, 480),
+        background: Background = (255, 255, 255, 255),
+        *,
+        training: Mapping[str, npt.ArrayLike] | None = None,
+        grid: tuple[int, int] = (32, 32),
+        alphas: int = 17,
+        cache: bool | str = True,
+    ) -> None:
+        width, height = int(size[0]), int(size[1])
+        if not (1 <= width <= 16384 and 1 <= height <= 16384):
+            raise RendererError(f"output size {width}x{height} is out of range (1..16384 per side)")
+        self.ctx = ctx
+        self.artset = artset
+        self.size = (width, height)
+        self._released = False
+        self._objects: list[Any] = []
+        self._bg_colour, self._bg_image = _background(background)
+        unknown = set(training or {}) - {p.name for p in artset.parts}
+        if unknown:
+            raise RendererError(
+                f"training points for unknown part(s) {sorted(unknown)}; the parts are eyes, mouths"
+            )
+        try:
+            self._setup(grid, alphas, cache, training or {})
+        except BaseException:
+            self.release()
+            raise
+
+    # -- construction ------------------------------------------------------------------
+    def _keep(self, obj: Any) -> Any:
+        self._objects.append(obj)
+        return obj
+
+    def _setup(
+        self,
+        grid: tuple[int, int],
+        alphas: int,
+        cache: bool | str,
+        training: Mapping[str, npt.ArrayLike],
+    ) -> None:
+        ctx = self.ctx
+        artset = self.artset
+        self._part_program = self._keep(
+            ctx.program(vertex_shader=_shader("part.vert"), fragment_shader=_shader("part.frag"))
+        )
+        self._part_program["drawings"] = 0
+        self._quad_program = self._keep(
+            ctx.program(vertex_shader=_shader("quad.vert"), fragment_shader=_shader("quad.frag"))
+        )
+        self._quad_program["image"] = 0
+        self._parts: list[_PartGL] = []
+        for part in artset.parts:
+            if part.name in training:
+                points = np.asarray(training[part.name], dtype=np.float64)
+                expected = (len(part.drawings), part.training_points.shape[1])
+                if points.shape != expected:
+                    raise RendererError(
+                        f"training points for {part.name} have shape {points.shape}, "
+                        f"expected {expected}"
+                    )
+                mapping = PartMapping(points, tuple(d.name for d in part.drawings))
+            else:
+                mapping = part.mapping
+            tables = WarpTables.build(part, grid=grid, alphas=alphas, cache=cache)
+            part_gl = _PartGL(ctx, self._part_program, part, mapping, tables)
+            self._parts.append(part_gl)
+            self._objects.append(part_gl)
+
+        canvas_w, canvas_h = artset.meta.canvas
+        self._canvas_size = (canvas_w, canvas_h)
+        self._heads = []
+        for head in artset.heads:
+            texture = self._keep(
+                ctx.texture((canvas_w, canvas_h), 4, premultiply(head.image).tobytes())
+            )
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            texture.repeat_x = False
+            texture.repeat_y = False
+            self._heads.append(texture)
+        self._canvas = self._keep(ctx.texture((canvas_w, canvas_h), 4))
+        self._canvas.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self._canvas.repeat_x = False
+        self._canvas.repeat_y = False
+        self._canvas_fbo = self._keep(ctx.framebuffer(color_attachments=[self._canvas]))
+
+        width, height = self.size
+        self._output = self._keep(ctx.renderbuffer((width, height), 4))
+        self._output_fbo = self._keep(ctx.framebuffer(color_attachments=[self._output]))
+        corners = np.array([0, 0, 1, 0, 0, 1, 1, 1], dtype=np.float32)
+        self._corners = self._keep(ctx.buffer(corners.tobytes()))
+        self._quad = self._keep(
+            ctx.vertex_array(self._quad_program, [(self._corners, "2f", "corner")])
+        )
+        self._background_texture = None
+        if self._bg_image is not None:
+            image = self._bg_image
+            texture = self._keep(ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes()))
+            texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            texture.repeat_x = False
+            texture.repeat_y = False
+            self._background_texture = texture
+        self._identity_canvas = _mat3x2(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+        if self._background_texture is not None:
+            bw, bh = self._background_texture.size
+            self._stretch_background = _mat3x2(
+                np.array([[width / bw, 0.0, 0.0], [0.0, height / bh, 0.0]])
+            )
+        if self._bg_image is None:
+            self._opaque = self._bg_colour[3] >= 1.0
+        else:
+            self._opaque = bool((self._bg_image[..., 3] == 255).all())
+        self._scratch: npt.NDArray[np.uint8] | None = None
+
+    # -- frames ------------------------------------------------------------------------
+    @property
+    def heads(self) -> int:
+        return len(self._heads)
+
+    def render(
+        self,
+        params: npt.ArrayLike,
+        frame_index: int = 0,
+        out: npt.NDArray[np.uint8] | None = None,
+        timings: dict[str, float] | None = None,
+    ) -> npt.NDArray[np.uint8]:
+        """(H, W, 4) uint8 RGBA, straight alpha, rows top first: the frame for ``params``.
+
+        params: (10,) physical parameters (NaN entries -> neutral, like the reference).
+        frame_index: picks the head, ``heads[frame_index % len(heads)]`` (shimmer).
+        out: an (H, W, 4) uint8 C-contiguous array to read the frame into (no allocation);
+            by default a new array.
+        timings: if a dict, the frame is rendered in stages with ``glFinish`` between them
+            and the milliseconds of each are added to it: "cpu" (mappings and mesh source
+            positions in numpy), "upload" (vertex buffers), "draw" (all passes),
+            "readback" (``glReadPixels``). The stalls make the sum a bit larger than a
+            pipelined frame; only benchmarks use it.
+        """
+        if self._released:
+            raise RendererError("render() after release()")
+        values = np.asarray(params, dtype=np.float64)
+        if values.shape != (PARAM_COUNT,):
+            raise ValueError(f"parameters have shape {values.shape}, expected ({PARAM_COUNT},)")
+        values = np.where(np.isfinite(values), values, NEUTRAL)
+        width, height = self.size
+        if out is None:
+            out = np.empty((height, width, 4), dtype=np.uint8)
+        elif out.shape != (height, width, 4) or out.dtype != np.uint8 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous ({height}, {width}, 4) uint8 array")
+        ctx = self.ctx
+        clock = time.perf_counter
+        t0 = clock()
+        for part in self._parts:
+            part.prepare(values)
+        matrix = canvas_to_output(self.artset, values, self.size)
+        t1 = clock()
+        for part in self._parts:
+            part.upload()
+        if timings is not None:
+            ctx.finish()
+        t2 = clock()
+        self._draw(matrix, frame_index)
+        if timings is not None:
+            ctx.finish()
+        t3 = clock()
+        self._output_fbo.read_into(out, components=4, alignment=1)
+        t4 = clock()
+        if not self._opaque:
+            _unpremultiply(out)
+        if timings is not None:
+            for key, value in (
+                ("cpu", t1 - t0),
+                ("upload", t2 - t1),
+                ("draw", t3 - t2),
+                ("readback", t4 - t3),
+            ):
+                timings[key] = timings.get(key, 0.0) + value * 1000.0
+        return out
+
+    def _draw(self, matrix: npt.NDArray[np.float64], frame_index: int) -> None:
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.blend_equation = (moderngl.FUNC_ADD, moderngl.FUNC_ADD)
+
+        # The canvas: transparent, the parts over it in their regions, the head over all.
+        self._canvas_fbo.use()
+        self._canvas_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        program = self._part_program
+        for part in self._parts:
+            ctx.viewport = part.viewport
+            program["part_size"] = part.size
+            program["layers"] = part.layers
+            program["weights"] = part.weights
+            part.texture.use(0)
+            part.vao.render(moderngl.TRIANGLE_STRIP)
+        canvas_w, canvas_h = self._canvas_size
+        ctx.viewport = (0, 0, canvas_w, canvas_h)
+        quad = self._quad_program
+        quad["source_size"] = self._canvas_size
+        quad["target_size"] = self._canvas_size
+        quad["transform"] = self._identity_canvas
+        self._heads[frame_index % len(self._heads)].use(0)
+        self._quad.render(moderngl.TRIANGLE_STRIP)
+
+        # The output: the background, then the canvas over it, placed by the face pose.
+        self._output_fbo.use()
+        width, height = self.size
+        ctx.viewport = (0, 0, width, height)
+        r, g, b, a = self._bg_colour
+        self._output_fbo.clear(r * a, g * a, b * a, a)
+        quad["target_size"] = self.size
+        if self._background_texture is not None:
+            ctx.disable(moderngl.BLEND)
+            quad["source_size"] = self._background_texture.size
+            quad["transform"] = self._stretch_background
+            self._background_texture.use(0)
+            self._quad.render(moderngl.TRIANGLE_STRIP)
+            ctx.enable(moderngl.BLEND)
+            quad["source_size"] = self._canvas_size
+        quad["transform"] = _mat3x2(matrix)
+        self._canvas.use(0)
+        self._quad.render(moderngl.TRIANGLE_STRIP)
+
+    # -- lifetime ----------------------------------------------------------------------
+    def release(self) -> None:
+        """Free every GL object this renderer made (idempotent; the context stays)."""
+        if self._released:
+            return
+        self._released = True
+        mine = [getattr(self, name, None) for name in ("_canvas_fbo", "_output_fbo")]
+        if any(fbo is not None and self.ctx.fbo is fbo for fbo in mine):
+            # Deleting the bound framebuffer leaves a dead name bound; moderngl would
+            # rebind it (GL_INVALID_OPERATION) when the next framebuffer is made.
+            self.ctx.detect_framebuffer(0).use()
+        for obj in reversed(self._objects):
+            with contextlib.suppress(Exception):  # releasing what is left anyway
+                obj.release()
+        self._objects.clear()
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def _mat3x2(matrix: npt.NDArray[np.float64]) -> tuple[float, ...]:
+    """A (2, 3) affine matrix as GLSL mat3x2 uniform values (column-major)."""
+    return tuple(float(v) for v in np.asarray(matrix, dtype=np.float64).T.ravel())
+
+
+def _background(
+    background: Background,
+) -> tuple[tuple[float, float, float, float], npt.NDArray[np.uint8] | None]:
+    """(premultiplication-ready straight RGBA colour in 0..1, premultiplied RGBA image or None)."""
+    if isinstance(background, np.ndarray):
+        image = background
+        if (
+            image.dtype != np.uint8
+            or image.ndim != 3
+            or image.shape[2] not in (3, 4)
+            or min(image.shape[:2]) < 1
+        ):
+            raise RendererError(
+                f"background image must be (h, w, 3|4) uint8, got {image.dtype} {image.shape}"
+            )
+        if image.shape[2] == 3:
+            image = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        return (0.0, 0.0, 0.0, 0.0), np.ascontiguousarray(premultiply(image))
+    values = tuple(int(v) for v in background)
+    if len(values) == 3:
+        values = (*values, 255)
+    if len(values) != 4 or not all(0 <= v <= 255 for v in values):
+        raise RendererError(f"background colour {background!r} must be 3 or 4 values in 0..255")
+    r, g, b, a = (v / 255.0 for v in values)
+    return (r, g, b, a), None
+
+
+def _unpremultiply(frame: npt.NDArray[np.uint8]) -> None:
+    """In place: premultiplied RGBA8 -> straight (only for a see-through background)."""
+    alpha = frame[..., 3:4].astype(np.float32)
+    rgb = frame[..., :3].astype(np.float32) * 255.0 / np.maximum(alpha, 1.0)
+    frame[..., :3] = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)

@@ -1,0 +1,234 @@
+"""The numpy CPU reference renderer: ten parameters + an art set -> one RGBA frame.
+
+This file knows how a frame is composed (docs/architecture.md, "Art sets"), pixel by
+pixel, in float; it knows nothing about GL, windows or time. It is slow on purpose
+(clear rather than fast): it is what the GL renderer (receiver/gl.py) is checked against,
+which must match ``method="tables"`` within a mean absolute difference of 2 levels.
+
+The exact conventions, stage by stage:
+
+1. Textures. Every drawing is premultiplied once, in uint8:
+   ``rgb_p = (rgb * a + 127) // 255`` (``premultiply``), and sampled as value / 255.
+2. Sampling (``sample_bilinear``) is GL_LINEAR with CLAMP_TO_EDGE: a position (x, y) in
+   continuous pixel coordinates (pixel (c, r) centred at (c + 0.5, r + 0.5)) reads the
+   four texels around (x - 0.5, y - 0.5), indices clamped to the image.
+3. A part (eyes, then mouths): ``blend = part.mapping.blend(params[part slice])``; each
+   blended drawing i (weight w_i > 0) is warped by the inverse map at every pixel centre X
+   of the part's region (``method="exact"``: Beier–Neely from the in-between lines
+   sum_k w_k L_k to L_i; ``method="tables"``: X + ``mesh_field(tables.texcoord_offsets(i,
+   blend.others(position)))``, i.e. the quad mesh drawn with linear interpolation per
+   triangle) and sampled; the part is sum_i w_i * sample_i (a weighted sum of
+   premultiplied colours, i.e. additive blending of pre-weighted drawings).
+4. The canvas (``compose_canvas``) starts transparent (0, 0, 0, 0); the eyes part, then
+   the mouths part, go "over" it in their regions (part pixel (c, r) = canvas pixel
+   (x + c, y + r)); then the head drawing ``heads[head_index % len(heads)]`` goes "over"
+   everything: out = src + (1 - src_alpha) * dst, premultiplied. A renderer draws
+   frame n with head_index = n % len(heads) (the paper's shimmer).
+5. The canvas -> output transform (``canvas_to_output``), canvas pixels to output
+   pixels: q = s R(angle) (p - pupil_midpoint) + (W/2, H/2) + (pupil - neutral_pupil) * (W, H),
+   with s = FIT * min(W / canvas_w, H / canvas_h), FIT = 0.9, and
+   R(angle) = [[cos, sin], [-sin, cos]] (counter-clockwise on screen, y down).
+   Each output pixel centre q is mapped back to p; if p lies on the canvas
+   (0 <= p_x < canvas_w and 0 <= p_y < canvas_h: what rasterising the transformed canvas
+   quad covers) the canvas is sampled as in 2. (bilinear, clamp-to-edge), otherwise the
+   pixel is transparent. That goes "over" the background (straight RGBA, premultiplied
+   for the blend).
+6. Output: (H, W, 4) uint8, straight alpha (rgb = premultiplied / alpha; 0 where alpha is
+   0), each channel ``round(value * 255)``. With an opaque background alpha is 255 and
+   straight = premultiplied. Intermediate stages stay float32 (an RGBA8 intermediate
+   framebuffer differs by under one level).
+
+NaN parameters (an untracked face) are replaced by the neutral values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from protocol import NEUTRAL, PARAM_COUNT
+
+from .artset import ArtSet, Part
+from .mapping import Blend, PartMapping
+from .warp import WarpTables, beier_neely, mesh_field, polymorph_lines
+
+__all__ = [
+    "FIT",
+    "canvas_to_output",
+    "compose_canvas",
+    "pixel_centres",
+    "premultiply",
+    "part_blend",
+    "render_part",
+    "render_reference",
+    "sample_bilinear",
+]
+
+FIT = 0.9  # the canvas fills this fraction of the output's limiting dimension
+
+Method = Literal["tables", "exact"]
+Floats = npt.NDArray[np.float32]
+
+
+def premultiply(image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """(H, W, 4) uint8 straight alpha -> premultiplied uint8: rgb = (rgb * a + 127) // 255."""
+    wide = image.astype(np.uint16)
+    out = wide.copy()
+    out[..., :3] = (wide[..., :3] * wide[..., 3:4] + 127) // 255
+    return out.astype(np.uint8)
+
+
+def pixel_centres(width: int, height: int) -> npt.NDArray[np.float64]:
+    """(H, W, 2) positions (c + 0.5, r + 0.5) of every pixel centre."""
+    gx, gy = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    return np.stack([gx, gy], axis=-1)
+
+
+def sample_bilinear(texture: npt.ArrayLike, points: npt.ArrayLike) -> Floats:
+    """GL_LINEAR + CLAMP_TO_EDGE lookup: texture (H, W, n), points (..., 2) -> (..., n) float32.
+
+    A uint8 texture is read as value / 255.
+    """
+    tex = np.asarray(texture)
+    values = tex.astype(np.float32) / 255.0 if tex.dtype == np.uint8 else tex.astype(np.float32)
+    pts = np.asarray(points, dtype=np.float64)
+    height, width = values.shape[:2]
+    fx, fy = pts[..., 0] - 0.5, pts[..., 1] - 0.5
+    x0, y0 = np.floor(fx), np.floor(fy)
+    tx, ty = (fx - x0).astype(np.float32)[..., None], (fy - y0).astype(np.float32)[..., None]
+    xa = np.clip(x0, 0, width - 1).astype(np.intp)
+    xb = np.clip(x0 + 1, 0, width - 1).astype(np.intp)
+    ya = np.clip(y0, 0, height - 1).astype(np.intp)
+    yb = np.clip(y0 + 1, 0, height - 1).astype(np.intp)
+    top = values[ya, xa] * (1 - tx) + values[ya, xb] * tx
+    bottom = values[yb, xa] * (1 - tx) + values[yb, xb] * tx
+    return np.asarray(top * (1 - ty) + bottom * ty, dtype=np.float32)
+
+
+def render_part(
+    part: Part, blend: Blend, method: Method = "tables", tables: WarpTables | None = None
+) -> Floats:
+    """(h, w, 4) float32 premultiplied in [0, 1]: the part's polymorph for ``blend`` (stage 3)."""
+    width, height = part.size
+    centres = pixel_centres(width, height)
+    out = np.zeros((height, width, 4), dtype=np.float32)
+    if method == "tables" and tables is None:
+        tables = WarpTables.build(part)
+    elif method not in ("tables", "exact"):
+        raise ValueError(f"method is {method!r}; use 'tables' or 'exact'")
+    lines = part.lines
+    in_between = polymorph_lines(lines, blend.indices, blend.weights)
+    for position, (index, weight) in enumerate(zip(blend.indices, blend.weights, strict=True)):
+        if weight <= 0:
+            continue
+        i = int(index)
+        if method == "exact":
+            source = beier_neely(centres.reshape(-1, 2), in_between, lines[i]).reshape(
+                height, width, 2
+            )
+        else:
+            assert tables is not None
+            offsets = tables.texcoord_offsets(i, blend.others(position))
+            source = centres + mesh_field(offsets, (width, height))
+        texture = premultiply(part.drawings[i].image)
+        out += np.float32(weight) * sample_bilinear(texture, source)
+    return out
+
+
+def _over(src: Floats, dst: Floats) -> Floats:
+    return src + (1.0 - src[..., 3:4]) * dst
+
+
+def _clean(params: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    values = np.asarray(params, dtype=np.float64)
+    if values.shape != (PARAM_COUNT,):
+        raise ValueError(f"parameters have shape {values.shape}, expected ({PARAM_COUNT},)")
+    return np.where(np.isfinite(values), values, NEUTRAL)
+
+
+def part_blend(part: Part, params: npt.ArrayLike, mapping: PartMapping | None = None) -> Blend:
+    """The blend for ``part`` from the ten parameters (its own slice), via its mapping."""
+    values = _clean(params)
+    return (mapping or part.mapping).blend(values[part.parameter_slice])
+
+
+def compose_canvas(
+    artset: ArtSet,
+    params: npt.ArrayLike,
+    head_index: int = 0,
+    method: Method = "tables",
+    mappings: Mapping[str, PartMapping] | None = None,
+) -> Floats:
+    """(canvas_h, canvas_w, 4) float32 premultiplied: parts then head (stage 4)."""
+    width, height = artset.meta.canvas
+    canvas = np.zeros((height, width, 4), dtype=np.float32)
+    for part in artset.parts:
+        blend = part_blend(part, params, (mappings or {}).get(part.name))
+        image = render_part(part, blend, method)
+        r = part.region
+        window = canvas[r.y : r.y + r.height, r.x : r.x + r.width]
+        canvas[r.y : r.y + r.height, r.x : r.x + r.width] = _over(image, window)
+    head = artset.heads[head_index % len(artset.heads)]
+    return _over(premultiply(head.image).astype(np.float32) / 255.0, canvas)
+
+
+def canvas_to_output(
+    artset: ArtSet, params: npt.ArrayLike, size: tuple[int, int] = (640, 480)
+) -> npt.NDArray[np.float64]:
+    """(2, 3) affine matrix A: output = A @ [canvas_x, canvas_y, 1] (stage 5), pixels."""
+    values = _clean(params)
+    out_w, out_h = size
+    canvas_w, canvas_h = artset.meta.canvas
+    scale = FIT * min(out_w / canvas_w, out_h / canvas_h)
+    cos, sin = np.cos(values[2]), np.sin(values[2])
+    rotation = scale * np.array([[cos, sin], [-sin, cos]])
+    neutral = np.asarray(artset.layout.neutral_pupil)
+    centre = np.array([out_w / 2, out_h / 2]) + (values[0:2] - neutral) * np.array([out_w, out_h])
+    midpoint = np.asarray(artset.layout.pupil_midpoint, dtype=np.float64)
+    return np.concatenate([rotation, (centre - rotation @ midpoint)[:, None]], axis=1)
+
+
+def render_reference(
+    artset: ArtSet,
+    params: npt.ArrayLike,
+    size: tuple[int, int] = (640, 480),
+    head_index: int = 0,
+    background: tuple[int, int, int, int] = (255, 255, 255, 255),
+    method: Method = "tables",
+    training: Mapping[str, npt.ArrayLike] | None = None,
+) -> npt.NDArray[np.uint8]:
+    """(H, W, 4) uint8 RGBA straight alpha: the frame for ten physical parameters.
+
+    size: (W, H) of the output. head_index: which head (taken modulo the count).
+    method: "tables" (the paper's fast path, what the GL renderer draws) or "exact" (the
+    true 3-way polymorph). training: optional per-part training points replacing the art
+    set's ({"eyes": (D, 4), "mouths": (D, 3)}, e.g. from a user's training profile).
+    """
+    mappings = {
+        name: PartMapping(points, log_warnings=False) for name, points in (training or {}).items()
+    }
+    canvas = compose_canvas(artset, params, head_index, method, mappings)
+    matrix = canvas_to_output(artset, params, size)
+    forward, shift = matrix[:, :2], matrix[:, 2]
+    out_w, out_h = size
+    centres = pixel_centres(out_w, out_h)
+    points = (centres - shift) @ np.linalg.inv(forward).T
+    canvas_w, canvas_h = artset.meta.canvas
+    on = (
+        (points[..., 0] >= 0)
+        & (points[..., 0] < canvas_w)
+        & (points[..., 1] >= 0)
+        & (points[..., 1] < canvas_h)
+    )
+    face = np.zeros((out_h, out_w, 4), dtype=np.float32)
+    face[on] = sample_bilinear(canvas, points[on])
+    bg = np.asarray(background, dtype=np.float32) / 255.0
+    bg_p = np.concatenate([bg[:3] * bg[3], bg[3:]])
+    result = _over(face, np.broadcast_to(bg_p, face.shape))
+    alpha = result[..., 3:4]
+    rgb = np.where(alpha > 0, result[..., :3] / np.maximum(alpha, 1e-12), 0.0)
+    straight = np.concatenate([rgb, alpha], axis=-1)
+    return np.clip(np.rint(straight * 255.0), 0, 255).astype(np.uint8)

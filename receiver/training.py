@@ -1,0 +1,340 @@
+"""Per-user training: which of the user's own frames stands for each drawing.
+
+This file knows the training profile format, how to propose frames that span a user's
+tracked parameter space, how to apply a profile to an art set and how to evaluate it;
+it knows nothing about video or tracking (``sender/cmd_train.py`` does that).
+
+The paper's one-time training step (Buck et al. 2000, Section 3.1): for each drawing,
+the user picks the frame of their sample footage that shows the matching expression;
+the tracked parameters at that frame become the drawing's training point *for this
+user*, so two users with different faces drive the same drawings correctly.
+
+Profile file (JSON, UTF-8, written atomically)::
+
+    {"format": "inkface-training", "version": 1,
+     "artset": "ink", "source": "me.mp4", "fps": 30.0,
+     "picks": [{"part": "mouths", "drawing": "smile", "frame": 112,
+                "training": [0.97, 0.02, 0.21], "how": "auto"}, ...]}
+
+``training`` is in the physical units of docs/protocol.md (mouths k = 3, eyes k = 4);
+``how`` is "pick" (named by the user) or "auto" (proposed by ``propose_frames``).
+Drawings without a pick keep the art set's default training point.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError
+
+from .artset import ArtSet, Part
+from .mapping import PartMapping
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "TrainingError",
+    "TrainingPick",
+    "TrainingProfile",
+    "apply_training",
+    "evaluate",
+    "load_training",
+    "part_name",
+    "propose_frames",
+    "save_training",
+]
+
+logger = logging.getLogger(__name__)
+
+FORMAT = "inkface-training"
+VERSION = 1
+PartName = Literal["eyes", "mouths"]
+_ALIASES: dict[str, PartName] = {
+    "eye": "eyes",
+    "eyes": "eyes",
+    "mouth": "mouths",
+    "mouths": "mouths",
+}
+
+
+class TrainingError(InkfaceError):
+    """A training profile, pick or video frame was unusable (one-line message)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TrainingPick:
+    """One drawing's training point taken from one frame of the user's footage."""
+
+    part: PartName
+    drawing: str
+    frame: int
+    training: tuple[float, ...]
+    how: Literal["pick", "auto"] = "pick"
+
+
+@dataclass(frozen=True, slots=True)
+class TrainingProfile:
+    artset: str
+    source: str
+    fps: float
+    picks: tuple[TrainingPick, ...]
+
+    def for_part(self, part: PartName) -> dict[str, TrainingPick]:
+        return {p.drawing: p for p in self.picks if p.part == part}
+
+
+def part_name(word: str) -> PartName:
+    """'mouth'/'mouths'/'eye'/'eyes' -> the art set's part name."""
+    try:
+        return _ALIASES[word.strip().lower()]
+    except KeyError:
+        raise TrainingError(f"unknown part {word!r}; use 'mouth' or 'eyes'") from None
+
+
+# -- file --------------------------------------------------------------------------------
+
+
+def save_training(path: str | os.PathLike[str], profile: TrainingProfile) -> None:
+    """Write the profile as JSON, atomically (temp file in the same folder + rename)."""
+    document = {
+        "format": FORMAT,
+        "version": VERSION,
+        "artset": profile.artset,
+        "source": profile.source,
+        "fps": profile.fps,
+        "picks": [
+            {
+                "part": p.part,
+                "drawing": p.drawing,
+                "frame": p.frame,
+                "training": [round(v, 6) for v in p.training],
+                "how": p.how,
+            }
+            for p in profile.picks
+        ],
+    }
+    target = Path(path)
+    handle, temp = tempfile.mkstemp(
+        prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or "."
+    )
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as out:
+            json.dump(document, out, indent=1)
+            out.write("\n")
+        os.replace(temp, target)
+    except BaseException:
+        Path(temp).unlink(missing_ok=True)
+        raise
+
+
+def load_training(path: str | os.PathLike[str]) -> TrainingProfile:
+    """Read a profile written by ``save_training``; TrainingError names what is wrong."""
+    where = str(path)
+    try:
+        document = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TrainingError(f"{where}: no such training profile") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise TrainingError(f"{where}: not a readable training profile ({error})") from None
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise TrainingError(f'{where}: not an inkface training profile (no "format": "{FORMAT}")')
+    if document.get("version") != VERSION:
+        raise TrainingError(
+            f"{where}: training profile version {document.get('version')!r}, "
+            f"this inkface reads version {VERSION}"
+        )
+    try:
+        picks = tuple(_pick(entry) for entry in document["picks"])
+        return TrainingProfile(
+            str(document["artset"]),
+            str(document.get("source", "")),
+            float(document.get("fps", 0.0)),
+            picks,
+        )
+    except (KeyError, TypeError, ValueError) as error:
+        raise TrainingError(f"{where}: malformed training profile ({error})") from None
+
+
+def _pick(entry: Mapping[str, object]) -> TrainingPick:
+    training = tuple(float(v) for v in entry["training"])  # type: ignore[attr-defined]
+    if not all(math.isfinite(v) for v in training):
+        raise ValueError(f"non-finite training point for {entry['drawing']!r}")
+    how = str(entry.get("how", "pick"))
+    if how not in ("pick", "auto"):
+        raise ValueError(f"'how' is {how!r}, expected 'pick' or 'auto'")
+    return TrainingPick(
+        part_name(str(entry["part"])), str(entry["drawing"]), int(entry["frame"]), training, how
+    )  # type: ignore[arg-type]
+
+
+# -- applying ----------------------------------------------------------------------------
+
+
+def apply_training(artset: ArtSet, profile: TrainingProfile) -> ArtSet:
+    """The art set with each picked drawing's training point replaced by the user's.
+
+    The mapping of every part is rebuilt; drawings without a pick keep their default.
+    A pick naming a drawing the set doesn't have, or of the wrong length, is an error.
+    """
+    if profile.artset != artset.name:
+        logger.warning(
+            "training profile was made for art set %r, applying it to %r",
+            profile.artset,
+            artset.name,
+        )
+    eyes = _trained_part(artset.eyes, profile.for_part("eyes"))
+    mouths = _trained_part(artset.mouths, profile.for_part("mouths"))
+    return replace(artset, eyes=eyes, mouths=mouths)
+
+
+def _trained_part(part: Part, picks: dict[str, TrainingPick]) -> Part:
+    names = [d.name for d in part.drawings]
+    unknown = sorted(set(picks) - set(names))
+    if unknown:
+        raise TrainingError(
+            f"training profile names {part.name} drawing(s) {', '.join(map(repr, unknown))} "
+            f"that the art set lacks (it has {', '.join(names)})"
+        )
+    if not picks:
+        return part
+    drawings = []
+    for drawing in part.drawings:
+        pick = picks.get(drawing.name)
+        if pick is not None and len(pick.training) != drawing.training.size:
+            raise TrainingError(
+                f"training point for {part.name} {drawing.name!r} has "
+                f"{len(pick.training)} values, expected {drawing.training.size}"
+            )
+        point = drawing.training if pick is None else np.array(pick.training, dtype=np.float64)
+        drawings.append(replace(drawing, training=point))
+    mapping = PartMapping(np.stack([d.training for d in drawings]), tuple(names))
+    return replace(part, drawings=tuple(drawings), mapping=mapping)
+
+
+# -- proposing frames ----------------------------------------------------------------------
+
+
+def propose_frames(
+    defaults: npt.ArrayLike,
+    observed: npt.ArrayLike,
+    tracked: npt.ArrayLike,
+    neutral: npt.ArrayLike,
+    fixed: Mapping[int, int] | None = None,
+) -> dict[int, int]:
+    """Frames of the user's footage that stand for each drawing: {drawing: frame}.
+
+    defaults: (D, k) the drawings' default training points; observed: (N, k) the
+    user's tracked part parameters per frame; tracked: (N,) bool; neutral: (k,) the
+    generic neutral face (``protocol.NEUTRAL`` sliced). ``fixed`` holds drawings whose
+    frame the user already chose (they keep it, and their frames aren't reused).
+
+    Both clouds are centred (defaults on the generic neutral, the user's frames on their
+    median frame) and scaled per axis (defaults by their largest excursion, the user by
+    half their 5-95 % range), so "the drawing with the widest mouth" meets "the user's
+    widest-mouth frames" whatever the user's proportions. Then an optimal one-to-one
+    assignment (Hungarian) of drawings to distinct frames minimises the total distance.
+    """
+    points = np.asarray(defaults, dtype=np.float64)
+    values = np.asarray(observed, dtype=np.float64)
+    usable = np.flatnonzero(np.asarray(tracked, dtype=bool) & np.isfinite(values).all(axis=1))
+    fixed = dict(fixed or {})
+    free = [d for d in range(points.shape[0]) if d not in fixed]
+    usable = np.setdiff1d(usable, np.fromiter(fixed.values(), dtype=np.int64, count=len(fixed)))
+    if not free:
+        return fixed
+    if usable.size < len(free):
+        raise TrainingError(
+            f"only {usable.size} tracked frame(s) to choose from for {len(free)} drawing(s)"
+        )
+    floor = 1e-3  # IPD units: below a quantisation step, so it only guards a flat axis
+    user = values[usable]
+    centre = np.median(user, axis=0)
+    spread = np.maximum(
+        (np.percentile(user, 95, axis=0) - np.percentile(user, 5, axis=0)) / 2, floor
+    )
+    excursion = np.maximum(
+        np.abs(points - np.asarray(neutral, dtype=np.float64)).max(axis=0), floor
+    )
+    user_unit = (user - centre) / spread
+    default_unit = (points[free] - np.asarray(neutral, dtype=np.float64)) / excursion
+    cost = np.linalg.norm(default_unit[:, None, :] - user_unit[None, :, :], axis=2)
+    from scipy.optimize import linear_sum_assignment
+
+    rows, cols = linear_sum_assignment(cost)
+    chosen = {free[r]: int(usable[c]) for r, c in zip(rows, cols, strict=True)}
+    return {**fixed, **chosen}
+
+
+# -- evaluation ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class HeldOut:
+    """Leave-one-out result for one drawing.
+
+    weights: the remaining drawings' blend weights at the held-out training point
+    (name -> weight); error: distance from the held-out point to the blend of the
+    remaining points, in units of the part's standardised training spread (0 = the
+    others reproduce it exactly; large = the drawing is essential, outside the rest).
+    self_weight: the drawing's own weight at its training point with the full mapping
+    (1.0 unless the set is degenerate).
+    """
+
+    drawing: str
+    weights: dict[str, float]
+    error: float
+    self_weight: float
+
+
+def evaluate(points: npt.ArrayLike, names: Sequence[str]) -> list[HeldOut]:
+    """Leave-one-out over a part's training pairs (see ``HeldOut``)."""
+    train = np.asarray(points, dtype=np.float64)
+    full = PartMapping(train, tuple(names), log_warnings=False)
+    results = []
+    for held in range(train.shape[0]):
+        rest = [d for d in range(train.shape[0]) if d != held]
+        mapping = PartMapping(train[rest], tuple(names[d] for d in rest), log_warnings=False)
+        dense = mapping.blend(train[held]).dense(len(rest))
+        rebuilt = dense @ train[rest]
+        error = float(np.linalg.norm((rebuilt - train[held]) / full.scale))
+        weights = {
+            names[d]: round(float(w), 4) for d, w in zip(rest, dense, strict=True) if w > 1e-6
+        }
+        own = float(full.blend(train[held]).dense(train.shape[0])[held])
+        results.append(HeldOut(names[held], weights, round(error, 4), round(own, 4)))
+    return results
+
+
+def neutral_for(part: PartName) -> npt.NDArray[np.float64]:
+    """The generic neutral face's values for one part."""
+    return NEUTRAL[EYES_SLICE if part == "eyes" else MOUTH_SLICE].copy()
+
+
+def picks_from_frames(
+    part: PartName,
+    names: Sequence[str],
+    frames: Mapping[int, int],
+    observed: npt.ArrayLike,
+    how: Mapping[int, Literal["pick", "auto"]],
+) -> Iterable[TrainingPick]:
+    """TrainingPick per drawing index in ``frames`` (training = observed[frame])."""
+    values = np.asarray(observed, dtype=np.float64)
+    for drawing, frame in sorted(frames.items()):
+        yield TrainingPick(
+            part,
+            names[drawing],
+            frame,
+            tuple(float(v) for v in values[frame]),
+            how.get(drawing, "auto"),
+        )

@@ -1,0 +1,107 @@
+"""Face and eye detection for (re)initialisation: OpenCV's Haar cascades.
+
+Only used when the tracker has no face (and for an occasional check that it still has
+one); frame-to-frame tracking never runs a detector. This file knows cascades and boxes;
+it knows nothing about pupils or lips.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ._track_util import FloatArray, Image
+
+# Where the pupils sit in a box from haarcascade_frontalface_default (measured on
+# frontal faces: mean of x/w, y/h).
+PUPIL_RIGHT_IN_BOX = (0.315, 0.40)
+PUPIL_LEFT_IN_BOX = (0.685, 0.39)
+
+
+@dataclass(frozen=True, slots=True)
+class FaceBox:
+    x: float
+    y: float
+    w: float
+    h: float
+
+    def point(self, fx: float, fy: float) -> FloatArray:
+        return np.array([self.x + fx * self.w, self.y + fy * self.h])
+
+    @property
+    def centre(self) -> FloatArray:
+        return self.point(0.5, 0.5)
+
+
+class Detector:
+    """Haar face and eye cascades (each tracker owns one: cascades are not shared between
+    threads)."""
+
+    def __init__(self, detect_width: int, min_face: int) -> None:
+        root = cv2.data.haarcascades
+        self._face = cv2.CascadeClassifier(root + "haarcascade_frontalface_default.xml")
+        self._face_alt = cv2.CascadeClassifier(root + "haarcascade_frontalface_alt2.xml")
+        self._eyes = cv2.CascadeClassifier(root + "haarcascade_eye_tree_eyeglasses.xml")
+        if self._face.empty() or self._eyes.empty() or self._face_alt.empty():
+            raise RuntimeError(f"OpenCV Haar cascades missing under {root}")
+        self._detect_width = detect_width
+        self._min_face = min_face
+
+    def faces(self, grey: Image, near: FloatArray | None = None) -> list[FaceBox]:
+        """Faces in a grey frame, largest first (or nearest to ``near`` first)."""
+        height, width = grey.shape[:2]
+        scale = min(1.0, self._detect_width / max(width, height))
+        small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else grey
+        small = cv2.equalizeHist(small)
+        min_size = max(20, int(self._min_face * scale))
+        boxes = self._face.detectMultiScale(small, 1.12, 4, minSize=(min_size, min_size))
+        if len(boxes) == 0:
+            boxes = self._face_alt.detectMultiScale(small, 1.12, 3, minSize=(min_size, min_size))
+        found = [FaceBox(*(np.asarray(b, dtype=np.float64) / scale)) for b in boxes]
+        if near is not None:
+            found.sort(key=lambda b: float(np.hypot(*(b.centre - near))) / b.w)
+        else:
+            found.sort(key=lambda b: -b.w)
+        return found
+
+    def faces_near(self, grey: Image, box: FaceBox) -> list[FaceBox]:
+        """Faces in a region 1.8x the size of ``box`` around it (a quick re-check)."""
+        height, width = grey.shape[:2]
+        x0 = int(max(box.x - 0.4 * box.w, 0))
+        y0 = int(max(box.y - 0.4 * box.h, 0))
+        x1 = int(min(box.x + 1.4 * box.w, width))
+        y1 = int(min(box.y + 1.4 * box.h, height))
+        if x1 - x0 < 24 or y1 - y0 < 24:
+            return []
+        region = grey[y0:y1, x0:x1]
+        scale = min(1.0, 96.0 / box.w)
+        small = cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else region
+        small = cv2.equalizeHist(small)
+        size = int(0.6 * box.w * scale)
+        boxes = self._face.detectMultiScale(small, 1.1, 3, minSize=(size, size), maxSize=(int(1.6 * size / 0.6),) * 2)
+        return [FaceBox(x0 + b[0] / scale, y0 + b[1] / scale, b[2] / scale, b[3] / scale) for b in boxes]
+
+    def eyes(self, grey: Image, box: FaceBox) -> tuple[FloatArray, FloatArray] | None:
+        """Centres of the (subject's right, subject's left) eyes in the face's upper half,
+        or None unless exactly one plausible eye is found on each side."""
+        x0, y0 = int(max(box.x, 0)), int(max(box.y + 0.15 * box.h, 0))
+        x1, y1 = int(min(box.x + box.w, grey.shape[1])), int(min(box.y + 0.6 * box.h, grey.shape[0]))
+        if x1 - x0 < 20 or y1 - y0 < 10:
+            return None
+        region = grey[y0:y1, x0:x1]
+        scale = min(1.0, 120.0 / box.w)
+        small = cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else region
+        size = max(8, int(0.12 * box.w * scale))
+        found = self._eyes.detectMultiScale(small, 1.1, 3, minSize=(size, size), maxSize=(3 * size, 3 * size))
+        centres = [np.array([x0 + (b[0] + b[2] / 2) / scale, y0 + (b[1] + b[3] / 2) / scale]) for b in found]
+        mid = box.x + box.w / 2
+        right = [c for c in centres if c[0] < mid]
+        left = [c for c in centres if c[0] >= mid]
+        if len(right) != 1 or len(left) != 1:
+            return None
+        distance = float(np.hypot(*(left[0] - right[0])))
+        if not 0.25 * box.w <= distance <= 0.55 * box.w:
+            return None
+        return right[0], left[0]

@@ -1,0 +1,156 @@
+"""The sender's wire side: decimation and the two payload formats, behind one interface.
+
+This file knows which protocol pieces make a stream (averaging decimator, SenderSession
+for our ten parameters, FAP datagrams for ``--format fap``, the optional authenticator);
+it knows nothing about sockets, threads or video.
+"""
+
+from __future__ import annotations
+
+import math
+import secrets
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from protocol import NEUTRAL, PARAM_COUNT, quantise
+from protocol._auth import Signer
+from protocol._datagram import AUTH_TAG_BYTES, CLOCK_MODULUS, SEQ_MODULUS, TIMESTAMP_MODULUS, StreamInfo
+from protocol._session import SenderConfig as SessionConfig
+from protocol._session import SenderSession
+
+__all__ = ["Decimator", "Encoder", "make_decimator", "make_encoder", "frames_per_datagram",
+           "key_interval"]
+
+FloatArray = npt.NDArray[np.float64]
+Frame = tuple[FloatArray | None, bool, float]
+
+
+class Decimator(Protocol):
+    def push(self, params: FloatArray | None, tracked: bool, now: float) -> list[Frame]: ...
+
+    def flush(self) -> list[Frame]: ...
+
+
+class Encoder(Protocol):
+    def encode(self, params: FloatArray | None, tracked: bool,
+               now: float) -> tuple[npt.NDArray[np.uint8], list[bytes]]: ...
+
+    def flush(self, now: float) -> list[bytes]: ...
+
+
+def make_decimator(factor: int) -> Decimator:
+    """The protocol's averaging decimator (``protocol.Decimator``), with capture times.
+
+    An output frame's time is its group's last capture time (when it could first be
+    sent); a partial group at the end is dropped, as the protocol specifies.
+    """
+    from protocol import Decimator as ProtocolDecimator
+
+    inner = ProtocolDecimator(factor)
+
+    class _Timed:
+        def push(self, params: FloatArray | None, tracked: bool, now: float) -> list[Frame]:
+            out = inner.push(params, tracked and params is not None)
+            if out is None:
+                return []
+            values, ok = out
+            return [(np.asarray(values, np.float64) if ok else None, bool(ok), now)]
+
+        def flush(self) -> list[Frame]:
+            inner.reset()
+            return []
+
+    return _Timed()
+
+
+def frames_per_datagram(fps: float, authenticated: bool) -> int:
+    """Frames per datagram: 1 for the lowest latency; 2 at 30 fps with a 32-bit tag."""
+    return 2 if authenticated and fps > 20 else 1
+
+
+def key_interval(fps: float) -> int:
+    """A key datagram every second (at least every 10 frames)."""
+    return max(10, int(round(fps)))
+
+
+class _OursEncoder:
+    def __init__(self, fps: float, key: bytes | None, per_datagram: int | None, keys: int | None,
+                 signer: Signer | None) -> None:
+        self.session = SenderSession(
+            SessionConfig(fps=fps, frames_per_datagram=per_datagram or frames_per_datagram(fps, key is not None),
+                          key_interval=keys or key_interval(fps)),
+            authenticator=signer)
+        self._last = quantise(NEUTRAL)
+
+    def encode(self, params: FloatArray | None, tracked: bool,
+               now: float) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
+        if tracked and params is not None:
+            self._last = quantise(params)
+        return self._last.copy(), self.session.push(self._last, tracked and params is not None, now)
+
+    def flush(self, now: float) -> list[bytes]:
+        return self.session.flush()
+
+
+class _FapEncoder:
+    """FAP datagrams (payload kind 1): every frame stands alone; a key datagram (with the
+    stream block) every ``keys`` frames and the first two."""
+
+    def __init__(self, fps: float, per_datagram: int | None, keys: int | None,
+                 signer: Signer | None) -> None:
+        self.fps = fps
+        self.per = per_datagram or 1
+        self.keys = keys or key_interval(fps)
+        self.stream_id = secrets.randbelow(256)
+        self._signer = signer
+        self._seq = 0
+        self._clock = 0
+        self._last_key: int | None = None
+        self._sent_keys = 0
+        self._batch: list[tuple[Any, float]] = []
+        self._last = quantise(NEUTRAL)
+
+    def encode(self, params: FloatArray | None, tracked: bool,
+               now: float) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
+        from protocol._fap_packet import fap_frame_from_parameters
+
+        frame = None
+        if tracked and params is not None:
+            frame = fap_frame_from_parameters(params)
+            self._last = quantise(params)
+        self._batch.append((frame, now))
+        return self._last.copy(), (self.flush(now) if len(self._batch) >= self.per else [])
+
+    def flush(self, now: float) -> list[bytes]:
+        from protocol._fap_packet import FapDatagram, encode_fap_datagram
+
+        if not self._batch:
+            return []
+        key = self._sent_keys < 2 or self._last_key is None or self._clock - self._last_key >= self.keys
+        stream = StreamInfo(self.stream_id, round(self.fps * 100), self._clock % CLOCK_MODULUS,
+                            math.floor(self._batch[0][1] * 1000) % TIMESTAMP_MODULUS) if key else None
+        tag = bytes(AUTH_TAG_BYTES) if self._signer is not None else None
+        data = encode_fap_datagram(FapDatagram(self._seq, tuple(f for f, _ in self._batch), stream, tag))
+        if self._signer is not None:
+            data = data[:-AUTH_TAG_BYTES] + self._signer(data[:-AUTH_TAG_BYTES])
+        if key:
+            self._last_key = self._clock
+            self._sent_keys += 1
+        self._clock += len(self._batch)
+        self._seq = (self._seq + 1) % SEQ_MODULUS
+        self._batch = []
+        return [data]
+
+
+def make_encoder(fps: float, fmt: str = "ours", key: bytes | None = None, *,
+                 per_datagram: int | None = None, keys: int | None = None,
+                 clock: Any = None) -> Encoder:
+    """The encoder for ``--format`` (``ours`` or ``fap``), signing when ``key`` is given."""
+    signer = Signer(key, clock=clock) if key is not None else None
+    if fmt == "fap":
+        return _FapEncoder(fps, per_datagram, keys, signer)
+    if fmt != "ours":
+        raise ValueError(f"format {fmt!r}: expected 'ours' or 'fap'")
+    return _OursEncoder(fps, key, per_datagram, keys, signer)

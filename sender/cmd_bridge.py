@@ -1,0 +1,524 @@
+"""``inkface bridge``: a UDP relay between OpenSeeFace, VMC and our 80-bit stream.
+
+    inkface bridge osf  --listen 127.0.0.1:11573 --to HOST:PORT [--format ours|vmc]
+    inkface bridge vmc  --listen 127.0.0.1:39540 --to HOST:PORT            (VMC in, ours out)
+    inkface bridge ours --listen 0.0.0.0:PORT   --to HOST:39539 [--format vmc]
+
+Input: OpenSeeFace records (``sender.bridges.OsfInput``), VMC blendshapes
+(``VmcInput``) or our stream (``OursInput``). Output: our stream (``protocol.SenderSession``
+at a steady ``--fps``: each tick sends the newest input frame, so the frame clock runs at
+the declared rate whatever the tracker's rate; a tick with no fresh input sends an
+untracked frame, and after ``--idle`` seconds without input the bridge goes quiet and
+starts a new stream when input returns) or VMC (``protocol.vmc_bundles``, one frame per
+input frame, at once). ``BridgeCore`` is the sans-IO part (datagrams and time in,
+datagrams out); ``BridgeDaemon`` owns the sockets and the loop. SIGINT/SIGTERM, ``--frames``
+or ``--duration`` end it cleanly; ``--stats-json`` gets the counters every second and at
+exit. The first sender heard is locked onto; datagrams from other addresses count as
+``foreign``, until it has been silent for ``--idle`` seconds (a restarted tracker sends
+from a new port).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import select
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from protocol import (
+    OSF_PORT,
+    VMC_PORT,
+    InkfaceError,
+    SenderConfig,
+    SenderSession,
+    vmc_bundles,
+)
+from sender.bridges import OsfInput, OursInput, VmcInput
+
+__all__ = ["BridgeConfig", "BridgeCore", "BridgeDaemon", "configure", "run"]
+
+logger = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+Source = Literal["osf", "vmc", "ours"]
+Format = Literal["ours", "vmc"]
+
+DEFAULT_LISTEN: dict[str, tuple[str, int] | None] = {
+    "osf": ("127.0.0.1", OSF_PORT),
+    "vmc": ("127.0.0.1", VMC_PORT),
+    "ours": None,
+}
+DEFAULT_FORMAT: dict[str, Format] = {"osf": "ours", "vmc": "ours", "ours": "vmc"}
+
+
+class BridgeError(InkfaceError):
+    """A bridge that cannot run as asked (bad address, bad combination of options)."""
+
+
+@dataclass(frozen=True, slots=True)
+class BridgeConfig:
+    """Everything ``inkface bridge`` can be told."""
+
+    source: Source
+    """What arrives on ``listen``: OpenSeeFace datagrams, VMC (OSC) or our stream."""
+    listen: tuple[str, int]
+    """Local UDP address to bind (port 0: any free port; see ``BridgeDaemon.address``)."""
+    to: tuple[str, int]
+    """Where the output goes."""
+    format: Format = "ours"
+    """Output: our 80-bit stream or VMC blendshapes."""
+    fps: float = 30.0
+    """Our stream's frame rate (``format="ours"``): one frame per tick."""
+    hold: float = 0.5
+    """Seconds an input frame stays fresh; a tick after that sends an untracked frame."""
+    idle: float = 2.0
+    """Seconds without input after which our stream goes quiet (a new one starts later)."""
+    face_id: int | None = None
+    """OpenSeeFace face to follow; None: the first one seen."""
+    vmc_shapes: tuple[str, ...] = ("vrm", "arkit")
+    """VMC output name sets: VRM presets and/or the 52 ARKit blendshapes."""
+    vmc_emotions: bool = False
+    """Also send the VRM Joy/Sorrow/Angry presets (many models close their eyes on Joy)."""
+    vmc_head: bool = False
+    """Also send the Head bone's rotation (head roll)."""
+    frames: int | None = None
+    """Stop after this many frames sent. Default: run until a signal."""
+    duration: float | None = None
+    """Stop after this many seconds. Default: run until a signal."""
+    stats_json: Path | None = None
+    """Write the counters here (atomically) every second and at exit."""
+
+    def __post_init__(self) -> None:
+        if self.source == self.format:
+            raise BridgeError(f"bridge {self.source} --format {self.format} would relay to itself")
+        if not 0.5 <= self.fps <= 240:
+            raise BridgeError(f"--fps is {self.fps}, it must be 0.5..240")
+        if self.hold <= 0 or self.idle < self.hold:
+            raise BridgeError(f"--hold {self.hold} must be > 0 and at most --idle {self.idle}")
+        unknown = set(self.vmc_shapes) - {"vrm", "arkit"}
+        if unknown or not self.vmc_shapes:
+            raise BridgeError(
+                f"--vmc-shapes {','.join(self.vmc_shapes)}: use vrm, arkit or vrm,arkit"
+            )
+        if self.frames is not None and self.frames < 1:
+            raise BridgeError(f"--frames is {self.frames}, it must be at least 1")
+        if self.duration is not None and self.duration <= 0:
+            raise BridgeError(f"--duration is {self.duration}, it must be positive")
+
+
+class _Input(Protocol):
+    @property
+    def malformed(self) -> int: ...
+
+    @property
+    def last_error(self) -> str | None: ...
+
+    def feed(
+        self, datagram: bytes | bytearray | memoryview, now: float = 0.0
+    ) -> list[FloatArray]: ...
+
+    def counters(self) -> dict[str, int]: ...
+
+
+def _make_input(config: BridgeConfig) -> _Input:
+    if config.source == "osf":
+        return OsfInput(face_id=config.face_id)
+    if config.source == "vmc":
+        return VmcInput()
+    return OursInput()
+
+
+class BridgeCore:
+    """The relay without sockets or clocks: datagrams and times in, datagrams out.
+
+    ``receive(datagram, sender, wall, mono)`` takes one input datagram (``sender`` its
+    address, ``wall`` the ``time.time()`` it arrived, ``mono`` a monotonic time) and returns
+    what to send now (VMC output). ``next_tick()`` is the monotonic time of the next
+    stream frame (None while quiet) and ``tick(wall, mono)`` produces it (our output).
+    """
+
+    def __init__(self, config: BridgeConfig) -> None:
+        self.config = config
+        self.input = _make_input(config)
+        self.peer: tuple[str, int] | None = None
+        self._peer_mono = -math.inf
+        self.foreign = 0
+        self.frames_in = 0
+        self.frames_out = 0
+        self.untracked_out = 0
+        self.superseded = 0
+        self.datagrams_out = 0
+        self.bytes_out = 0
+        self.streams = 0
+        self._session: SenderSession | None = None
+        self._latest: FloatArray | None = None
+        self._latest_mono = -math.inf
+        self._latest_used = True
+        self._next_tick: float | None = None
+
+    # -- input
+
+    def receive(
+        self, datagram: bytes, sender: tuple[str, int], wall: float, mono: float
+    ) -> list[bytes]:
+        if self.peer is None or (sender != self.peer and mono - self._peer_mono > self.config.idle):
+            self.peer = sender  # the first sender, or a new one after the old one fell silent
+        elif sender != self.peer:
+            self.foreign += 1
+            return []
+        self._peer_mono = mono
+        frames = self.input.feed(datagram, wall)
+        self.frames_in += len(frames)
+        if not frames:
+            return []
+        if self.config.format == "vmc":
+            out: list[bytes] = []
+            for params in frames:
+                out.extend(self._vmc(params))
+            return out
+        self.superseded += len(frames) - 1 + (0 if self._latest_used else 1)
+        self._latest, self._latest_mono, self._latest_used = frames[-1], mono, False
+        if self._next_tick is None:  # first input, or input again after going quiet
+            if self._session is None:
+                self._session = SenderSession(SenderConfig(fps=self.config.fps))
+            else:
+                self._session.restart()
+            self.streams += 1
+            self._next_tick = mono
+        return []
+
+    def _vmc(self, params: FloatArray) -> list[bytes]:
+        c = self.config
+        bundles = vmc_bundles(params, shapes=c.vmc_shapes, emotions=c.vmc_emotions, head=c.vmc_head)
+        self.frames_out += 1
+        return self._account(bundles)
+
+    # -- our stream
+
+    def next_tick(self) -> float | None:
+        return self._next_tick
+
+    def tick(self, wall: float, mono: float) -> list[bytes]:
+        """The stream frame due at ``mono`` (call when ``mono >= next_tick()``)."""
+        if self._next_tick is None or self._session is None or mono < self._next_tick:
+            return []
+        age = mono - self._latest_mono
+        if age > self.config.idle:
+            self._next_tick = None
+            return self._account(self._session.flush())
+        period = 1.0 / self.config.fps
+        self._next_tick += period
+        if self._next_tick < mono - period:  # fell behind (a stalled loop): skip, no burst
+            self._next_tick = mono + period
+        fresh = age <= self.config.hold and self._latest is not None
+        if fresh:
+            datagrams = self._session.push_parameters(self._latest, True, wall)
+            self._latest_used = True
+        else:
+            datagrams = self._session.push_parameters(None, False, wall)
+            self.untracked_out += 1
+        self.frames_out += 1
+        return self._account(datagrams)
+
+    def flush(self) -> list[bytes]:
+        return self._account(self._session.flush()) if self._session is not None else []
+
+    def _account(self, datagrams: list[bytes]) -> list[bytes]:
+        self.datagrams_out += len(datagrams)
+        self.bytes_out += sum(len(d) for d in datagrams)
+        return datagrams
+
+    # -- counters
+
+    def counters(self) -> dict[str, Any]:
+        return {
+            "source": self.config.source,
+            "format": self.config.format,
+            "input": self.input.counters(),
+            "malformed": self.input.malformed,
+            "foreign": self.foreign,
+            "frames_in": self.frames_in,
+            "frames_out": self.frames_out,
+            "untracked_out": self.untracked_out,
+            "dropped": self.superseded,
+            "datagrams_out": self.datagrams_out,
+            "bytes_out": self.bytes_out,
+            "streams": self.streams,
+            "last_error": self.input.last_error,
+        }
+
+
+class BridgeDaemon:
+    """Runs a BridgeConfig: binds ``listen`` at construction (``address`` is the bound one)."""
+
+    def __init__(self, config: BridgeConfig) -> None:
+        self.config = config
+        self.core = BridgeCore(config)
+        self.send_errors = 0
+        self._stop = threading.Event()
+        self._rx = socket.socket(_family(config.listen[0]), socket.SOCK_DGRAM)
+        try:
+            self._rx.bind(config.listen)
+        except OSError as error:
+            self._rx.close()
+            raise BridgeError(
+                f"cannot listen on {_show(config.listen)}: {error.strerror or error}"
+            ) from None
+        self._rx.setblocking(False)
+        self._tx = socket.socket(_family(config.to[0]), socket.SOCK_DGRAM)
+        self.address: tuple[str, int] = self._rx.getsockname()[:2]
+
+    def stop(self) -> None:
+        """Ask ``run`` to end (thread- and signal-safe)."""
+        self._stop.set()
+
+    def counters(self) -> dict[str, Any]:
+        counters = self.core.counters()
+        counters["send_errors"] = self.send_errors
+        counters["listen"] = _show(self.address)
+        counters["to"] = _show(self.config.to)
+        return counters
+
+    def run(self) -> dict[str, Any]:
+        """Relay until stopped; returns the final counters."""
+        start = time.monotonic()
+        deadline = start + self.config.duration if self.config.duration is not None else None
+        next_stats = start
+        try:
+            while not self._stop.is_set():
+                now = time.monotonic()
+                if deadline is not None and now >= deadline:
+                    break
+                if self.config.frames is not None and self.core.frames_out >= self.config.frames:
+                    break
+                if self.config.stats_json is not None and now >= next_stats:
+                    self._write_stats()
+                    next_stats = now + 1.0
+                waits = [0.1, next_stats - now]
+                tick = self.core.next_tick()
+                if tick is not None:
+                    waits.append(tick - now)
+                if deadline is not None:
+                    waits.append(deadline - now)
+                timeout = max(0.0, min(waits))
+                readable, _, _ = select.select([self._rx], [], [], timeout)
+                if readable:
+                    self._drain()
+                now = time.monotonic()
+                tick = self.core.next_tick()
+                if tick is not None and now >= tick and not self._frames_done():
+                    self._send(self.core.tick(time.time(), now))
+            self._send(self.core.flush())
+        finally:
+            self._rx.close()
+            self._tx.close()
+            if self.config.stats_json is not None:
+                self._write_stats()
+        return self.counters()
+
+    def _frames_done(self) -> bool:
+        return self.config.frames is not None and self.core.frames_out >= self.config.frames
+
+    def _drain(self) -> None:
+        """Read what is queued (bounded, so a flood cannot starve the ticks)."""
+        for _ in range(256):
+            try:
+                data, sender = self._rx.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as error:  # e.g. ICMP errors surfacing on the socket
+                logger.debug("receive error: %s", error)
+                return
+            self._send(self.core.receive(data, sender[:2], time.time(), time.monotonic()))
+            if self._frames_done():
+                return
+
+    def _send(self, datagrams: list[bytes]) -> None:
+        for datagram in datagrams:
+            try:
+                self._tx.sendto(datagram, self.config.to)
+            except OSError as error:
+                self.send_errors += 1
+                logger.debug("send error: %s", error)
+
+    def _write_stats(self) -> None:
+        path = self.config.stats_json
+        assert path is not None
+        _write_atomic(path, json.dumps(self.counters(), indent=1, sort_keys=True) + "\n")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(handle, "w") as stream:
+            stream.write(text)
+        os.replace(temp, path)
+    except BaseException:
+        Path(temp).unlink(missing_ok=True)
+        raise
+
+
+def _family(host: str) -> socket.AddressFamily:
+    return socket.AF_INET6 if ":" in host else socket.AF_INET
+
+
+def _show(address: tuple[str, int]) -> str:
+    host, port = address
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` (``[v6]:PORT`` for IPv6) -> (host, port); argparse type."""
+    host, sep, port = text.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT (port 0..65535)")
+    return host, int(port)
+
+
+@contextmanager
+def _signals_stop(stop: Callable[[], None]) -> Iterator[None]:
+    """SIGINT and SIGTERM call ``stop`` while inside (main thread only; else a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(signum: int, frame: object) -> None:
+        stop()
+
+    for sig in previous:
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+# --- CLI -------------------------------------------------------------------------------
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = (
+        "examples:\n"
+        "  inkface bridge osf --to 192.168.1.20:9100            OpenSeeFace -> our stream\n"
+        "  inkface bridge osf --to 127.0.0.1:39539 --format vmc  OpenSeeFace -> VSeeFace\n"
+        "  inkface bridge ours --listen 0.0.0.0:9100 --to 127.0.0.1:39539\n"
+        "                                                       our stream -> VMC (VSeeFace)\n"
+        "see docs/bridges.md for what maps to what."
+    )
+    parser.add_argument(
+        "source",
+        choices=["osf", "vmc", "ours"],
+        help="what arrives: OpenSeeFace, VMC or our stream",
+    )
+    parser.add_argument(
+        "--listen",
+        type=parse_address,
+        metavar="HOST:PORT",
+        help=f"UDP address to receive on (default: osf 127.0.0.1:{OSF_PORT}, "
+        f"vmc 127.0.0.1:{VMC_PORT}; required for ours)",
+    )
+    parser.add_argument(
+        "--to", type=parse_address, required=True, metavar="HOST:PORT", help="where to send"
+    )
+    parser.add_argument(
+        "--format",
+        choices=["ours", "vmc"],
+        help="output: our 80-bit stream or VMC (default: ours; vmc for ours)",
+    )
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="our stream's frame rate (default 30)"
+    )
+    parser.add_argument(
+        "--hold", type=float, default=0.5, help="seconds an input frame stays fresh (default 0.5)"
+    )
+    parser.add_argument(
+        "--idle",
+        type=float,
+        default=2.0,
+        help="seconds without input before our stream goes quiet (default 2)",
+    )
+    parser.add_argument(
+        "--face-id", type=int, help="OpenSeeFace face id to follow (default: the first seen)"
+    )
+    parser.add_argument(
+        "--vmc-shapes",
+        default="vrm,arkit",
+        help="VMC name sets: vrm, arkit or vrm,arkit (default both)",
+    )
+    parser.add_argument(
+        "--vmc-emotions", action="store_true", help="also send VRM Joy/Sorrow/Angry"
+    )
+    parser.add_argument(
+        "--vmc-head", action="store_true", help="also send the Head bone rotation (roll)"
+    )
+    parser.add_argument("--frames", type=int, help="stop after N frames sent")
+    parser.add_argument("--duration", type=float, help="stop after S seconds")
+    parser.add_argument(
+        "--stats-json",
+        type=Path,
+        metavar="FILE",
+        help="write counters here every second and at exit",
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> BridgeConfig:
+    listen = args.listen or DEFAULT_LISTEN[args.source]
+    if listen is None:
+        raise BridgeError(f"bridge {args.source} needs --listen HOST:PORT")
+    return BridgeConfig(
+        source=args.source,
+        listen=listen,
+        to=args.to,
+        format=args.format or DEFAULT_FORMAT[args.source],
+        fps=args.fps,
+        hold=args.hold,
+        idle=max(args.idle, args.hold),
+        face_id=args.face_id,
+        vmc_shapes=tuple(s.strip() for s in args.vmc_shapes.split(",") if s.strip()),
+        vmc_emotions=args.vmc_emotions,
+        vmc_head=args.vmc_head,
+        frames=args.frames,
+        duration=args.duration,
+        stats_json=args.stats_json,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    daemon = BridgeDaemon(config)
+    with _signals_stop(daemon.stop):  # before the banner: a signal after it is a clean stop
+        print(
+            f"inkface bridge: {config.source} -> {config.format}, "
+            f"listening on {_show(daemon.address)}, sending to {_show(config.to)}",
+            file=sys.stderr,
+            flush=True,
+        )
+        counters = daemon.run()
+    print(
+        f"inkface bridge: {counters['frames_in']} frames in, {counters['frames_out']} out "
+        f"({counters['datagrams_out']} datagrams, {counters['bytes_out']} bytes), "
+        f"{counters['malformed']} malformed, {counters['foreign']} foreign, "
+        f"{counters['dropped']} dropped",
+        file=sys.stderr,
+    )
+    return 0

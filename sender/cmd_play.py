@@ -1,0 +1,136 @@
+"""``inkface play REC.ifp (--to HOST:PORT | --stdout) [--speed X]``: stream a recording.
+
+Over UDP the frames go through a SenderSession as ``inkface send`` would send them; on
+standard output they go as an ``.ifp`` stream (header, frames, end) for
+``inkface receive --stdin``. ``--speed 1`` keeps the recording's timing, ``2`` is twice
+as fast, ``0`` as fast as possible.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from receiver._addr import host_port, read_key
+
+__all__ = ["configure", "run", "play_udp", "play_stream"]
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("recording", type=Path, metavar="REC", help=".ifp (or .fap) recording")
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--to", type=host_port, metavar="HOST:PORT", help="send over UDP")
+    where.add_argument("--stdout", action="store_true", help="write an .ifp stream to standard output")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="1 = original timing (default), 0 = as fast as possible")
+    parser.add_argument("--format", choices=("ours", "fap"), default="ours", help="UDP payload")
+    parser.add_argument("--key-file", type=Path, metavar="FILE", help="pre-shared key (UDP)")
+
+
+def _read(path: Path):  # type: ignore[no-untyped-def]
+    if path.suffix.lower() == ".fap":
+        from protocol._fap_recording import read_fap_recording
+
+        return read_fap_recording(path)
+    from protocol import read_recording
+
+    return read_recording(path)
+
+
+def _pace(start: float, t: float, speed: float, stop: threading.Event) -> bool:
+    """Wait until media time ``t``; False when stopped."""
+    if speed <= 0:
+        return not stop.is_set()
+    delay = start + t / speed - time.monotonic()
+    return not (delay > 0 and stop.wait(delay)) and not stop.is_set()
+
+
+def play_udp(recording, to: tuple[str, int], speed: float = 1.0, fmt: str = "ours",  # type: ignore[no-untyped-def]
+             key: bytes | None = None, stop: threading.Event | None = None) -> int:
+    """Send every frame of ``recording`` to ``to``; the number of datagrams sent."""
+    from sender._wire import make_encoder
+
+    stop = stop or threading.Event()
+    encoder = make_encoder(recording.fps, fmt, key, clock=time.time)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    params = recording.parameters()
+    sent = 0
+    start = time.monotonic()
+    try:
+        for t, values, tracked in zip(recording.frame_times(), params, recording.tracked, strict=True):
+            if not _pace(start, float(t), speed, stop):
+                break
+            _, datagrams = encoder.encode(values if tracked else None, bool(tracked), time.time())
+            for data in datagrams:
+                _sendto(sock, data, to)
+                sent += 1
+            if speed <= 0 and sent % 8 == 0:
+                time.sleep(0.0005)  # as fast as possible, without overrunning a socket buffer
+        for data in encoder.flush(time.time()):
+            _sendto(sock, data, to)
+            sent += 1
+    finally:
+        sock.close()
+    return sent
+
+
+def _sendto(sock: socket.socket, data: bytes, to: tuple[str, int]) -> None:
+    try:
+        sock.sendto(data, to)
+    except ConnectionRefusedError:
+        pass
+
+
+def play_stream(recording, out, speed: float = 1.0,  # type: ignore[no-untyped-def]
+                stop: threading.Event | None = None) -> int:
+    """Write ``recording`` as an .ifp stream to the binary file ``out``, paced; frames written."""
+    from protocol import RecordingEncoder
+
+    stop = stop or threading.Event()
+    encoder = RecordingEncoder(recording.fps, recording.metadata)
+    out.write(encoder.header())
+    out.flush()
+    start = time.monotonic()
+    count = 0
+    for t, codes, tracked in zip(recording.frame_times(), recording.codes, recording.tracked, strict=True):
+        if not _pace(start, float(t), speed, stop):
+            break
+        out.write(encoder.frame(np.asarray(codes), bool(tracked), float(t)))
+        if speed > 0:
+            out.flush()
+        count += 1
+    out.write(encoder.end())
+    out.flush()
+    return count
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.speed < 0:
+        raise SystemExit("inkface play: --speed must be >= 0")
+    recording = _read(args.recording)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if args.stdout:
+            if sys.stdout.isatty():
+                print("inkface: error: refusing to write a binary stream to a terminal; "
+                      "pipe it into 'inkface receive --stdin'", file=sys.stderr)
+                return 2
+            try:
+                play_stream(recording, sys.stdout.buffer, args.speed, stop)
+            except BrokenPipeError:
+                return 0
+        else:
+            to = (socket.gethostbyname(args.to[0]), args.to[1])
+            play_udp(recording, to, args.speed, args.format, read_key(args.key_file), stop)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0

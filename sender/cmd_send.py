@@ -1,0 +1,61 @@
+"""``inkface send SOURCE --to HOST:PORT``: track a face and stream its parameters over UDP."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import socket
+import sys
+from pathlib import Path
+
+from receiver._addr import host_port, read_key
+from sender.daemon import SenderConfig, SenderDaemon
+
+__all__ = ["configure", "run"]
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", metavar="SOURCE",
+                        help="video file, image folder, webcam index, or 'sample' (the built-in sample video)")
+    parser.add_argument("--to", required=True, type=host_port, metavar="HOST:PORT",
+                        help="the receiver's UDP address")
+    parser.add_argument("--fps", type=int, choices=(30, 15, 10), default=30,
+                        help="stream rate; the source rate is averaged down to it (default 30)")
+    parser.add_argument("--record", type=Path, metavar="REC.ifp",
+                        help="also write the frames sent as a recording")
+    parser.add_argument("--profile", type=Path, metavar="FILE", help="tracker calibration profile")
+    parser.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=None,
+                        help="pace file sources at their frame rate (default: yes for files)")
+    parser.add_argument("--format", choices=("ours", "fap"), default="ours",
+                        help="payload: the ten parameters (ours) or MPEG-4 FAP frames")
+    parser.add_argument("--key-file", type=Path, metavar="FILE",
+                        help="pre-shared key: authenticate every datagram")
+    parser.add_argument("--frames", type=int, metavar="N", help="stop after N source frames")
+
+
+def _resolve(address: tuple[str, int]) -> tuple[str, int]:
+    try:
+        return socket.gethostbyname(address[0]), address[1]
+    except OSError as error:
+        raise OSError(error.errno, f"cannot resolve {address[0]}: {error.strerror}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    config = SenderConfig(
+        source=args.source, to=_resolve(args.to), fps=args.fps, record=args.record,
+        profile=args.profile, realtime=args.realtime, format=args.format,
+        key=read_key(args.key_file), max_frames=args.frames, status=sys.stderr.isatty(),
+    )
+    daemon = SenderDaemon(config)
+    previous = {sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        stats = daemon.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if not config.status:
+        s = stats.as_dict()
+        print(f"inkface send: {s['frames_sent']} frames in {s['datagrams']} datagrams, "
+              f"{s['tracked']}/{s['source_frames']} source frames tracked, {s['dropped']} dropped",
+              file=sys.stderr)
+    return 0

@@ -1,0 +1,412 @@
+"""The sender's colour-based face tracker (paper Section 2), self-initialising.
+
+``FaceTracker(config, profile).update(frame_bgr) -> Measurement`` is a pure object: no
+clock, no IO, no threads; it keeps its state between calls. Per frame it tracks
+
+* the pupils (colour classifier + correlation with the stored eye picture),
+* the eyelids (luminance threshold above and below each pupil),
+* the eyebrows (1-D match of the stored brow cross-section above each pupil),
+* the mouth (lip-colour classifier, morphology, largest 4-connected blob, radial
+  spanning polygon),
+
+in small face-aligned patches, and turns the feature points into the ten protocol
+parameters through ``sender.landmarks.parameters_from_geometry``.
+
+Initialisation is automatic: OpenCV Haar cascades find the face and eyes, the dark-disc
+iris detector places the pupils, and the skin and lip colour models, eye templates and
+brow cross-sections are learnt from that face; during the next ``learn_frames`` tracked
+frames the eye templates are averaged. Mistracking is detected (implausible geometry, a
+lost mouth, no skin where the face should be, eyes that stay unmatched, a failed Haar
+re-check) and the tracker goes back to searching by itself; while searching it runs the
+face detector on every ``detect_every``-th frame, so a face that comes back is tracked
+again on the first frame the detector sees it.
+
+This file knows the state machine and the outputs; the parts live in
+``sender/_track_*.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Final
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from protocol import PARAM_COUNT
+
+from ._track_colour import Gaussian
+from ._track_detect import PUPIL_LEFT_IN_BOX, PUPIL_RIGHT_IN_BOX, Detector, FaceBox
+from ._track_eyes import EyeModel, EyeResult, learn_eye, refine_model, track_eye
+from ._track_mouth import MouthModel, MouthResult, learn_mouth, learn_skin, skin_fraction, track_mouth
+from ._track_util import FaceAxes, FloatArray
+from .landmarks import FaceGeometry, parameters_from_geometry
+from .profile import Profile
+
+__all__ = ["FEATURE_COLUMNS", "Features", "FaceTracker", "Measurement", "TrackerConfig"]
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerConfig:
+    """Tracker settings. Sizes are in units of the inter-pupil distance (IPD) unless a
+    field says pixels, so they hold for any face size.
+
+    detect_width: frames are scaled to at most this many pixels (longer side) for the
+        Haar face detector.
+    min_face: smallest face the detector looks for, source-frame pixels (a face this wide
+        has an IPD of about 0.37 * min_face).
+    detect_every: while no face is tracked, run the detector on every n-th frame.
+    verify_every: while tracking, re-check the face with the detector near its current
+        place every n frames (0: never); a detection that disagrees with the tracked
+        pupils re-initialises there.
+    learn_frames: tracked frames after (re)initialisation whose eye pictures are averaged
+        into the templates.
+    closed_below: template correlation (-1..1) under which an eye counts as closed and
+        its pupil is kept from the previous frame.
+    closed_lid_fraction: an eye whose lid distance falls under this fraction of its open
+        reference also counts as closed (``Measurement.eyes_closed``).
+    eye_search: how far from its previous place a pupil is searched, IPD.
+    max_roll: largest head roll accepted, radians.
+    lost_after: consecutive implausible frames after which the face counts as lost.
+    min_skin: smallest fraction of skin-coloured pixels on the cheeks and nose, relative
+        to the fraction at initialisation, for the face to count as present.
+    colour_adapt: per-frame rate at which lip and skin models follow the current frame.
+    max_unmatched: consecutive frames with both eyes unmatched after which the tracker
+        re-initialises (a template learnt from a bad frame heals itself this way).
+    """
+
+    detect_width: int = 400
+    min_face: int = 48
+    detect_every: int = 1
+    verify_every: int = 30
+    learn_frames: int = 10
+    closed_below: float = 0.55
+    closed_lid_fraction: float = 0.45
+    eye_search: float = 0.3
+    max_roll: float = 0.8
+    lost_after: int = 4
+    min_skin: float = 0.4
+    colour_adapt: float = 0.02
+    max_unmatched: int = 60
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, int | float) and value < 0:
+                raise ValueError(f"TrackerConfig.{f.name} must not be negative, got {value}")
+        if self.detect_every < 1:
+            raise ValueError("TrackerConfig.detect_every must be at least 1")
+
+
+FEATURE_COLUMNS: Final = (
+    "frame", "tracked",
+    "pupil_left_x", "pupil_left_y", "pupil_right_x", "pupil_right_y",
+    "eyelid_left_top_y", "eyelid_left_bottom_y", "eyelid_right_top_y", "eyelid_right_bottom_y",
+    "brow_left_y", "brow_right_y",
+    "mouth_left_x", "mouth_left_y", "mouth_right_x", "mouth_right_y",
+    "lip_upper_y", "lip_lower_y",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class Features:
+    """Tracked feature points, (x, y) source-frame pixels each. "left"/"right" are the
+    subject's own sides (left = the viewer's right in a frontal, unmirrored image)."""
+
+    pupil_left: FloatArray
+    pupil_right: FloatArray
+    eyelid_left_top: FloatArray
+    eyelid_left_bottom: FloatArray
+    eyelid_right_top: FloatArray
+    eyelid_right_bottom: FloatArray
+    brow_left: FloatArray
+    brow_right: FloatArray
+    mouth_left: FloatArray
+    mouth_right: FloatArray
+    lip_upper: FloatArray
+    lip_lower: FloatArray
+
+    def row(self) -> list[float]:
+        """The values of the CSV columns after ``frame`` and ``tracked``, in order."""
+        return [
+            *self.pupil_left, *self.pupil_right,
+            self.eyelid_left_top[1], self.eyelid_left_bottom[1],
+            self.eyelid_right_top[1], self.eyelid_right_bottom[1],
+            self.brow_left[1], self.brow_right[1],
+            *self.mouth_left, *self.mouth_right,
+            self.lip_upper[1], self.lip_lower[1],
+        ]
+
+    def geometry(self) -> FaceGeometry:
+        return FaceGeometry(
+            pupil_left=self.pupil_left, pupil_right=self.pupil_right,
+            lid_left=(self.eyelid_left_top, self.eyelid_left_bottom),
+            lid_right=(self.eyelid_right_top, self.eyelid_right_bottom),
+            brow_left=self.brow_left, brow_right=self.brow_right,
+            corner_left=self.mouth_left, corner_right=self.mouth_right,
+            lip_upper=self.lip_upper, lip_lower=self.lip_lower,
+        )
+
+
+_NAN10 = np.full(PARAM_COUNT, np.nan)
+_NAN10.setflags(write=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """One frame's result.
+
+    tracked: a face was tracked in this frame.
+    parameters: (10,) physical parameters, normalised by the profile when the tracker
+        has one (``Profile.normalise``), else equal to ``raw_parameters``; NaN when not
+        tracked.
+    raw_parameters: (10,) physical parameters as measured, never normalised.
+    features: the pixel feature points (the ``--measurements`` CSV), None when not tracked.
+    eyes_closed: (left, right) the eye is closed (blink) in this frame.
+    state: "searching" (no face), "learning" (just initialised), "tracking".
+    mouth_polygon: (n, 2) the lip polygon in frame pixels, for drawing; None when not tracked.
+    scores: (left eye, right eye, mouth area in IPD^2) diagnostics.
+    """
+
+    tracked: bool
+    parameters: FloatArray
+    raw_parameters: FloatArray
+    features: Features | None
+    eyes_closed: tuple[bool, bool]
+    state: str
+    mouth_polygon: FloatArray | None = None
+    scores: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+_SEARCHING, _LEARNING, _TRACKING = "searching", "learning", "tracking"
+
+
+@dataclass(slots=True)
+class _Face:
+    """Everything learnt about the face being tracked."""
+
+    eye_left: EyeModel
+    eye_right: EyeModel
+    mouth: MouthModel
+    skin: Gaussian  # cheeks, YCrCb: is the face still there?
+    skin_ref: float
+    pupil_left: FloatArray
+    pupil_right: FloatArray
+    scale: float  # smoothed IPD, px
+    learnt: int = 0
+    bad: int = 0
+    unmatched: int = 0
+    verify_fail: int = 0
+
+
+class FaceTracker:
+    """The tracker. ``update(frame)`` once per frame, in order; see the module docstring."""
+
+    def __init__(self, config: TrackerConfig | None = None, profile: Profile | None = None) -> None:
+        self.config = config or TrackerConfig()
+        self.profile = profile
+        self._detector = Detector(self.config.detect_width, self.config.min_face)
+        self._face: _Face | None = None
+        self._frames = 0
+        self._since_detect = 0
+        self._last_centre: FloatArray | None = None
+
+    @property
+    def state(self) -> str:
+        if self._face is None:
+            return _SEARCHING
+        return _LEARNING if self._face.learnt < self.config.learn_frames else _TRACKING
+
+    def reset(self) -> None:
+        """Forget the face (the next frame starts a new search)."""
+        self._face = None
+        self._since_detect = 0
+
+    # -- the frame loop --------------------------------------------------------------
+
+    def update(self, frame: npt.NDArray[np.uint8]) -> Measurement:
+        """Track one BGR uint8 frame (H, W, 3); grey (H, W) frames are accepted too."""
+        image = np.asarray(frame)
+        if image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise ValueError(f"frame must be BGR uint8 (H, W, 3), got {image.dtype} {image.shape}")
+        self._frames += 1
+        if self._face is None:
+            due = self._since_detect % self.config.detect_every == 0
+            self._since_detect += 1
+            if not due or not self._initialise(image):
+                return self._untracked()
+        measurement = self._track(image)
+        return measurement
+
+    def _untracked(self) -> Measurement:
+        return Measurement(False, _NAN10, _NAN10, None, (False, False), self.state)
+
+    # -- initialisation --------------------------------------------------------------
+
+    def _initialise(self, frame: npt.NDArray[np.uint8], boxes: list[FaceBox] | None = None) -> bool:
+        grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        if boxes is None:
+            boxes = self._detector.faces(grey, near=self._last_centre)
+        for box in boxes[:3]:
+            face = self._learn(frame, grey, box)
+            if face is not None:
+                self._face = face
+                self._since_detect = 0
+                return True
+        return False
+
+    def _learn(self, frame: npt.NDArray[np.uint8], grey: npt.NDArray[np.uint8], box: FaceBox) -> _Face | None:
+        priors = self._detector.eyes(grey, box)
+        candidates = [priors] if priors is not None else []
+        candidates.append((box.point(*PUPIL_RIGHT_IN_BOX), box.point(*PUPIL_LEFT_IN_BOX)))
+        for right0, left0 in candidates:
+            axes0 = FaceAxes.from_pupils(right0, left0)
+            if not 0.25 * box.w <= axes0.scale <= 0.55 * box.w:
+                continue
+            learnt_right = learn_eye(frame, right0, axes0)
+            learnt_left = learn_eye(frame, left0, axes0)
+            if learnt_right is None or learnt_left is None:
+                continue
+            (model_right, pupil_right), (model_left, pupil_left) = learnt_right, learnt_left
+            axes = FaceAxes.from_pupils(pupil_right, pupil_left)
+            if not 0.25 * box.w <= axes.scale <= 0.55 * box.w or abs(axes.angle) > self.config.max_roll:
+                continue
+            skin = learn_skin(frame, axes)
+            if skin is None:
+                continue
+            mouth = learn_mouth(frame, axes)
+            if mouth is None:
+                continue
+            skin_ref = skin_fraction(frame, axes, skin)
+            if skin_ref < 0.3:
+                continue
+            if self.profile is not None:
+                model_left.open_ref = max(self.profile.eye_open[0], 0.05)
+                model_right.open_ref = max(self.profile.eye_open[1], 0.05)
+            return _Face(model_left, model_right, mouth, skin, skin_ref, pupil_left, pupil_right, axes.scale)
+        return None
+
+    # -- tracking ----------------------------------------------------------------------
+
+    def _track(self, frame: npt.NDArray[np.uint8]) -> Measurement:
+        face = self._face
+        assert face is not None
+        cfg = self.config
+        predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
+        axes_pred = FaceAxes(predicted.origin, predicted.across, predicted.down, face.scale)
+        right = track_eye(frame, face.pupil_right, axes_pred, face.eye_right, cfg.closed_below, cfg.eye_search)
+        left = track_eye(frame, face.pupil_left, axes_pred, face.eye_left, cfg.closed_below, cfg.eye_search)
+        pupil_right, pupil_left = right.pupil, left.pupil
+        # A closed (unmatched) eye moves with the open one.
+        if right.found and not left.found:
+            pupil_left = face.pupil_left + (right.pupil - face.pupil_right)
+        elif left.found and not right.found:
+            pupil_right = face.pupil_right + (left.pupil - face.pupil_left)
+        elif not left.found and not right.found:
+            pupil_right, pupil_left = face.pupil_right, face.pupil_left
+        axes = FaceAxes.from_pupils(pupil_right, pupil_left)
+        plausible = (0.75 * face.scale <= axes.scale <= 1.33 * face.scale
+                     and abs(axes.angle) <= cfg.max_roll
+                     and abs(axes.angle - predicted.angle) <= 0.3)
+        mouth: MouthResult | None = None
+        if plausible:
+            adapt = cfg.colour_adapt if face.learnt >= 2 else 0.0
+            mouth = track_mouth(frame, axes, face.mouth, adapt)
+            plausible = mouth is not None and 0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8
+        present = skin_fraction(frame, axes if plausible else axes_pred, face.skin) \
+            >= cfg.min_skin * face.skin_ref
+        face.unmatched = 0 if (left.found or right.found) else face.unmatched + 1
+        if not present:
+            face.bad = cfg.lost_after
+        elif not plausible:
+            face.bad += 1
+        else:
+            face.bad = 0
+        if face.bad >= cfg.lost_after or face.unmatched > cfg.max_unmatched:
+            self._lose()
+            return self._untracked()
+        if not plausible or mouth is None:
+            return Measurement(False, _NAN10, _NAN10, None, (False, False), self.state)
+        # Commit the frame.
+        face.pupil_right, face.pupil_left = pupil_right, pupil_left
+        face.scale = 0.9 * face.scale + 0.1 * axes.scale
+        self._last_centre = axes.origin
+        learning = face.learnt < cfg.learn_frames
+        for model, result in ((face.eye_left, left), (face.eye_right, right)):
+            if learning:
+                refine_model(model, frame, result, axes, 0.0)
+            if result.found and result.opening > 0.5 * model.open_ref:
+                model.open_ref += (0.1 if learning else 0.01) * (result.opening - model.open_ref)
+        face.learnt += 1
+        if cfg.verify_every and face.learnt % cfg.verify_every == 0:
+            if not self._verify(frame, axes):
+                return self._untracked()
+        return self._measurement(frame, axes, left, right, pupil_left, pupil_right, mouth)
+
+    def _measurement(self, frame: npt.NDArray[np.uint8], axes: FaceAxes, left: EyeResult, right: EyeResult,
+                     pupil_left: FloatArray, pupil_right: FloatArray, mouth: MouthResult) -> Measurement:
+        face = self._face
+        assert face is not None
+        features = Features(
+            pupil_left=pupil_left, pupil_right=pupil_right,
+            eyelid_left_top=left.lid_top + (pupil_left - left.pupil),
+            eyelid_left_bottom=left.lid_bottom + (pupil_left - left.pupil),
+            eyelid_right_top=right.lid_top + (pupil_right - right.pupil),
+            eyelid_right_bottom=right.lid_bottom + (pupil_right - right.pupil),
+            brow_left=left.brow + (pupil_left - left.pupil),
+            brow_right=right.brow + (pupil_right - right.pupil),
+            mouth_left=mouth.corner_left, mouth_right=mouth.corner_right,
+            lip_upper=mouth.lip_upper, lip_lower=mouth.lip_lower,
+        )
+        height, width = frame.shape[:2]
+        raw = parameters_from_geometry(features.geometry(), (width, height))
+        raw.setflags(write=False)
+        params = raw if self.profile is None else self.profile.normalise(raw)
+        if params is not raw:
+            params.setflags(write=False)
+        closed = (
+            not left.found or left.opening < self.config.closed_lid_fraction * face.eye_left.open_ref,
+            not right.found or right.opening < self.config.closed_lid_fraction * face.eye_right.open_ref,
+        )
+        return Measurement(True, params, raw, features, closed, self.state, mouth.polygon,
+                           (left.score, right.score, mouth.area))
+
+    def _lose(self) -> None:
+        if self._face is not None:
+            self._last_centre = (self._face.pupil_left + self._face.pupil_right) / 2
+        self._face = None
+        self._since_detect = 0
+
+    def _verify(self, frame: npt.NDArray[np.uint8], axes: FaceAxes) -> bool:
+        """Haar re-check near the tracked face. A detection whose expected pupils are far
+        from the tracked ones means drift: re-initialise there. Several failed checks in a
+        row while the eyes do not match mean the face is gone."""
+        face = self._face
+        assert face is not None
+        width = axes.scale / 0.37
+        centre = axes.point(0.0, 0.28)
+        box = FaceBox(centre[0] - width / 2, centre[1] - width / 2, width, width)
+        grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        found = self._detector.faces_near(grey, box)
+        if not found:
+            face.verify_fail += 1
+            if face.verify_fail >= 3 and face.unmatched > 0:
+                self._lose()
+                return False
+            return True
+        face.verify_fail = 0
+        best = min(found, key=lambda b: float(np.hypot(*(b.centre - box.centre))))
+        expected_right, expected_left = best.point(*PUPIL_RIGHT_IN_BOX), best.point(*PUPIL_LEFT_IN_BOX)
+        drift = max(float(np.hypot(*(expected_right - face.pupil_right))),
+                    float(np.hypot(*(expected_left - face.pupil_left)))) / max(axes.scale, 1.0)
+        if drift > 0.6:
+            saved = self._face
+            self._face = None
+            if not self._initialise(frame, [best]):
+                self._face = saved
+                return True
+            return True
+        return True

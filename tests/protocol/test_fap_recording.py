@@ -1,0 +1,187 @@
+""".fap <-> .ifp: import/export round trips, unused FAPs kept, the CLI, and per-file ranges."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from protocol import (
+    NEUTRAL,
+    PARAMETERS,
+    FaceCalibration,
+    ProtocolError,
+    Recording,
+    fap_from_recording,
+    format_fap,
+    param_index,
+    parse_fap,
+    quantise,
+    read_fap,
+    read_fap_recording,
+    read_recording,
+    recording_from_fap,
+    write_fap,
+    write_recording,
+)
+from protocol._fap import PARAMETER_FAPS
+from receiver.cli import main
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "fap"
+SHARED = sorted(
+    ["greta_au_interpolation_1270", "xface_anger", "xface_fear", "xface_joy", "xface_test"]
+)
+UNUSED = [n - 1 for n in range(1, 69) if n not in PARAMETER_FAPS]
+
+
+def _tracked_like(frames: int = 90, seed: int = 3) -> Recording:
+    """A smooth, tracker-like recording: blinks, brow raises, speech, head motion, dropouts."""
+    t = np.arange(frames) / 30.0
+    rng = np.random.default_rng(seed)
+    p = np.tile(NEUTRAL, (frames, 1))
+    p[:, 0] += 0.05 * np.sin(t)
+    p[:, 1] += 0.03 * np.cos(0.7 * t)
+    p[:, 2] += 0.1 * np.sin(0.5 * t)
+    p[:, 3:5] *= np.clip(1.0 - np.exp(-(((t % 2.0) - 1.0) ** 2) / 0.005), 0.0, 1.0)[:, None]
+    p[:, 5:7] += 0.08 * np.sin(1.3 * t)[:, None]
+    p[:, 7] += 0.15 * np.sin(2.1 * t)
+    p[:, 8] += 0.05 * np.abs(np.sin(3.0 * t))
+    p[:, 9] += 0.4 * np.abs(np.sin(3.0 * t)) + rng.normal(0, 0.01, frames)
+    tracked = np.ones(frames, bool)
+    tracked[40:44] = False
+    return Recording.from_parameters(30.0, p, tracked, metadata={"source": "synthetic"})
+
+
+def test_export_import_round_trip_is_exact_on_codes(tmp_path: Path) -> None:
+    recording = _tracked_like()
+    sequence = fap_from_recording(recording)
+    assert not sequence.mask[40:44].any()  # frames without a face have an empty mask
+    assert sequence.mask[0].sum() == len(PARAMETER_FAPS)
+    path = tmp_path / "tracked.fap"
+    write_fap(path, sequence)
+    again = read_fap_recording(path)
+    assert again.fps == 30.0
+    assert np.array_equal(again.tracked, recording.tracked)
+    assert np.array_equal(again.codes, recording.codes)  # untracked frames hold the last codes
+
+
+def test_round_trip_with_another_calibration_is_within_one_code() -> None:
+    recording = _tracked_like()
+    neutral = NEUTRAL * np.array([1, 1, 1, 0.8, 0.9, 1.2, 1.1, 0.9, 1.3, 0.7])
+    calibration = FaceCalibration.from_neutral(neutral, mns0=0.3, ipd_width=0.2)
+    sequence = parse_fap(format_fap(fap_from_recording(recording, calibration)))
+    again = recording_from_fap(sequence, calibration)
+    difference = np.abs(again.codes.astype(int) - recording.codes.astype(int))
+    assert difference.max() <= 1
+
+
+@pytest.mark.parametrize("name", SHARED)
+def test_fap_to_fap_keeps_unused_faps(shared_data: Path, tmp_path: Path, name: str) -> None:
+    original = read_fap(shared_data / "fap" / f"{name}.fap")
+    recording = read_fap_recording(shared_data / "fap" / f"{name}.fap")
+    write_recording(tmp_path / "r.ifp", recording)
+    exported = fap_from_recording(read_recording(tmp_path / "r.ifp"))
+    assert exported.name == original.name and exported.fps == original.fps
+    assert np.array_equal(exported.mask[:, UNUSED], original.mask[:, UNUSED])
+    assert np.array_equal(exported.values[:, UNUSED], original.values[:, UNUSED])
+    assert np.array_equal(recording_from_fap(exported).codes, recording.codes)
+
+
+def _ranges(recording: Recording) -> dict[str, tuple[float, float]]:
+    p = recording.parameters()
+    return {s.name: (float(p[:, i].min()), float(p[:, i].max())) for i, s in enumerate(PARAMETERS)}
+
+
+def test_parameters_follow_the_files(shared_data: Path, request: pytest.FixtureRequest) -> None:
+    """Per-file parameter ranges: what the renderer is driven by (printed under ``-s``)."""
+    ranges = {n: _ranges(read_fap_recording(shared_data / "fap" / f"{n}.fap")) for n in SHARED}
+    if request.config.getoption("capture") == "no":
+        for name, table in ranges.items():
+            print(f"\n{name}")
+            for key, (low, high) in table.items():
+                rest = NEUTRAL[param_index(key)]
+                print(f"  {key:<13} {low:7.3f} .. {high:7.3f}  (neutral {rest:.3f})")
+    for name in ("xface_joy", "xface_test", "xface_anger", "xface_fear"):
+        assert ranges[name]["lip_lower"][1] > 0.15 + 0.1  # the mouth opens (jaw/lower lip down)
+    assert ranges["xface_joy"]["mouth_width"][1] > 0.95  # a wide smile
+    assert ranges["xface_joy"]["lip_upper"][0] < 0.06  # the corners rise above the upper lip
+    assert ranges["xface_fear"]["brow_left"][1] > 0.31  # brows go up in fear
+    assert ranges["xface_anger"]["brow_right"][0] < 0.26  # and down in anger
+    assert ranges["xface_fear"]["eyelid_left"][1] > 0.13  # eyes wide in fear
+    assert ranges["greta_au_interpolation_1270"]["eyelid_left"][1] < 0.04  # nearly shut
+
+
+def test_cli_import_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    source = DATA / "valid_crlf_tabs.fap"
+    rec, out = tmp_path / "r.ifp", tmp_path / "out.fap"
+    assert main(["fap", "import", str(source), "-o", str(rec), "--ranges"]) == 0
+    assert "2 frames at 10 fps" in capsys.readouterr().out
+    assert main(["fap", "export", str(rec), "-o", str(out)]) == 0
+    exported = read_fap(out)
+    assert exported.name == r"C:\Temp\crlf tabs.fap" and exported.fps == 10
+    assert np.array_equal(read_fap_recording(out).codes, read_recording(rec).codes)
+    assert (out.stat().st_mode & 0o777) == 0o644
+
+
+def test_cli_export_of_a_tracked_recording_names_the_file(tmp_path: Path) -> None:
+    rec, out = tmp_path / "tracked.ifp", tmp_path / "my take.fap"
+    write_recording(rec, _tracked_like())
+    assert main(["fap", "export", str(rec), "-o", str(out)]) == 0
+    assert out.read_text().splitlines()[0] == "2.1 my_take.fap 30 90"
+
+
+def test_cli_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = DATA / "invalid_value_count.fap"
+    assert main(["fap", "import", str(bad), "-o", str(tmp_path / "r.ifp")]) == 2
+    assert "line 5: frame 1 has 3 values, the mask on line 4 calls for 4" in capsys.readouterr().err
+    assert not (tmp_path / "r.ifp").exists()
+    assert main(["fap", "export", str(DATA / "valid_minimal.fap"), "-o", str(tmp_path / "x")]) == 2
+    assert "inkface: error:" in capsys.readouterr().err
+
+
+def _write_profile(path: Path, neutral: np.ndarray) -> None:
+    low = neutral - np.array([0, 0, 0, 0.1, 0.1, 0.08, 0.08, 0.2, 0.1, 0.1])
+    high = neutral + np.array([0, 0, 0, 0.05, 0.05, 0.15, 0.1, 0.2, 0.2, 0.5])
+    path.write_text(
+        json.dumps(
+            {
+                "format": "inkface-profile",
+                "version": 1,
+                "neutral": neutral.tolist(),
+                "low": low.tolist(),
+                "high": high.tolist(),
+            }
+        )
+    )
+
+
+def test_cli_profile_round_trip(tmp_path: Path) -> None:
+    neutral = NEUTRAL * np.array([1.1, 0.9, 0, 0.8, 0.85, 1.2, 1.1, 0.9, 1.3, 0.7])
+    neutral[2] = 0.02  # a slightly tilted camera
+    profile = tmp_path / "me.json"
+    _write_profile(profile, neutral)
+    rec, out, back = tmp_path / "r.ifp", tmp_path / "r.fap", tmp_path / "back.ifp"
+    recording = _tracked_like()
+    write_recording(rec, recording)
+    assert main(["fap", "export", str(rec), "-o", str(out), "--profile", str(profile)]) == 0
+    assert main(["fap", "import", str(out), "-o", str(back), "--profile", str(profile)]) == 0
+    again = read_recording(back)
+    assert np.abs(again.codes.astype(int) - recording.codes.astype(int)).max() <= 1
+    neutral_codes = Recording(30.0, np.tile(quantise(NEUTRAL), (3, 1)), np.ones(3, bool))
+    write_recording(rec, neutral_codes)
+    assert main(["fap", "export", str(rec), "-o", str(out), "--profile", str(profile)]) == 0
+    assert not read_fap(out).values.any()  # the neutral face is FAP 0 under any profile
+
+
+def test_malformed_metadata_is_a_protocol_error() -> None:
+    recording = read_fap_recording(DATA / "valid_minimal.fap")
+    broken = Recording(
+        recording.fps,
+        recording.codes,
+        recording.tracked,
+        metadata={"fap": {"extra": {"faps": [3], "mask": b"", "values": b""}}},
+    )
+    with pytest.raises(ProtocolError, match="recording metadata 'fap.extra' is malformed"):
+        fap_from_recording(broken)

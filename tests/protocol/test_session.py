@@ -1,0 +1,344 @@
+"""Session layer through an in-memory pair: send frames, apply a fault, expect events."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from session_pair import NEUTRAL_CODES, Faults, SessionPair, frames_received, lost_count, walk
+
+from protocol import (
+    KIND_FAP,
+    DatagramHeader,
+    DatagramMalformed,
+    DuplicateDropped,
+    FrameReceived,
+    FramesLost,
+    LateDropped,
+    ProtocolError,
+    RawDatagram,
+    ReceiverConfig,
+    ReceiverSession,
+    SenderConfig,
+    SenderSession,
+    StreamInfo,
+    StreamRestarted,
+    StreamStarted,
+    decode_datagram,
+    join_datagram,
+)
+
+
+def check_truthful(pair: SessionPair) -> list[FrameReceived]:
+    """Every decoded frame is exactly what was sent for its clock, in increasing order."""
+    frames = frames_received(pair.events)
+    clocks = [f.clock for f in frames]
+    assert clocks == sorted(set(clocks)), "frames out of order or repeated"
+    for frame in frames:
+        assert (frame.codes, frame.tracked) == pair.frames_pushed[frame.clock], frame.clock
+    return frames
+
+
+def test_clean_stream_decodes_every_frame_in_order() -> None:
+    pair = SessionPair()
+    frames = walk(100)
+    events = pair.run(frames)
+    assert isinstance(events[0], StreamStarted)
+    assert events[0] == StreamStarted(stream_id=1, fps=30.0, clock=0)
+    got = check_truthful(pair)
+    assert [f.clock for f in got] == list(range(100))
+    counters = pair.receiver.counters
+    assert counters.datagrams == 100
+    assert counters.frames_decoded == 100
+    assert (counters.lost, counters.duplicates, counters.late, counters.malformed) == (0, 0, 0, 0)
+    assert pair.sender.counters.key_datagrams == 5  # 0, 1 (startup), then clocks 31, 61, 91
+
+
+@pytest.mark.parametrize("per_datagram", [1, 2, 3, 8])
+def test_several_frames_per_datagram(per_datagram: int) -> None:
+    pair = SessionPair(SenderConfig(frames_per_datagram=per_datagram, stream_id=3))
+    pair.run(walk(61, untracked_rate=0.2))
+    got = check_truthful(pair)
+    assert len(got) == 61
+    assert pair.receiver.counters.datagrams == math.ceil(61 / per_datagram)
+
+
+def test_untracked_frames_hold_the_previous_codes() -> None:
+    pair = SessionPair()
+    moved = tuple(c + 1 for c in NEUTRAL_CODES)
+    pair.run([((0,) * 10, False), (moved, True), ((9,) * 10, False), ((9,) * 10, False)])
+    got = check_truthful(pair)
+    assert [(f.codes, f.tracked) for f in got] == [
+        (NEUTRAL_CODES, False),
+        (moved, True),
+        (moved, False),
+        (moved, False),
+    ]
+
+
+def test_lost_delta_datagram_loses_frames_until_the_next_key() -> None:
+    pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
+    sent = pair.push(walk(40))
+    keys = [s.index for s in sent if decode_datagram(s.data).is_key]
+    assert keys == [0, 1, 11, 21, 31]
+    events = pair.deliver(sent, Faults(drop={5}))
+    assert FramesLost(first_clock=5, count=6) in events
+    got = check_truthful(pair)
+    assert [f.clock for f in got] == [*range(5), *range(11, 40)]
+    assert pair.receiver.counters.lost == 6
+
+
+def test_lost_key_datagram_is_the_worst_case() -> None:
+    """docs/protocol.md 4.3: one lost datagram costs at most ceil(K/F) * F frames."""
+    for per_datagram in (1, 2, 3):
+        key_interval = 10
+        pair = SessionPair(
+            SenderConfig(key_interval=key_interval, frames_per_datagram=per_datagram, stream_id=1)
+        )
+        sent = pair.push(walk(90))
+        key_indices = [s.index for s in sent if decode_datagram(s.data).is_key][2:]
+        worst = 0
+        for key in key_indices[:-1]:
+            receiver = ReceiverSession()
+            pair.receiver = receiver
+            pair.events = []
+            pair.deliver(sent, Faults(drop={key}))
+            check_truthful(pair)
+            worst = max(worst, receiver.counters.lost)
+        assert worst == math.ceil(key_interval / per_datagram) * per_datagram
+
+
+def test_duplicates_are_dropped_and_counted() -> None:
+    pair = SessionPair()
+    sent = pair.push(walk(50))
+    events = pair.deliver(sent, Faults(duplicate=set(range(50))))
+    got = check_truthful(pair)
+    assert len(got) == 50
+    assert sum(isinstance(e, DuplicateDropped) for e in events) == 50
+    assert pair.receiver.counters.duplicates == 50
+
+
+def test_reordered_datagrams_wait_for_the_missing_one() -> None:
+    pair = SessionPair()
+    sent = pair.push(walk(60))
+    # datagram 20 arrives after 21 and 22 (delayed by 2.5 frame periods): no loss
+    events = pair.deliver(sent, Faults(delay={20: 2.5 / 30}))
+    got = check_truthful(pair)
+    assert len(got) == 60
+    assert lost_count(events) == 0
+    assert pair.receiver.counters.late == 0
+
+
+def test_a_datagram_that_comes_after_the_next_key_is_late() -> None:
+    pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
+    sent = pair.push(walk(30))
+    # datagram 10 (clock 10) arrives after the key datagram 11
+    events = pair.deliver(sent, Faults(delay={10: 1.5 / 30}))
+    assert FramesLost(first_clock=10, count=1) in events
+    assert LateDropped(seq=10) in events
+    assert events.index(FramesLost(10, 1)) < events.index(LateDropped(10))
+    check_truthful(pair)
+
+
+def test_sequence_numbers_wrap_around() -> None:
+    pair = SessionPair(SenderConfig(first_seq=120, first_clock=(1 << 24) - 50, stream_id=9))
+    frames = walk(1000, seed=4, untracked_rate=0.05)
+    sent = pair.push(frames)
+    assert len({decode_datagram(s.data).seq for s in sent}) == 128
+    events = pair.deliver(
+        sent, Faults(loss_rate=0.02, duplicate_rate=0.02, reorder_rate=0.05, seed=2)
+    )
+    got = [e for e in events if isinstance(e, FrameReceived)]
+    base = (1 << 24) - 50
+    assert got[0].clock >= base
+    assert got[-1].clock > 1 << 24  # the extended clock does not wrap
+    for frame in got:
+        assert (frame.codes, frame.tracked) == pair.frames_pushed[frame.clock - base]
+
+
+def test_sender_restart_is_reported() -> None:
+    pair = SessionPair()
+    pair.run(walk(20))
+    pair.sender.restart(stream_id=77)
+    events = pair.run(walk(20, seed=1), start=20 / 30)
+    restarted = [e for e in events if isinstance(e, StreamRestarted)]
+    assert restarted == [StreamRestarted(stream_id=77, fps=30.0, clock=20, previous_stream_id=1)]
+    check_truthful(pair)
+    assert len(frames_received(pair.events)) == 40
+    assert pair.receiver.counters.restarts == 1
+
+
+def test_new_sender_process_with_the_same_stream_id() -> None:
+    """A restarted process (clock back at 0) that drew the same id is still a restart."""
+    pair = SessionPair(SenderConfig(stream_id=5))
+    pair.run(walk(600))
+    fresh = SenderSession(SenderConfig(stream_id=5))
+    events = []
+    for i, (codes, tracked) in enumerate(walk(40, seed=2)):
+        for data in fresh.push(np.array(codes), tracked, 100.0 + i / 30):
+            events += pair.receiver.receive_datagram(data, 100.0 + i / 30 + 0.005)
+    assert any(isinstance(e, StreamRestarted) for e in events)
+    assert len(frames_received(events)) == 40
+
+
+def test_receiver_that_joins_late_starts_at_a_key() -> None:
+    pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
+    sent = pair.push(walk(40))
+    events = pair.deliver(sent[5:])  # datagrams 5..10 are deltas before the key at 11
+    assert events[0] == StreamStarted(stream_id=1, fps=30.0, clock=11)
+    assert events[1] == FramesLost(first_clock=None, count=6)
+    got = check_truthful(pair)
+    assert got[0].clock == 11 and len(got) == 29
+
+
+def test_delta_that_overtakes_the_first_key_is_decoded_after_it() -> None:
+    pair = SessionPair()
+    sent = pair.push(walk(10))
+    events = pair.deliver(sent, Faults(delay={0: 0.08, 1: 0.08}))  # both startup keys late
+    assert lost_count(events) == 0
+    assert len(check_truthful(pair)) == 10
+
+
+def test_malformed_datagrams_change_nothing() -> None:
+    pair = SessionPair()
+    sent = pair.push(walk(30))
+    receiver = pair.receiver
+    events = []
+    for item in sent:
+        events += receiver.receive_datagram(b"\xff" + item.data[1:], item.sent_at)
+        events += receiver.receive_datagram(item.data[:1], item.sent_at)
+        events += receiver.receive_datagram(item.data, item.sent_at)
+    pair.events = events
+    assert len(check_truthful(pair)) == 30
+    malformed = [e for e in events if isinstance(e, DatagramMalformed)]
+    assert len(malformed) == 60
+    assert "field version is 3" in malformed[0].reason
+    assert receiver.counters.malformed == 60 and receiver.counters.datagrams == 90
+
+
+def test_too_many_waiting_datagrams_give_the_gap_up() -> None:
+    pair = SessionPair(SenderConfig(key_interval=60, stream_id=1), ReceiverConfig(max_pending=4))
+    sent = pair.push(walk(100))
+    events = pair.deliver(sent, Faults(drop={10}))
+    got = check_truthful(pair)
+    assert [f.clock for f in got] == [*range(10), *range(61, 100)]
+    assert FramesLost(first_clock=10, count=51) in events
+
+
+def test_long_outage_of_exactly_one_sequence_cycle_never_misdecodes() -> None:
+    """128 lost datagrams bring the same sequence number back: the idle guard resyncs."""
+    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    sent = pair.push(walk(400))
+    events = pair.deliver(sent, Faults(drop=set(range(50, 178))))
+    got = check_truthful(pair)
+    assert [f.clock for f in got] == list(range(50))  # no key after the outage: nothing decodes
+    assert not any(isinstance(e, FrameReceived) and e.clock >= 50 for e in events)
+
+
+def test_latency_estimate_on_one_clock() -> None:
+    pair = SessionPair(latency=0.040)
+    sent = pair.push(walk(90), start=1234.5)
+    events = pair.deliver(sent)
+    latencies = [f.latency_ms for f in frames_received(events)]
+    assert latencies == pytest.approx([40.0] * 90, abs=1.5)
+
+
+def test_latency_includes_waiting_for_a_reordered_datagram() -> None:
+    pair = SessionPair(latency=0.010)
+    sent = pair.push(walk(10))
+    events = pair.deliver(sent, Faults(delay={4: 0.1}))
+    by_clock = {f.clock: f.latency_ms for f in frames_received(events)}
+    assert by_clock[3] == pytest.approx(10, abs=1.5)
+    assert by_clock[4] == pytest.approx(110, abs=1.5)
+    assert by_clock[5] == pytest.approx(110 - 1000 / 30, abs=1.5)
+
+
+def test_authenticated_stream() -> None:
+    key = b"k" * 16
+
+    def sign(data: bytes) -> bytes:
+        return hmac.new(key, data, hashlib.sha256).digest()[:4]
+
+    def verify(data: bytes, tag: bytes) -> bool:
+        return hmac.compare_digest(sign(data), tag)
+
+    sender = SenderSession(SenderConfig(stream_id=1), authenticator=sign)
+    receiver = ReceiverSession(verifier=verify)
+    plain = SenderSession(SenderConfig(stream_id=1))
+    events = []
+    for i, (codes, tracked) in enumerate(walk(20)):
+        for data in sender.push(np.array(codes), tracked, i / 30):
+            assert data[0] & 0x08
+            tampered = data[:-5] + bytes([data[-5] ^ 1]) + data[-4:]
+            events += receiver.receive_datagram(tampered, i / 30)
+            events += receiver.receive_datagram(data, i / 30)
+        for data in plain.push(np.array(codes), tracked, i / 30):
+            events += receiver.receive_datagram(data, i / 30)
+    assert len(frames_received(events)) == 20
+    assert receiver.counters.unauthenticated == 40
+    reasons = [e.reason for e in events if isinstance(e, DatagramMalformed)]
+    assert any("does not match" in r for r in reasons)
+    assert any("requires an auth tag" in r for r in reasons)
+
+
+def test_other_payload_kinds_through_a_body_decoder() -> None:
+    def decode(raw: RawDatagram) -> list[tuple[tuple[int, ...], bool]]:
+        return [(tuple(raw.body[:10]), True)] * raw.header.count
+
+    receiver = ReceiverSession(body_decoders={KIND_FAP: decode})
+    stream = StreamInfo(stream_id=4, fps_centi=1000, clock=0, timestamp_ms=0)
+    header = DatagramHeader(kind=KIND_FAP, auth=False, key=True, count=2, seq=0)
+    data = join_datagram(RawDatagram(header, stream, bytes(range(10)), None))
+    events = receiver.receive_datagram(data, 0.0)
+    assert [f.codes for f in frames_received(events)] == [tuple(range(10))] * 2
+    events = ReceiverSession().receive_datagram(data, 0.0)
+    assert isinstance(events[0], DatagramMalformed) and "no decoder" in events[0].reason
+
+
+def test_sender_refuses_bad_input() -> None:
+    sender = SenderSession()
+    with pytest.raises(ProtocolError, match="codes range"):
+        sender.push(np.array([300] * 10), True, 0.0)
+    with pytest.raises(ProtocolError, match="shape"):
+        sender.push(np.zeros(9, dtype=np.uint8), True, 0.0)
+    with pytest.raises(ProtocolError, match="frames_per_datagram is 9"):
+        SenderConfig(frames_per_datagram=9)
+    with pytest.raises(ProtocolError, match="fps is 0"):
+        SenderConfig(fps=0)
+    assert sender.push_parameters(None, False, 0.0)  # untracked: values not needed
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    per_datagram=st.integers(1, 4),
+    key_interval=st.integers(1, 40),
+    loss=st.floats(0, 0.3),
+    dup=st.floats(0, 0.3),
+    reorder=st.floats(0, 0.3),
+)
+def test_random_faults_never_show_a_wrong_frame(
+    seed: int, per_datagram: int, key_interval: int, loss: float, dup: float, reorder: float
+) -> None:
+    pair = SessionPair(
+        SenderConfig(
+            frames_per_datagram=per_datagram, key_interval=key_interval, stream_id=seed % 256
+        )
+    )
+    faults = Faults(
+        loss_rate=loss, duplicate_rate=dup, reorder_rate=reorder, seed=seed, reorder_delay=0.07
+    )
+    pair.run(walk(200, seed=seed, untracked_rate=0.1, step=6), faults)
+    got = check_truthful(pair)
+    counters = pair.receiver.counters
+    assert counters.frames_decoded == len(got)
+    if got:  # every frame between the first and the last decoded one is decoded or lost
+        lost_between = sum(
+            e.count for e in pair.events if isinstance(e, FramesLost) and e.first_clock is not None
+        )
+        assert got[-1].clock - got[0].clock + 1 == len(got) + lost_between

@@ -1,0 +1,42 @@
+"""Receiver fixtures: a generated art set (no bundled art needed) and a private cache.
+
+``tiny_artset_path`` writes ``receiver.synthetic.make_tiny_artset`` once per session
+(256x256 canvas, 4 mouths, 3 eyes, 2 heads); ``tiny_artset`` is it loaded. Outside
+pytest, call ``receiver.synthetic.make_tiny_artset(folder)`` directly.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from receiver.artset import ArtSet, load_artset
+from receiver.synthetic import make_tiny_artset
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _private_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """Warp tables are cached under a session temp folder, never in ~/.cache."""
+    folder = tmp_path_factory.mktemp("xdg-cache")
+    old = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(folder)
+    yield folder
+    if old is None:
+        os.environ.pop("XDG_CACHE_HOME", None)
+    else:
+        os.environ["XDG_CACHE_HOME"] = old
+
+
+@pytest.fixture(scope="session")
+def tiny_artset_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Folder of a small valid generated art set named "tiny" (do not modify it)."""
+    return make_tiny_artset(tmp_path_factory.mktemp("artsets") / "tiny")
+
+
+@pytest.fixture(scope="session")
+def tiny_artset(tiny_artset_path: Path) -> ArtSet:
+    """The generated art set, loaded."""
+    return load_artset(tiny_artset_path)

@@ -1,0 +1,97 @@
+"""The link emulator: the sans-IO schedule with made-up times, and the real UDP relay."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+
+from receiver.linkemu import LinkConfig, LinkModel, LinkRelay
+
+
+def _drain(model: LinkModel, until: float) -> list[tuple[float, bytes]]:
+    out = []
+    while (deadline := model.next_deadline()) is not None and deadline <= until:
+        out.extend((deadline, d) for d in model.poll(deadline))
+    return out
+
+
+def test_serialisation_delay_is_bits_over_baud() -> None:
+    model = LinkModel(LinkConfig(baud=2400))
+    model.offer(bytes(30), 1.0)  # 240 bits at 2400 bit/s = 100 ms
+    assert model.next_deadline() == pytest.approx(1.1)
+    assert model.poll(1.0999) == []
+    assert model.poll(1.1) == [bytes(30)]
+
+
+def test_headers_counted_only_when_asked() -> None:
+    assert LinkModel(LinkConfig(count_headers=False)).bits(bytes(10)) == 80
+    assert LinkModel(LinkConfig(count_headers=True)).bits(bytes(10)) == 80 + 224
+
+
+def test_back_to_back_datagrams_queue_in_order() -> None:
+    model = LinkModel(LinkConfig(baud=800))
+    for i in range(5):
+        model.offer(bytes([i]) * 10, 0.0)  # 80 bits = 100 ms each
+    out = _drain(model, 10.0)
+    assert [d[0] for _, d in out] == [0, 1, 2, 3, 4]
+    assert [round(t, 6) for t, _ in out] == [0.1, 0.2, 0.3, 0.4, 0.5]
+    assert model.stats.max_queue_s == pytest.approx(0.4)
+
+
+def test_a_stream_below_capacity_does_not_queue() -> None:
+    model = LinkModel(LinkConfig(baud=2400))
+    for k in range(300):  # 60 bits every 1/30 s = 1800 bit/s
+        model.offer(bytes(7), k / 30)  # 7 bytes = 56 bits
+    assert model.stats.max_queue_s == 0.0
+
+
+def test_tail_drop_beyond_max_queue() -> None:
+    model = LinkModel(LinkConfig(baud=80, max_queue_s=0.5))  # 10 bytes = 1 s each
+    for _ in range(3):
+        model.offer(bytes(10), 0.0)
+    assert model.stats.queue_dropped == 2
+
+
+def test_loss_jitter_reorder_duplicate_are_seeded() -> None:
+    config = LinkConfig(baud=1e9, loss=0.2, jitter_s=0.05, reorder=0.1, duplicate=0.1, seed=7)
+
+    def run() -> list[bytes]:
+        model = LinkModel(config)
+        for k in range(2000):
+            model.offer(k.to_bytes(2, "big"), k / 30)
+        return [d for _, d in _drain(model, 1e6)]
+
+    first, second = run(), run()
+    assert first == second
+    model = LinkModel(config)
+    for k in range(2000):
+        model.offer(k.to_bytes(2, "big"), k / 30)
+    out = [int.from_bytes(d, "big") for _, d in _drain(model, 1e6)]
+    s = model.stats
+    assert 0.17 < s.lost / 2000 < 0.23
+    assert s.duplicated > 100 and len(out) == 2000 - s.lost + s.duplicated
+    assert out != sorted(out)  # reordered
+
+
+def test_relay_forwards_through_real_sockets() -> None:
+    receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    receiver.bind(("127.0.0.1", 0))
+    receiver.settimeout(2.0)
+    with LinkRelay(receiver.getsockname(), LinkConfig(baud=2400)) as relay:
+        sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        start = time.monotonic()
+        for i in range(3):
+            sender.sendto(bytes([i]) * 30, relay.address)  # 100 ms each on the line
+        got = []
+        for _ in range(3):
+            data, source = receiver.recvfrom(100)
+            got.append(data[0])
+        elapsed = time.monotonic() - start
+        assert source == relay.source_address
+        sender.close()
+    receiver.close()
+    assert got == [0, 1, 2]
+    assert 0.28 < elapsed < 0.6
+    assert relay.stats().offered == 3 and relay.stats().delivered == 3

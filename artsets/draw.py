@@ -1253,29 +1253,29 @@ class BluePainter(Painter):
         side_m = sheet.mask_of([np.concatenate([nose, nose[::-1] + (0.06 * ipd, 0)])], blur=1.5)
         self.shade(sheet, side_m, (mx - 0.2 * ipd, my + 0.2 * ipd, mx + 0.3 * ipd, my + 0.7 * ipd), rng,
                    angle=1.2, spacing=2.6, opacity=0.4)
-        # hair: long sketchy strands parted on one side
-        hair = spline([(mx - 1.46 * ipd, my + 0.1 * ipd), (mx - 1.42 * ipd, my - 0.95 * ipd),
-                       (mx - 0.8 * ipd, my - 1.62 * ipd), (mx + 0.1 * ipd, my - 1.76 * ipd),
-                       (mx + 1.0 * ipd, my - 1.52 * ipd), (mx + 1.47 * ipd, my - 0.85 * ipd),
-                       (mx + 1.5 * ipd, my + 0.1 * ipd), (mx + 1.3 * ipd, my - 0.62 * ipd),
-                       (mx + 0.6 * ipd, my - 1.02 * ipd), (mx - 0.25 * ipd, my - 0.98 * ipd),
-                       (mx - 0.95 * ipd, my - 0.88 * ipd), (mx - 1.3 * ipd, my - 0.55 * ipd)],
-                      320, closed=True)
+        # hair: long sketchy strands combed from a side parting down to the hairline
+        pts = [(mx - 1.46 * ipd, my + 0.1 * ipd), (mx - 1.42 * ipd, my - 0.95 * ipd),
+               (mx - 0.8 * ipd, my - 1.62 * ipd), (mx + 0.1 * ipd, my - 1.76 * ipd),
+               (mx + 1.0 * ipd, my - 1.52 * ipd), (mx + 1.47 * ipd, my - 0.85 * ipd),
+               (mx + 1.5 * ipd, my + 0.1 * ipd), (mx + 1.3 * ipd, my - 0.62 * ipd),
+               (mx + 0.6 * ipd, my - 1.02 * ipd), (mx - 0.25 * ipd, my - 0.98 * ipd),
+               (mx - 0.95 * ipd, my - 0.88 * ipd), (mx - 1.3 * ipd, my - 0.55 * ipd)]
+        hair = spline(pts, 320, closed=True)
         fill(sheet, hair, self.style.skin, rng)
         hm = sheet.mask_of([hair])
         self.shade(sheet, hm, (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my + 0.3 * ipd), rng,
-                   angle=1.3, spacing=3.0, opacity=0.35)
-        strand = Pen(**{**pen.__dict__, "width": 1.2, "passes": 1, "taper": 0.4, "overshoot": 0.0, "opacity": 0.7})
-        part = np.array([mx + 0.35 * ipd, my - 1.7 * ipd])
-        for i in range(34):
-            f = i / 33
-            side = -1 if f < 0.62 else 1
-            u = f / 0.62 if side < 0 else (f - 0.62) / 0.38
-            end = np.array([mx + side * (0.2 + 1.3 * u) * ipd, my - (1.0 - 0.9 * u ** 2) * ipd + 0.1 * ipd * side])
-            if side > 0:
-                end = np.array([mx + (0.4 + 1.1 * u) * ipd, my - (1.05 - 1.0 * u ** 1.5) * ipd])
-            mid = (part + end) / 2 + (side * 0.25 * ipd * (1 - u), -0.15 * ipd)
-            draw_stroke(sheet, spline([part + rng.normal(0, 2, 2), mid, end], 60), strand, rng, clip=hm)
+                   angle=1.3, spacing=3.0, opacity=0.3)
+        hairline = spline(pts[6:] + pts[:1], 200)  # right -> left, along the forehead
+        strand = Pen(**{**pen.__dict__, "width": 1.1, "passes": 1, "taper": 0.4, "overshoot": 0.0,
+                        "opacity": 0.75})
+        parting = np.array([mx + 0.45 * ipd, my - 1.66 * ipd])
+        for k in range(46):
+            u = (k + rng.random() * 0.6) / 46
+            end = point_at(hairline, 1.0 - u)
+            start = parting + rng.normal(0.0, 2.5, 2) + ((u - 0.7) * 0.25 * ipd, 0.0)
+            side = -1.0 if end[0] < parting[0] else 1.0
+            mid = (start + end) / 2 + (side * 0.3 * ipd * (1 - abs(end[0] - mx) / (1.5 * ipd)), -0.28 * ipd)
+            draw_stroke(sheet, spline([start, mid, end], 60), strand, rng, clip=hm)
         draw_stroke(sheet, hair, pen, rng)
 
 

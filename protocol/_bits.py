@@ -61,15 +61,40 @@ class BitReader:
         """Bits left, padding included."""
         return self._total - self._pos
 
-    def read(self, width: int, field: str) -> int:
-        """The next ``width`` bits as an unsigned int; ProtocolError naming ``field`` at the end."""
+    def read(self, width: int, field: str, *args: object) -> int:
+        """The next ``width`` bits as an unsigned int; ProtocolError naming ``field`` at the end.
+
+        ``field`` may be a format string for ``args`` (formatted only for the error).
+        """
         end = self._pos + width
         if end > self._total:
-            raise ProtocolError(
-                f"{self._what} ends inside field {field}: it needs bit {end} of {self._total}"
-            )
+            self._fail(end, field, args)
         self._pos = end
         return (self._value >> (self._total - end)) & ((1 << width) - 1)
+
+    def read_ones(self, limit: int, field: str, *args: object) -> int:
+        """Count 1 bits up to ``limit``; the 0 that ends a shorter run is consumed too.
+
+        A unary code: ``q`` ones then a zero (q < limit), or ``limit`` ones and no zero.
+        """
+        left = self._total - self._pos
+        span = min(limit + 1, left)
+        window = (self._value >> (left - span)) & ((1 << span) - 1)
+        zeros = ~window & ((1 << span) - 1)
+        ones = span - zeros.bit_length()
+        if ones >= limit:
+            self._pos += limit
+            return limit
+        if ones == span:  # ran out of bits before the terminating zero
+            self._fail(self._total + 1, field, args)
+        self._pos += ones + 1
+        return ones
+
+    def _fail(self, end: int, field: str, args: tuple[object, ...]) -> None:
+        name = field.format(*args) if args else field
+        raise ProtocolError(
+            f"{self._what} ends inside field {name}: it needs bit {end} of {self._total}"
+        )
 
     def check_padding(self) -> None:
         """Strict end: fewer than 8 bits may be left, and they must all be zero."""

@@ -299,19 +299,17 @@ def _write_rice(writer: BitWriter, value: int, shift: int) -> None:
         writer.write(value, 8)
 
 
-def _read_rice(reader: BitReader, shift: int, field: str) -> int:
-    quotient = 0
-    while quotient < RICE_ESCAPE and reader.read(1, field):
-        quotient += 1
+def _read_rice(reader: BitReader, shift: int, index: int, i: int) -> int:
+    quotient = reader.read_ones(RICE_ESCAPE, "frame {} delta {}", index, i)
     if quotient == RICE_ESCAPE:
-        value = reader.read(8, field)
+        value = reader.read(8, "frame {} delta {}", index, i)
         if value >> shift < RICE_ESCAPE:
             raise ProtocolError(
-                f"field {field} escapes the value {value}, which must be coded without escape "
-                f"(escape only for values >= {RICE_ESCAPE << shift} at k={shift})"
+                f"field frame {index} delta {i} escapes the value {value}, which must be coded "
+                f"without escape (escape only for values >= {RICE_ESCAPE << shift} at k={shift})"
             )
         return value
-    return (quotient << shift) | (reader.read(shift, field) if shift else 0)
+    return (quotient << shift) | (reader.read(shift, "frame {} delta {}", index, i) if shift else 0)
 
 
 def _check_codes(field: str, values: Codes, low: int, high: int) -> None:
@@ -350,14 +348,12 @@ def _write_frame(writer: BitWriter, frame: FrameRecord, index: int, key: bool) -
 def _read_frame(reader: BitReader, index: int, key: bool) -> FrameRecord:
     if index == 0 and key:
         tracked = bool(reader.read(1, "frame 0 tracked"))
-        codes = tuple(reader.read(8, f"frame 0 code {i}") for i in range(PARAM_COUNT))
+        codes = tuple(reader.read(8, "frame 0 code {}", i) for i in range(PARAM_COUNT))
         return KeyFrame(tracked=tracked, codes=codes)
-    if not reader.read(1, f"frame {index} tracked"):
+    if not reader.read(1, "frame {} tracked", index):
         return HeldFrame()
-    shift = reader.read(2, f"frame {index} shift")
-    deltas = tuple(
-        _unzigzag(_read_rice(reader, shift, f"frame {index} delta {i}")) for i in range(PARAM_COUNT)
-    )
+    shift = reader.read(2, "frame {} shift", index)
+    deltas = tuple(_unzigzag(_read_rice(reader, shift, index, i)) for i in range(PARAM_COUNT))
     return DeltaFrame(shift=shift, deltas=deltas)
 
 

@@ -34,6 +34,7 @@ from ._events import (
     StreamRestarted,
     StreamStarted,
 )
+from ._params import PARAM_COUNT
 
 __all__ = ["BodyDecoder", "ReceiverConfig", "ReceiverCounters", "ReceiverSession", "Verifier"]
 
@@ -170,6 +171,9 @@ class ReceiverSession:
             raise ProtocolError(
                 f"body holds {len(frames)} frames, field count is {raw.header.count}"
             )
+        for codes, _ in frames:
+            if len(codes) != PARAM_COUNT or not all(0 <= c <= 255 for c in codes):
+                raise ProtocolError(f"body decoder gave codes {codes}, expected ten in 0..255")
         return _Unit(raw.header.seq, raw.header.count, raw.stream, lambda _reference: frames)
 
     def _authenticate(self, data: bytes, raw: RawDatagram) -> None:

@@ -15,12 +15,16 @@ pass, "readback": glReadPixels); ``cpu_reference_ms_per_frame``: median time of
 ``render_reference`` over ``--reference-frames`` frames of the same walk;
 ``speedup`` = the two ratio; ``mean_abs_diff_vs_reference`` /
 ``max_abs_diff_vs_reference``: |GL - reference| in 8-bit levels over those frames.
+Context for the timings: ``gl_process_cpu_ms_per_frame`` (CPU time of the whole process
+per GL frame, every thread: llvmpipe's rasteriser threads included) and
+``load_average_1min`` (wall times on a shared, loaded machine are inflated).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -106,10 +110,12 @@ def measure(
             renderer.render(params[k], k, out=out)
         times = np.empty(frames)
         clock = time.perf_counter
+        cpu_start = time.process_time()
         for k in range(frames):
             start = clock()
             renderer.render(params[k], k, out=out)
             times[k] = clock() - start
+        cpu_ms = (time.process_time() - cpu_start) / frames * 1000.0
         times *= 1000.0
         stages: dict[str, float] = {}
         staged = min(frames, 100)
@@ -147,6 +153,8 @@ def measure(
         "max_abs_diff_vs_reference": worst,
         "reference_frames": len(picks),
         "breakdown_ms": breakdown,
+        "gl_process_cpu_ms_per_frame": round(cpu_ms, 3),
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "gl_renderer": str(info.get("GL_RENDERER", "?")),
     }
 

@@ -42,7 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 BENCHES: dict[str, tuple[str, str]] = {
     "bandwidth": ("sender.bench_bandwidth", "bits per second of a real tracked stream at 30/15/10 fps"),
     "link": ("receiver.bench_link", "a tracked stream through an emulated 2400/800-baud link"),
-    "morph": ("receiver.bench_morph", "warp-table approximation error, mapping and reference-frame cost"),
+    "morph": ("receiver.bench_morph", "fast-path warp error, mapping and reference-frame cost"),
     "render": ("receiver.bench_render", "GL frame time (readback included) vs the numpy reference at 640x480"),
 }
 

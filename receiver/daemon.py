@@ -523,16 +523,29 @@ def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None
         logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
         return _ReferenceRenderer(artset, size, points)
     ctx = gl.create_context()
-    kwargs: dict[str, Any] = {"size": size}
-    if points:
-        kwargs["training"] = points
     try:
-        return gl.Renderer(ctx, artset, **kwargs)
-    except TypeError:
-        kwargs.pop("training", None)
-        if points:
-            logger.warning("this GL renderer takes no training points: --training ignored")
-        return gl.Renderer(ctx, artset, **kwargs)
+        return _OwnedRenderer(gl.Renderer(ctx, artset, size=size, training=points), ctx)
+    except BaseException:
+        ctx.release()
+        raise
+
+
+class _OwnedRenderer:
+    """A GL Renderer together with the context made for it; ``release`` frees both."""
+
+    def __init__(self, renderer: Any, ctx: Any) -> None:
+        self._renderer, self._ctx = renderer, ctx
+        self.size = renderer.size
+
+    def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
+        frame: npt.NDArray[np.uint8] = self._renderer.render(params, frame_index)
+        return frame
+
+    def release(self) -> None:
+        if self._ctx is not None:
+            self._renderer.release()
+            self._ctx.release()
+            self._ctx = None
 
 
 def _read_any(path: Path) -> Any:

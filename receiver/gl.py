@@ -418,6 +418,7 @@ class Renderer:
         quad["transform"] = _mat3x2(matrix)
         self._canvas.use(0)
         self._quad.render(moderngl.TRIANGLE_STRIP)
+        ctx.disable(moderngl.BLEND)  # leave the shared context in its default state
 
     # -- lifetime ----------------------------------------------------------------------
     def release(self) -> None:

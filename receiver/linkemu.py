@@ -181,6 +181,13 @@ class LinkRelay:
         self._thread.start()
         return self
 
+    def configure(self, config: LinkConfig) -> None:
+        """Change the impairments from now on (the line's queue and randomness carry on)."""
+        with self._lock:
+            if config.baud <= 0:
+                raise ValueError(f"baud is {config.baud}, it must be > 0")
+            self.model.config = config
+
     def stats(self) -> LinkStats:
         with self._lock:
             return self.model.stats

@@ -17,7 +17,9 @@ Profile file (JSON, UTF-8, written atomically)::
                 "training": [0.97, 0.02, 0.21], "how": "auto"}, ...]}
 
 ``training`` is in the physical units of docs/protocol.md (mouths k = 3, eyes k = 4);
-``how`` is "pick" (named by the user) or "auto" (proposed by ``propose_frames``).
+``how`` is "pick" (named by the user), "auto" (proposed by ``propose_frames``) or
+"shifted" (the footage never shows that expression: the default point moved to the
+user's rest face, ``shifted_default``; ``frame`` is null).
 Drawings without a pick keep the art set's default training point.
 """
 
@@ -31,7 +33,7 @@ import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -47,6 +49,7 @@ __all__ = [
     "TrainingError",
     "TrainingPick",
     "TrainingProfile",
+    "shifted_default",
     "apply_training",
     "evaluate",
     "load_training",
@@ -60,6 +63,7 @@ logger = logging.getLogger(__name__)
 FORMAT = "inkface-training"
 VERSION = 1
 PartName = Literal["eyes", "mouths"]
+How = Literal["pick", "auto", "shifted"]
 _ALIASES: dict[str, PartName] = {
     "eye": "eyes",
     "eyes": "eyes",
@@ -78,9 +82,9 @@ class TrainingPick:
 
     part: PartName
     drawing: str
-    frame: int
+    frame: int | None
     training: tuple[float, ...]
-    how: Literal["pick", "auto"] = "pick"
+    how: How = "pick"
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,20 +166,21 @@ def load_training(path: str | os.PathLike[str]) -> TrainingProfile:
             float(document.get("fps", 0.0)),
             picks,
         )
+    except TrainingError as error:
+        raise TrainingError(f"{where}: {error}") from None
     except (KeyError, TypeError, ValueError) as error:
         raise TrainingError(f"{where}: malformed training profile ({error})") from None
 
 
-def _pick(entry: Mapping[str, object]) -> TrainingPick:
-    training = tuple(float(v) for v in entry["training"])  # type: ignore[attr-defined]
+def _pick(entry: Mapping[str, Any]) -> TrainingPick:
+    training = tuple(float(v) for v in entry["training"])
     if not all(math.isfinite(v) for v in training):
         raise ValueError(f"non-finite training point for {entry['drawing']!r}")
-    how = str(entry.get("how", "pick"))
-    if how not in ("pick", "auto"):
-        raise ValueError(f"'how' is {how!r}, expected 'pick' or 'auto'")
-    return TrainingPick(
-        part_name(str(entry["part"])), str(entry["drawing"]), int(entry["frame"]), training, how
-    )  # type: ignore[arg-type]
+    how = entry.get("how", "pick")
+    if how not in ("pick", "auto", "shifted"):
+        raise ValueError(f"'how' is {how!r}, expected 'pick', 'auto' or 'shifted'")
+    frame = None if entry["frame"] is None else int(entry["frame"])
+    return TrainingPick(part_name(str(entry["part"])), str(entry["drawing"]), frame, training, how)
 
 
 # -- applying ----------------------------------------------------------------------------
@@ -231,6 +236,7 @@ def propose_frames(
     tracked: npt.ArrayLike,
     neutral: npt.ArrayLike,
     fixed: Mapping[int, int] | None = None,
+    rest: npt.ArrayLike | None = None,
 ) -> dict[int, int]:
     """Frames of the user's footage that stand for each drawing: {drawing: frame}.
 
@@ -238,42 +244,50 @@ def propose_frames(
     user's tracked part parameters per frame; tracked: (N,) bool; neutral: (k,) the
     generic neutral face (``protocol.NEUTRAL`` sliced). ``fixed`` holds drawings whose
     frame the user already chose (they keep it, and their frames aren't reused).
+    ``rest``: (k,) the user's face at rest (e.g. the median of the footage's first
+    second, or a calibration profile's neutral); default: the median of all frames.
 
-    Both clouds are centred (defaults on the generic neutral, the user's frames on their
-    median frame) and scaled per axis (defaults by their largest excursion, the user by
-    half their 5-95 % range), so "the drawing with the widest mouth" meets "the user's
-    widest-mouth frames" whatever the user's proportions. Then an optimal one-to-one
-    assignment (Hungarian) of drawings to distinct frames minimises the total distance.
+    Each drawing stands for a displacement from the generic neutral face, each frame
+    for a displacement from the user's rest face; both are measured per axis in units
+    of the art set's largest excursion on that axis. An optimal one-to-one assignment
+    (Hungarian) gives every free drawing a distinct frame; a drawing keeps its frame
+    only when that frame is nearer to it than to any other drawing, so an expression
+    the footage never shows is left out (see ``shifted_default``) rather than given
+    the least-bad frame.
     """
     points = np.asarray(defaults, dtype=np.float64)
     values = np.asarray(observed, dtype=np.float64)
+    generic = np.asarray(neutral, dtype=np.float64)
     usable = np.flatnonzero(np.asarray(tracked, dtype=bool) & np.isfinite(values).all(axis=1))
     fixed = dict(fixed or {})
-    free = [d for d in range(points.shape[0]) if d not in fixed]
     usable = np.setdiff1d(usable, np.fromiter(fixed.values(), dtype=np.int64, count=len(fixed)))
-    if not free:
+    free = [d for d in range(points.shape[0]) if d not in fixed]
+    if not free or usable.size == 0:
         return fixed
-    if usable.size < len(free):
-        raise TrainingError(
-            f"only {usable.size} tracked frame(s) to choose from for {len(free)} drawing(s)"
-        )
-    floor = 1e-3  # IPD units: below a quantisation step, so it only guards a flat axis
-    user = values[usable]
-    centre = np.median(user, axis=0)
-    spread = np.maximum(
-        (np.percentile(user, 95, axis=0) - np.percentile(user, 5, axis=0)) / 2, floor
-    )
-    excursion = np.maximum(
-        np.abs(points - np.asarray(neutral, dtype=np.float64)).max(axis=0), floor
-    )
-    user_unit = (user - centre) / spread
-    default_unit = (points[free] - np.asarray(neutral, dtype=np.float64)) / excursion
-    cost = np.linalg.norm(default_unit[:, None, :] - user_unit[None, :, :], axis=2)
+    centre = np.median(values[usable], axis=0) if rest is None else np.asarray(rest, np.float64)
+    excursion = np.maximum(np.abs(points - generic).max(axis=0), 1e-3)
+    drawing_unit = (points - generic) / excursion
+    frame_unit = (values[usable] - centre) / excursion
+    distance = np.linalg.norm(drawing_unit[:, None, :] - frame_unit[None, :, :], axis=2)
+    nearest = distance.argmin(axis=0)
     from scipy.optimize import linear_sum_assignment
 
-    rows, cols = linear_sum_assignment(cost)
-    chosen = {free[r]: int(usable[c]) for r, c in zip(rows, cols, strict=True)}
+    rows, cols = linear_sum_assignment(distance[free])
+    chosen = {
+        free[r]: int(usable[c]) for r, c in zip(rows, cols, strict=True) if nearest[c] == free[r]
+    }
     return {**fixed, **chosen}
+
+
+def shifted_default(
+    default: npt.ArrayLike, neutral: npt.ArrayLike, rest: npt.ArrayLike
+) -> npt.NDArray[np.float64]:
+    """A drawing's default point moved from the generic neutral face to the user's rest
+    face (the same displacement, no rescaling): for drawings the footage doesn't show."""
+    return np.asarray(
+        np.asarray(default, np.float64) - np.asarray(neutral, np.float64) + np.asarray(rest),
+        dtype=np.float64,
+    )
 
 
 # -- evaluation ----------------------------------------------------------------------------
@@ -326,7 +340,7 @@ def picks_from_frames(
     names: Sequence[str],
     frames: Mapping[int, int],
     observed: npt.ArrayLike,
-    how: Mapping[int, Literal["pick", "auto"]],
+    how: Mapping[int, How],
 ) -> Iterable[TrainingPick]:
     """TrainingPick per drawing index in ``frames`` (training = observed[frame])."""
     values = np.asarray(observed, dtype=np.float64)

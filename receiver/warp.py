@@ -136,9 +136,7 @@ def beier_neely(
     )
 
 
-def polymorph_lines(
-    lines: npt.ArrayLike, indices: npt.ArrayLike, weights: npt.ArrayLike
-) -> Array:
+def polymorph_lines(lines: npt.ArrayLike, indices: npt.ArrayLike, weights: npt.ArrayLike) -> Array:
     """The in-between's lines sum_k weights[k] * lines[indices[k]]: (D, L, 2, 2) -> (L, 2, 2)."""
     all_lines = np.asarray(lines, dtype=np.float64)
     w = np.asarray(weights, dtype=np.float64)

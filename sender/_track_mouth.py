@@ -47,6 +47,8 @@ _JUNCTION_ZONE = (-0.2, 0.2, 0.85, 1.5)
 _CHEEKS = ((-0.62, -0.3, 0.35, 0.75), (0.3, 0.62, 0.35, 0.75))
 _MIN_BLOB = 0.004  # IPD^2
 _TOP_MARGIN = 0.1  # how far above its resting place the upper lip may rise, IPD
+_LINE_FADE = 0.5  # the line between the lips ends where it is this much shallower than mid-mouth
+_LINE_REACH = 0.1  # how far beyond the lip colour a corner may be followed, IPD
 
 
 @dataclass(slots=True)
@@ -116,12 +118,10 @@ def skin_fraction(frame: Image, axes: FaceAxes, skin: Gaussian) -> float:
 
 def _prior(model: MouthModel, shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
     """Where the lips can be in this frame: around last frame's blob (the lower lip may
-    drop far), or anywhere when there is no last frame."""
-    if model.blob is None:
-        region = np.ones(shape[:2], np.uint8)
-    else:
-        grown = cv2.dilate(model.blob, _PRIOR_GROW)
-        region = np.maximum(grown, cv2.dilate(grown, _PRIOR_DROP, anchor=(0, 0), iterations=2))
+    drop far)."""
+    assert model.blob is not None
+    grown = cv2.dilate(model.blob, _PRIOR_GROW)
+    region = np.maximum(grown, cv2.dilate(grown, _PRIOR_DROP, anchor=(0, 0), iterations=2))
     top = int(round((model.top - Y_RANGE[0]) * PX))
     region[: max(top, 0)] = 0
     return region
@@ -166,8 +166,8 @@ def _select_blob(mask: npt.NDArray[np.uint8], patch: Patch, expected: FloatArray
         if x0 <= centroids[k + 1, 0] <= x0 + w and abs(local[k, 1] - local[main, 1]) < 0.7:
             keep.append(k + 1)
     blob = np.isin(labels, keep).astype(np.uint8)
-    if len(keep) > 1:
-        blob = cv2.morphologyEx(blob, cv2.MORPH_CLOSE, _JOIN, iterations=3)
+    # Bridge the teeth or the dark inside of an open mouth between the two lips.
+    blob = cv2.morphologyEx(blob, cv2.MORPH_CLOSE, _JOIN, iterations=3 if len(keep) > 1 else 1)
     contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
@@ -208,8 +208,36 @@ class _Shape:
     area: float
 
 
-def _measure(filled: npt.NDArray[np.uint8]) -> _Shape | None:
-    """The radial-spanning polygon and the mouth points of a filled blob (patch px)."""
+def _valley_depth(light: npt.NDArray[np.float32], x: int, y: int, half: int = 3) -> float:
+    """How much darker pixel (x, y) is than the pixels ``half`` rows above and below."""
+    h = light.shape[0]
+    if not half <= y < h - half:
+        return 0.0
+    return float(light[y, x] - 0.5 * (light[y - half, x] + light[y + half, x]))
+
+
+def _extend_corner(light: npt.NDArray[np.float32], corner: FloatArray, outward: int, reference: float) -> FloatArray:
+    """Follow the dark line between the lips outward from a blob corner to where it
+    fades: the lip colour thins out before the lips meet, the line does not."""
+    h, w = light.shape
+    x, y = int(round(corner[0])), int(round(corner[1]))
+    best = corner
+    limit = -max(2.5, _LINE_FADE * abs(reference))
+    for step in range(1, int(_LINE_REACH * PX) + 1):
+        xi = x + outward * step
+        if not 0 <= xi < w:
+            break
+        depth, row = min((_valley_depth(light, xi, yy), yy) for yy in range(y - 1, y + 2))
+        if depth > limit:
+            break
+        y = row
+        best = np.array([float(xi), float(row)])
+    return best
+
+
+def _measure(filled: npt.NDArray[np.uint8], light: npt.NDArray[np.float32] | None = None) -> _Shape | None:
+    """The radial-spanning polygon and the mouth points of a filled blob (patch px);
+    with ``light`` (the patch's lightness) the corners follow the line between the lips."""
     moments = cv2.moments(filled, binaryImage=True)
     if moments["m00"] < 4:
         return None
@@ -225,6 +253,26 @@ def _measure(filled: npt.NDArray[np.uint8]) -> _Shape | None:
     right = np.array([xs[order[:n]].mean(), ys[order[:n]].mean()])  # image left = subject's right
     left = np.array([xs[order[-n:]].mean(), ys[order[-n:]].mean()])
     mid = (left + right) / 2.0
+    if light is not None:
+        column = int(round(mid[0]))
+        rows = np.flatnonzero(filled[:, column])
+        if rows.size:
+            reference = min(_valley_depth(light, column, int(r)) for r in rows)
+            if reference < -2.5:
+                # Start on the line: the darkest row near each blob corner.
+                for side, outward in ((0, -1), (1, 1)):
+                    point = right if side == 0 else left
+                    cx = int(np.clip(round(point[0]), 0, light.shape[1] - 1))
+                    r0 = int(np.clip(round(point[1]) - 3, 3, light.shape[0] - 4))
+                    r1 = int(np.clip(round(point[1]) + 4, r0 + 1, light.shape[0] - 3))
+                    depth, row = min((_valley_depth(light, cx, r), r) for r in range(r0, r1))
+                    if depth < -2.5:
+                        start = np.array([point[0], float(row)])
+                        extended = _extend_corner(light, start, outward, reference)
+                        if side == 0:
+                            right = extended
+                        else:
+                            left = extended
     start = mid
     if filled[int(round(mid[1])), int(round(mid[0]))] == 0:
         start = np.array([mid[0], centre[1]])  # a lopsided mouth: span from the centre's row
@@ -312,15 +360,39 @@ def learn_mouth(frame: Image, axes: FaceAxes) -> MouthModel | None:
     return model
 
 
+def _reacquire_region(model: MouthModel, features: npt.NDArray[np.float32], patch: Patch) -> npt.NDArray[np.uint8]:
+    """Where to look for lost lips: a band around the line between the lips."""
+    region = np.zeros(features.shape[:2], np.uint8)
+    row = _junction_row(features, patch, model.skin)
+    if row is not None:
+        region[max(int(row - 0.16 * PX), 0) : int(row + 0.25 * PX), _zone(patch, -0.55, 0.55, 0.0, 1.0)[1]] = 1
+        model.centre = np.array([0.0, (row - patch.anchor[1]) / PX])
+    top = int(round((model.top - Y_RANGE[0]) * PX))
+    region[: max(top, 0)] = 0
+    return region
+
+
+def _plausible(shape: _Shape, blob: npt.NDArray[np.uint8]) -> bool:
+    """A lip blob that fills half the patch or runs off its edge is not a mouth."""
+    width = abs(shape.left[0] - shape.right[0]) / PX
+    height = abs(shape.lower[1] - shape.upper[1]) / PX
+    touches = bool(blob[0].any() or blob[-1].any() or blob[:, 0].any() or blob[:, -1].any())
+    return not touches and 0.2 <= width <= 1.3 and height <= 1.0 and shape.area <= 0.6
+
+
 def track_mouth(frame: Image, axes: FaceAxes, model: MouthModel, adapt: float) -> MouthResult | None:
-    """Find the mouth of the face with these axes; adapts the colour models by ``adapt``."""
+    """Find the mouth of the face with these axes; adapts the colour models by ``adapt``.
+    None when no plausible mouth is found (the next frame then searches afresh around
+    the line between the lips)."""
     patch = mouth_patch(frame, axes)
     features = lip_features(patch.image)
-    mask = _segment(model, features, _prior(model, features.shape))
+    region = _prior(model, features.shape) if model.blob is not None else _reacquire_region(model, features, patch)
+    mask = _segment(model, features, region)
     blob = _select_blob(mask, patch, model.centre)
-    shape = _measure(blob) if blob is not None else None
-    if blob is None or shape is None:
-        model.blob = None  # search the whole region next time
+    light = cv2.GaussianBlur(features[:, :, 0], (3, 3), 0)
+    shape = _measure(blob, light) if blob is not None else None
+    if blob is None or shape is None or not _plausible(shape, blob):
+        model.blob = None
         return None
     points = patch.frame_points(np.array([shape.left, shape.right, shape.upper, shape.lower]))
     width = float(np.hypot(*(shape.left - shape.right))) / PX

@@ -23,8 +23,10 @@ import numpy.typing as npt
 
 from receiver.artset import ArtSet, Part, load_artset
 from receiver.training import (
+    How,
     PartName,
     TrainingError,
+    TrainingPick,
     TrainingProfile,
     evaluate,
     neutral_for,
@@ -32,6 +34,7 @@ from receiver.training import (
     picks_from_frames,
     propose_frames,
     save_training,
+    shifted_default,
 )
 
 from .capture import open_source
@@ -72,6 +75,7 @@ class _Track:
     tracked: npt.NDArray[np.bool_]
     features: list[Features | None]
     fps: float
+    profiled: bool  # parameters were normalised by a calibration profile
 
 
 def run(args: argparse.Namespace) -> int:
@@ -135,27 +139,65 @@ def _track(video: str, profile_path: str | None) -> _Track:
         raise TrainingError(f"{video}: no frames")
     if not any(tracked):
         raise TrainingError(f"{video}: no face was tracked in any of its {len(rows)} frames")
-    return _Track(np.array(rows, dtype=np.float64), np.array(tracked), features, fps)
+    return _Track(
+        np.array(rows, dtype=np.float64), np.array(tracked), features, fps, profile is not None
+    )
 
 
 def _train(
     artset: ArtSet, track: _Track, picks: dict[tuple[PartName, str], int], auto: bool, source: str
 ) -> TrainingProfile:
-    chosen = []
+    chosen: list[TrainingPick] = []
     for part in ("eyes", "mouths"):
-        drawings = _part(artset, part).drawings  # type: ignore[arg-type]
-        names = [d.name for d in drawings]
-        fixed = {names.index(d): f for (p, d), f in picks.items() if p == part}
-        for drawing, frame in fixed.items():
-            _check_frame(track, frame, f"{part} {names[drawing]!r}")
-        observed = track.parameters[:, _part(artset, part).parameter_slice]  # type: ignore[arg-type]
-        frames = dict(fixed)
-        if auto:
-            defaults = np.stack([d.training for d in drawings])
-            frames = propose_frames(defaults, observed, track.tracked, neutral_for(part), fixed)  # type: ignore[arg-type]
-        how = {d: ("pick" if d in fixed else "auto") for d in frames}
-        chosen.extend(picks_from_frames(part, names, frames, observed, how))  # type: ignore[arg-type]
+        chosen.extend(_train_part(artset, part, track, picks, auto))
     return TrainingProfile(artset.name, source, float(track.fps), tuple(chosen))
+
+
+def _train_part(
+    artset: ArtSet,
+    part: PartName,
+    track: _Track,
+    picks: dict[tuple[PartName, str], int],
+    auto: bool,
+) -> list[TrainingPick]:
+    drawings = _part(artset, part).drawings
+    names = [d.name for d in drawings]
+    fixed = {names.index(d): f for (p, d), f in picks.items() if p == part}
+    for drawing, frame in fixed.items():
+        _check_frame(track, frame, f"{part} {names[drawing]!r}")
+    observed = track.parameters[:, _part(artset, part).parameter_slice]
+    frames = dict(fixed)
+    shifted: list[TrainingPick] = []
+    if auto:
+        defaults = np.stack([d.training for d in drawings])
+        neutral = neutral_for(part)
+        rest = neutral if track.profiled else _rest_face(observed, track)
+        frames = propose_frames(defaults, observed, track.tracked, neutral, fixed, rest)
+        shifted = [
+            TrainingPick(
+                part,
+                names[d],
+                None,
+                tuple(map(float, shifted_default(defaults[d], neutral, rest))),
+                "shifted",
+            )
+            for d in range(len(drawings))
+            if d not in frames
+        ]
+    how: dict[int, How] = {d: ("pick" if d in fixed else "auto") for d in frames}
+    picked = list(picks_from_frames(part, names, frames, observed, how))
+    return sorted(picked + shifted, key=lambda pick: names.index(pick.drawing))
+
+
+def _rest_face(observed: npt.NDArray[np.float64], track: _Track) -> npt.NDArray[np.float64]:
+    """The user at rest: the median of the first second of tracked frames.
+
+    Training footage starts with the face at rest (docs: "look at the camera, relaxed,
+    for a second, then make each expression"); the median of the whole clip would be
+    whatever expression the clip shows most.
+    """
+    tracked = np.flatnonzero(track.tracked)[: max(3, round(track.fps))]
+    return np.asarray(np.median(observed[tracked], axis=0), dtype=np.float64)
 
 
 def _check_frame(track: _Track, frame: int, what: str) -> None:
@@ -207,7 +249,8 @@ def _print(report: dict[str, object], as_json: bool, output: str) -> None:
     print(f"wrote training profile {output}")
     for part, picks in report["picks"].items():  # type: ignore[attr-defined]
         for drawing, pick in picks.items():
-            print(f"  {part:6s} {drawing:12s} frame {pick['frame']:5d} ({pick['how']})")
+            where = "     -" if pick["frame"] is None else f"{pick['frame']:6d}"
+            print(f"  {part:6s} {drawing:12s} frame {where} ({pick['how']})")
     print(
         "leave-one-out (error: how far the other drawings are from reproducing it, "
         "in standardised units):"
@@ -226,7 +269,8 @@ _CELL = 200
 def _write_sheet(
     path: Path, artset: ArtSet, profile: TrainingProfile, video: str, track: _Track
 ) -> None:
-    wanted = {p.frame for p in profile.picks}
+    shown = [p for p in profile.picks if p.frame is not None]
+    wanted = {p.frame for p in shown}
     frames: dict[int, npt.NDArray[np.uint8]] = {}
     with open_source(video) as source:
         for index, frame in enumerate(source):
@@ -235,10 +279,12 @@ def _write_sheet(
             if len(frames) == len(wanted):
                 break
     rows = []
-    for pick in profile.picks:
+    for pick in shown:
+        assert pick.frame is not None
         drawing = next(d for d in _part(artset, pick.part).drawings if d.name == pick.drawing)
         art = _fit(_over_white(drawing.image), _CELL)
-        shot = _fit(_draw_features(frames[pick.frame], track.features[pick.frame]), _CELL)
+        features = track.features[pick.frame]
+        shot = _fit(_face_crop(_draw_features(frames[pick.frame], features), features), _CELL)
         label = np.full((28, 2 * _CELL, 3), 255, np.uint8)
         cv2.putText(
             label,
@@ -261,7 +307,8 @@ def _write_sheet(
 def _over_white(rgba: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     alpha = rgba[..., 3:4].astype(np.float32) / 255.0
     rgb = rgba[..., :3].astype(np.float32) * alpha + 255.0 * (1.0 - alpha)
-    return cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2BGR)
+    bgr: npt.NDArray[np.uint8] = cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2BGR)
+    return bgr
 
 
 def _fit(image: npt.NDArray[np.uint8], size: int) -> npt.NDArray[np.uint8]:
@@ -276,6 +323,27 @@ def _fit(image: npt.NDArray[np.uint8], size: int) -> npt.NDArray[np.uint8]:
     y, x = (size - small.shape[0]) // 2, (size - small.shape[1]) // 2
     cell[y : y + small.shape[0], x : x + small.shape[1]] = small
     return cell
+
+
+def _face_crop(frame: npt.NDArray[np.uint8], features: Features | None) -> npt.NDArray[np.uint8]:
+    """The part of the frame around the tracked features (1 IPD of margin)."""
+    if features is None:
+        return frame
+    points = np.array(
+        [
+            features.pupil_left,
+            features.pupil_right,
+            features.brow_left,
+            features.brow_right,
+            features.lip_lower,
+            features.mouth_left,
+            features.mouth_right,
+        ]
+    )
+    ipd = float(np.hypot(*(features.pupil_left - features.pupil_right)))
+    low = np.maximum(points.min(axis=0) - ipd, 0).astype(int)
+    high = np.minimum(points.max(axis=0) + ipd, frame.shape[1::-1]).astype(int)
+    return frame[low[1] : high[1], low[0] : high[0]]
 
 
 def _draw_features(

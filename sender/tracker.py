@@ -74,6 +74,8 @@ class TrackerConfig:
     colour_adapt: per-frame rate at which lip and skin models follow the current frame.
     max_unmatched: consecutive frames with both eyes unmatched after which the tracker
         re-initialises (a template learnt from a bad frame heals itself this way).
+    mouth_hold: frames for which a lost mouth is held where it last was on the face
+        (while the lips are searched for again) before frames count as untracked.
     """
 
     detect_width: int = 400
@@ -89,6 +91,7 @@ class TrackerConfig:
     min_skin: float = 0.4
     colour_adapt: float = 0.02
     max_unmatched: int = 60
+    mouth_hold: int = 5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -182,6 +185,21 @@ class Measurement:
 _SEARCHING, _LEARNING, _TRACKING = "searching", "learning", "tracking"
 
 
+def _to_local(mouth: MouthResult, axes: FaceAxes) -> MouthResult:
+    """The mouth in face-frame coordinates (IPD units from the pupil midpoint)."""
+    points = axes.local(np.array([mouth.corner_left, mouth.corner_right, mouth.lip_upper, mouth.lip_lower]))
+    return MouthResult(points[0], points[1], points[2], points[3], axes.local(mouth.polygon),
+                       mouth.centre, mouth.area, mouth.width)
+
+
+def _from_local(local: MouthResult, axes: FaceAxes) -> MouthResult:
+    def frame(p: FloatArray) -> FloatArray:
+        return np.asarray(axes.origin + axes.scale * (p[..., :1] * axes.across + p[..., 1:] * axes.down))
+
+    return MouthResult(frame(local.corner_left), frame(local.corner_right), frame(local.lip_upper),
+                       frame(local.lip_lower), frame(local.polygon), local.centre, local.area, local.width)
+
+
 @dataclass(slots=True)
 class _Face:
     """Everything learnt about the face being tracked."""
@@ -194,6 +212,8 @@ class _Face:
     pupil_left: FloatArray
     pupil_right: FloatArray
     scale: float  # smoothed IPD, px
+    mouth_local: MouthResult | None = None  # last mouth found, face-frame coordinates
+    mouth_missing: int = 0
     learnt: int = 0
     bad: int = 0
     unmatched: int = 0
@@ -315,7 +335,16 @@ class FaceTracker:
         if plausible:
             adapt = cfg.colour_adapt if face.learnt >= 2 else 0.0
             mouth = track_mouth(frame, axes, face.mouth, adapt)
-            plausible = mouth is not None and 0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8
+            if mouth is not None and not (0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8):
+                mouth = None
+            if mouth is not None:
+                face.mouth_missing = 0
+                face.mouth_local = _to_local(mouth, axes)
+            elif face.mouth_local is not None and face.mouth_missing < cfg.mouth_hold:
+                # Lips lost for a moment (a hand, motion blur): hold them where they were on the face.
+                face.mouth_missing += 1
+                mouth = _from_local(face.mouth_local, axes)
+            plausible = mouth is not None
         present = skin_fraction(frame, axes if plausible else axes_pred, face.skin) \
             >= cfg.min_skin * face.skin_ref
         face.unmatched = 0 if (left.found or right.found) else face.unmatched + 1

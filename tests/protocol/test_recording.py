@@ -5,8 +5,10 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import struct
 from pathlib import Path
 
+import msgpack
 import numpy as np
 import pytest
 from golden_vectors import DATA, recordings
@@ -245,3 +247,37 @@ def test_recording_validation_and_from_parameters() -> None:
     assert recording.tracked.tolist() == [True, False, True, True]
     assert recording.codes[1].tolist() == list(NEUTRAL_CODES)  # held: last tracked
     assert recording.codes[2, 0] == quantise(values[2])[0]
+
+
+def _with_header(header: object, raw: bytes | None = None) -> bytes:
+    body = raw if raw is not None else msgpack.packb(header)
+    return b"\x89IFP\r\n\x1a\n" + struct.pack(">BH", 1, len(body)) + body
+
+
+@pytest.mark.parametrize(
+    ("header", "fragment"),
+    [
+        ([30.0], "header is a msgpack list, it must be a map"),
+        ({"fps": 30.0, "units": "inkface-params-1"}, "header keys are ['fps', 'units']"),
+        (
+            {"fps": 0, "units": "inkface-params-1", "metadata": {}},
+            "fps is 0, it must be a number in (0, 1000]",
+        ),
+        ({"fps": True, "units": "inkface-params-1", "metadata": {}}, "fps is True"),
+        ({"fps": 30.0, "units": "mm", "metadata": {}}, "field units is 'mm'"),
+        ({"fps": 30.0, "units": "inkface-params-1", "metadata": [1]}, "field metadata is list [1]"),
+        ({"fps": 30.0, "units": "inkface-params-1", "metadata": {b"k": 1}}, "map with str keys"),
+    ],
+)
+def test_bad_headers_are_refused(header: object, fragment: str) -> None:
+    with pytest.raises(ProtocolError, match=re.escape(fragment)):
+        recording_from_bytes(_with_header(header))
+
+
+def test_header_that_is_not_msgpack_is_refused() -> None:
+    with pytest.raises(ProtocolError, match="not valid msgpack"):
+        recording_from_bytes(_with_header(None, raw=b"\xc1"))
+    with pytest.raises(ProtocolError, match="header_length is 0"):
+        recording_from_bytes(_with_header(None, raw=b""))
+    with pytest.raises(ProtocolError, match="ends inside its header"):
+        recording_from_bytes(_with_header({"fps": 30.0})[:-1])

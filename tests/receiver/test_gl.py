@@ -123,6 +123,22 @@ def test_out_buffer_is_filled_in_place(renderer: Any) -> None:
         renderer.render(np.zeros(9), 0)
 
 
+def test_render_makes_no_gl_objects(
+    renderer: Any, gl_context: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every GL object is made up front: a frame only uploads vertex data and draws."""
+    renderer.render(NEUTRAL, 0)
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("render() created a GL object")
+
+    for name in ("buffer", "texture", "texture_array", "framebuffer", "renderbuffer",
+                 "vertex_array", "simple_vertex_array", "program", "sampler"):  # fmt: skip
+        monkeypatch.setattr(gl_context, name, refuse)
+    for frame_index, (_, params) in enumerate(_cases()):
+        renderer.render(params, frame_index)
+
+
 def test_timings_are_reported(renderer: Any) -> None:
     timings: dict[str, float] = {}
     frame = renderer.render(NEUTRAL, 0, timings=timings)
@@ -217,3 +233,36 @@ def test_strip_indices_make_the_tables_triangles(tiny_artset: ArtSet) -> None:
     )
     expected = {frozenset(int(v) for v in tri) for tri in tables.triangles()}
     assert triangles == expected
+
+
+def test_degenerate_sets_match_reference(gl_context: Any, tmp_path: Any) -> None:
+    """One mouth, two eyes, one head: the mapping's fallbacks render like the reference."""
+    from receiver.artset import load_artset
+    from receiver.synthetic import make_tiny_artset
+
+    artset = load_artset(make_tiny_artset(tmp_path / "few", mouths=1, eyes=2, heads=1))
+    with gl.Renderer(gl_context, artset, size=(320, 240)) as r:
+        assert r.heads == 1
+        for frame_index, (name, params) in enumerate(_cases()):
+            frame = r.render(params, frame_index)
+            reference = render_reference(artset, params, size=(320, 240), head_index=frame_index)
+            mean, worst = _diff(frame, reference)
+            assert (mean <= MEAN_BOUND).all() and worst <= MAX_BOUND, (name, mean, worst)
+
+
+def test_matches_reference_on_bundled_art(gl_context: Any) -> None:
+    """Real drawings (512x512 canvas, feathered heads) at the default 640x480.
+
+    One set: building a set's warp tables takes seconds (bench render covers the rest).
+    """
+    from receiver.artset import installed_artsets, load_artset
+
+    names = installed_artsets()
+    if not names:
+        pytest.skip("no bundled art set installed")
+    artset = load_artset(names[0])
+    _, params = _cases()[1]
+    with gl.Renderer(gl_context, artset) as r:
+        frame = r.render(params, 1)
+    mean, worst = _diff(frame, render_reference(artset, params, head_index=1))
+    assert (mean <= MEAN_BOUND).all() and worst <= MAX_BOUND, (names[0], mean, worst)

@@ -1,0 +1,41 @@
+"""Helpers for the system tests (importable: this folder is on sys.path under pytest)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from protocol import Recording
+from sender import sample_video
+
+
+def truth_recording(seconds: float = 3.0, fps: float = 30.0) -> Recording:
+    """The sample video's own parameters (what it was drawn from) as a recording."""
+    params = np.array([sample_video.truth(i / fps) for i in range(int(seconds * fps))])
+    return Recording.from_parameters(fps, params, metadata={"source": "sample truth"})
+
+
+
+def run_receiver(daemon: object, *, during: object = None) -> dict[str, object]:
+    """Run a ReceiverDaemon here (its GL context is this thread's) while ``during()`` runs
+    in a thread; returns the daemon's final stats."""
+    import threading
+
+    errors: list[BaseException] = []
+
+    def side() -> None:
+        try:
+            during()  # type: ignore[operator]
+        except BaseException as error:  # noqa: BLE001 - re-raised below
+            errors.append(error)
+
+    thread = threading.Thread(target=side, daemon=True) if during is not None else None
+    if thread is not None:
+        thread.start()
+    try:
+        stats = daemon.run()  # type: ignore[attr-defined]
+    finally:
+        if thread is not None:
+            thread.join(timeout=30)
+    if errors:
+        raise errors[0]
+    return stats  # type: ignore[no-any-return]

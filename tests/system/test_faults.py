@@ -1,0 +1,148 @@
+"""Faults over real sockets on 127.0.0.1: an impaired link, and a flood of junk datagrams."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+from syshelpers import run_receiver, truth_recording
+
+from protocol import ReceiverSession
+from receiver.daemon import ReceiverConfig, ReceiverDaemon
+from receiver.linkemu import LinkConfig, LinkRelay
+from receiver.sinks import NullSink
+from sender.cmd_play import play_udp
+
+FPS = 30.0
+
+
+def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
+    size = renderer.size  # type: ignore[attr-defined]
+    config = ReceiverConfig(artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, fps=FPS,
+                            **kwargs)  # type: ignore[arg-type]
+    return ReceiverDaemon(config, renderer=renderer, sink=NullSink(size, FPS))
+
+
+def _record(daemon: ReceiverDaemon) -> tuple[list[tuple[float, str, float]], list[tuple[float, int]]]:
+    """(render time, state, media time) per rendered frame; (arrival, clock) per decoded frame."""
+    renders: list[tuple[float, str, float]] = []
+    decoded: list[tuple[float, int]] = []
+    daemon._on_render = lambda _frame, e: renders.append((time.monotonic(), e.state, e.media_time))
+    net = daemon.network
+    assert net is not None
+    original = net._frame
+
+    def frame(event: object, mono: float) -> None:
+        decoded.append((mono, event.clock))  # type: ignore[attr-defined]
+        original(event, mono)  # type: ignore[arg-type]
+
+    net._frame = frame  # type: ignore[method-assign]
+    return renders, decoded
+
+
+def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: object) -> None:
+    daemon = _daemon(renderer_factory(), idle_exit_s=0.6)  # type: ignore[operator]
+    renders, decoded = _record(daemon)
+    address = daemon.address
+    assert address is not None
+    clean = LinkConfig(baud=1e6, seed=3)
+    impaired = LinkConfig(baud=1e6, loss=0.2, reorder=0.1, reorder_s=0.04, duplicate=0.1,
+                          jitter_s=0.05, seed=3)
+    relay = LinkRelay(address, clean).start()
+    phases: dict[str, float] = {}
+
+    def drive() -> None:
+        sender = threading.Thread(target=play_udp, args=(truth_recording(seconds=5.0), relay.address))
+        sender.start()
+        time.sleep(1.0)
+        phases["impaired"] = time.monotonic()
+        relay.configure(impaired)
+        time.sleep(2.5)
+        relay.configure(clean)
+        phases["clean"] = time.monotonic()
+        sender.join()
+
+    try:
+        stats = run_receiver(daemon, during=drive)
+    finally:
+        relay.close()
+    link = relay.stats()
+    assert link.lost > 0 and link.duplicated > 0 and link.reordered > 0
+    t_imp, t_clean = phases["impaired"], phases["clean"]
+    during = [r for r in renders if t_imp <= r[0] < t_clean]
+    assert len(during) >= 0.9 * FPS * (t_clean - t_imp), "render rate fell under impairment"
+    assert len({round(r[2], 3) for r in during}) > 20, "the face froze under impairment"
+    # after the loss ends (+ what was still in flight: jitter and reordering), the first
+    # frame decoded is on screen within one render period
+    settle = t_clean + impaired.jitter_s + impaired.reorder_s
+    first_time, first_clock = next((t, c) for t, c in decoded if t > settle)
+    shown = [r for r in renders if r[0] >= first_time]
+    assert shown, "nothing rendered after the loss ended"
+    on_time = [r for r in shown if r[2] >= first_clock / FPS - 1e-6 and r[1] == "live"]
+    assert on_time and on_time[0][0] - first_time <= 1.0 / FPS + 0.02
+    recovery_frames = (first_clock / FPS) - (t_clean - decoded[0][0] + decoded[0][1] / FPS)
+    print(f"impairment: {link.lost} lost, {link.duplicated} duplicated, {link.reordered} reordered;"
+          f" rendered {len(during) / (t_clean - t_imp):.1f} fps under impairment; first decode after the"
+          f" loss {first_time - t_clean:.3f} s after it ended; on screen {on_time[0][0] - first_time:.3f} s"
+          f" later; stats {stats}")
+    del recovery_frames
+
+
+_FLOOD = """
+import os, socket, sys, time
+target = (sys.argv[1], int(sys.argv[2])); seconds = float(sys.argv[3])
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+junk = [os.urandom(n) for n in (3, 9, 12, 24, 60, 200, 1000)] * 20
+end, sent = time.monotonic() + seconds, 0
+while time.monotonic() < end:
+    for data in junk:
+        try:
+            sock.sendto(data, target)
+        except OSError:
+            pass
+    sent += len(junk)
+print(sent)
+"""
+
+
+def _render_rate(renderer: object, flood: bool) -> tuple[float, dict[str, object], int]:
+    daemon = _daemon(renderer, duration_s=2.0)
+    renders, _ = _record(daemon)
+    address = daemon.address
+    assert address is not None
+    proc: list[subprocess.Popen[str]] = []
+    if flood:  # junk arrives first, so it is parsed (no sender is locked on yet), then foreign
+        proc.append(subprocess.Popen([sys.executable, "-c", _FLOOD, *map(str, address), "2.2"],
+                                     stdout=subprocess.PIPE, text=True))
+    stats = run_receiver(daemon, during=lambda: play_udp(truth_recording(seconds=1.8), address))
+    sent = int(proc[0].communicate(timeout=20)[0]) if proc else 0
+    times = [r[0] for r in renders]
+    rate = (len(times) - 1) / (times[-1] - times[0])
+    return rate, stats, sent
+
+
+def test_junk_flood_does_not_stall_rendering(renderer_factory: object) -> None:
+    renderer = renderer_factory()  # type: ignore[operator]
+    base, _, _ = _render_rate(renderer, flood=False)
+    flooded, stats, sent = _render_rate(renderer, flood=True)
+    print(f"flood: {sent} junk datagrams sent, {stats['datagrams']} read, {stats['malformed']} malformed,"
+          f" {stats['foreign']} foreign; render {base:.1f} fps -> {flooded:.1f} fps;"
+          f" longest input slice {stats['input_ms_max']} ms")
+    assert sent > 10_000
+    assert stats["malformed"] + stats["foreign"] > 1000  # type: ignore[operator]
+    assert flooded >= 0.9 * base
+
+
+def test_work_per_junk_datagram_is_bounded() -> None:
+    rng = np.random.default_rng(5)
+    junk = [rng.bytes(int(n)) for n in rng.integers(0, 1400, 20_000)]
+    session = ReceiverSession()
+    start = time.perf_counter()
+    for i, data in enumerate(junk):
+        session.receive_datagram(data, i * 1e-4)
+    per = (time.perf_counter() - start) / len(junk) * 1e6
+    print(f"junk: {per:.1f} us per datagram through ReceiverSession")
+    assert per < 200

@@ -35,6 +35,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "receive": ("receiver.cmd_receive", "receive a parameter stream and render it with an art set"),
     "render": ("receiver.cmd_render", "render a recording (.ifp/.fap) offline to a video, PNGs, a pipe or a window"),
     "send": ("sender.cmd_send", "track a face in a video or webcam and stream it over UDP"),
+    "track": ("sender.cmd_track", "track a face in a video, image folder or webcam into an .ifp recording"),
     "train": ("sender.cmd_train", "per-user training: pick the user's frame for each drawing"),
 }
 
@@ -44,6 +45,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "link": ("receiver.bench_link", "a tracked stream through an emulated 2400/800-baud link"),
     "morph": ("receiver.bench_morph", "fast-path warp error, mapping and reference-frame cost"),
     "render": ("receiver.bench_render", "GL frame time (readback included) vs the numpy reference at 640x480"),
+    "tracker": ("sender.bench_tracker", "face tracker accuracy vs reference landmarks, blink labels and speed"),
 }
 
 

@@ -33,6 +33,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/")
     parser.add_argument("--frames", type=int, metavar="N", help="stop after N rendered frames")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
+    parser.add_argument("--idle-exit", type=float, metavar="S",
+                        help="stop S seconds after the last datagram, once one came (UDP)")
     parser.add_argument("--stats-json", type=Path, metavar="FILE",
                         help="write stats here every second and at exit")
     parser.add_argument("--fps", type=float, default=30.0, help="render rate (default 30)")
@@ -59,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     peers = tuple((socket.gethostbyname(host), port) for host, port in args.peer)
     config = ReceiverConfig(
         artset=args.artset, sink=args.sink, listen=args.listen, stdin=args.stdin, path=args.input,
-        frames=args.frames, duration_s=args.duration, stats_json=args.stats_json, fps=args.fps,
+        frames=args.frames, duration_s=args.duration, idle_exit_s=args.idle_exit, stats_json=args.stats_json, fps=args.fps,
         size=parse_size(args.size), peers=peers, key=read_key(args.key_file), training=args.training,
     )
     daemon = ReceiverDaemon(config)

@@ -46,6 +46,7 @@ from protocol import (
     join_datagram,
     quantise,
 )
+from protocol._datagram import HEADER_BYTES, VERSION
 from receiver.playout import Playout, PlayoutConfig
 
 __all__ = ["ReceiverConfig", "ReceiverDaemon", "ReceiverStats", "NetworkInput", "fap_body_decoder",
@@ -54,6 +55,7 @@ __all__ = ["ReceiverConfig", "ReceiverDaemon", "ReceiverStats", "NetworkInput", 
 logger = logging.getLogger(__name__)
 
 Peer = tuple[str, int | None]
+_SHORTEST = HEADER_BYTES + 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +108,8 @@ class ReceiverStats:
     latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
     display_latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
     input_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    input_cpu_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    prefiltered: int = 0
     started: float = field(default_factory=time.monotonic)
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -179,7 +183,7 @@ class NetworkInput:
         """Take datagrams until none is waiting or ``deadline`` (monotonic) passes."""
         taken = 0
         while time.monotonic() < deadline:
-            for _ in range(64):
+            for _ in range(16):
                 try:
                     data, addr = self.sock.recvfrom(2048)
                 except (BlockingIOError, InterruptedError):
@@ -190,15 +194,17 @@ class NetworkInput:
 
     def _one(self, data: bytes, addr: tuple[str, int]) -> None:
         self.stats.datagrams += 1
-        mono, wall = time.monotonic(), time.time()
+        mono = time.monotonic()
         self.last_any = mono
-        if not self._allowed(addr):
+        if not self._allowed(addr) or (
+            self.locked is not None and addr != self.locked and mono - self.last_heard <= self.config.relock_s
+        ):
             self.stats.foreign += 1
             return
-        if self.locked is not None and addr != self.locked:
-            if mono - self.last_heard <= self.config.relock_s:
-                self.stats.foreign += 1
-                return
+        if len(data) < _SHORTEST or data[0] >> 6 != VERSION:
+            self.stats.prefiltered += 1  # not a v1 datagram: no need to parse it
+            return
+        wall = time.time()
         if self.guard is not None:
             self.guard.now = wall
         events = self.session.receive_datagram(data, wall)
@@ -320,6 +326,7 @@ class ReceiverDaemon:
         start = time.monotonic()
         next_tick = start
         budget = self.config.input_budget * period
+        spent = 0.0  # input time since the last tick
         while not self._done():
             now = time.monotonic()
             if self.config.duration_s is not None and now - start >= self.config.duration_s:
@@ -328,11 +335,17 @@ class ReceiverDaemon:
             if idle is not None and math.isfinite(net.last_any) and now - net.last_any > idle:
                 break
             if now < next_tick:
-                if net.wait(next_tick - now):
-                    t0 = time.perf_counter()
-                    net.drain(min(next_tick, time.monotonic() + budget))
-                    self.stats.input_ms.append((time.perf_counter() - t0) * 1000.0)
+                if spent >= budget:  # a flood: leave the rest of the period to rendering
+                    time.sleep(next_tick - now)
+                elif net.wait(min(next_tick - now, 0.05)):
+                    t0, c0 = time.perf_counter(), time.thread_time()
+                    net.drain(min(next_tick, time.monotonic() + budget - spent))
+                    took = time.perf_counter() - t0
+                    spent += took
+                    self.stats.input_ms.append(took * 1000.0)
+                    self.stats.input_cpu_ms.append((time.thread_time() - c0) * 1000.0)
                 continue
+            spent = 0.0
             if net.fps and abs(self.playout.config.frame_interval_s - 1 / net.fps) > 1e-9:
                 self._retime(net.fps)
             expression = self.playout.expression_at(now)
@@ -390,7 +403,8 @@ class ReceiverDaemon:
         out: dict[str, Any] = {"datagrams": s.datagrams}
         if self.network is not None:
             c = self.network.session.counters
-            out.update(frames_decoded=c.frames_decoded, malformed=c.malformed, foreign=s.foreign,
+            out.update(frames_decoded=c.frames_decoded, malformed=c.malformed + s.prefiltered,
+                       foreign=s.foreign,
                        lost=c.lost, duplicates=c.duplicates + self.playout.counters.duplicates,
                        late=c.late + self.playout.counters.late, unauthenticated=c.unauthenticated,
                        restarts=c.restarts)
@@ -406,6 +420,7 @@ class ReceiverDaemon:
             display_latency_ms_p50=_pct(s.display_latency_ms, 50),
             display_latency_ms_p95=_pct(s.display_latency_ms, 95),
             input_ms_max=round(max(s.input_ms), 3) if s.input_ms else None,
+            input_cpu_ms_max=round(max(s.input_cpu_ms), 3) if s.input_cpu_ms else None,
             playout_delay_ms=round(self.playout.delay_s * 1000, 1),
             playout_jumps=self.playout.counters.jumps, elapsed_s=round(elapsed, 3),
         )

@@ -33,7 +33,8 @@ Y_RANGE = (-0.92, 0.34)
 IRIS_RADIUS = 0.09  # IPD (an iris is ~11.7 mm across, an IPD ~63 mm)
 _R = IRIS_RADIUS * PX
 _TEMPLATE_HALF = (int(round(1.7 * _R)), int(round(1.2 * _R)))  # (x, y) half sizes, px
-_LID_REACH = 0.26  # how far above/below the pupil eyelids are searched, IPD
+_LID_REACH_UP = 0.17  # how far above the pupil the upper lid is searched, IPD
+_LID_REACH_DOWN = 0.14  # how far below it the lower lid is
 _BROW_RANGE = (0.1, 0.8)  # brow search, IPD above the pupil
 _BROW_HALF = int(round(0.15 * PX))  # half length of the stored brow cross-section
 _BROW_BAND = int(round(0.12 * PX))  # half width of the strip averaged across the brow
@@ -152,34 +153,39 @@ def _learn_brow(channel: F32, pupil: FloatArray) -> tuple[F32, float] | None:
 
 def measure_lids(channel: F32, pupil: FloatArray) -> tuple[float, float, float]:
     """(top_v, bottom_v, contrast): patch rows of the upper and lower lid on the vertical
-    through ``pupil``, and the skin-minus-iris contrast used for the threshold."""
-    reach = _LID_REACH * PX
-    profile, r0 = _column_profile(channel, pupil[0], pupil[1] - reach, pupil[1] + reach, 2)
+    through ``pupil``, and the contrast the threshold was set from.
+
+    From the darkest sample next to the pupil (iris, or the lash line of a closed eye)
+    outward, the first sample brighter than a threshold halfway between that darkness
+    and the brightest skin within reach on that side. The threshold is per side and per
+    frame, so shadows under the brow or a made-up lid do not carry the lid away."""
+    up, down = _LID_REACH_UP * PX, _LID_REACH_DOWN * PX
+    profile, r0 = _column_profile(channel, pupil[0], pupil[1] - up, pupil[1] + down, 3)
     profile = cv2.GaussianBlur(profile.reshape(-1, 1), (1, 0), 1.0).ravel()
     n = len(profile)
     c = int(np.clip(round(pupil[1]) - r0, 0, n - 1))
-    near = profile[max(c - 4, 0) : c + 5]
-    start = max(c - 4, 0) + int(np.argmin(near))
+    lo = max(c - 4, 0)
+    start = lo + int(np.argmin(profile[lo : c + 5]))
     iris = float(profile[start])
-    outer = np.concatenate([profile[: max(int(0.07 * PX), 1)], profile[-max(int(0.07 * PX), 1) :]])
-    skin = float(np.median(outer))
-    contrast = skin - iris
-    if contrast < 8.0:
-        return pupil[1], pupil[1], contrast
-    threshold = iris + 0.5 * contrast
 
-    def crossing(step: int) -> float:
+    def crossing(step: int) -> tuple[float, float]:
+        side = profile[: start + 1] if step < 0 else profile[start:]
+        contrast = float(side.max()) - iris
+        if contrast < 8.0:
+            return float(start), contrast
+        threshold = iris + 0.5 * contrast
         i = start
         while 0 <= i + step < n and profile[i + step] <= threshold:
             i += step
         j = i + step
         if not 0 <= j < n:
-            return float(i)
+            return float(i), contrast
         a, b = float(profile[i]), float(profile[j])
         frac = (threshold - a) / (b - a) if b != a else 0.0
-        return i + step * float(np.clip(frac, 0.0, 1.0))
+        return i + step * float(np.clip(frac, 0.0, 1.0)), contrast
 
-    return crossing(-1) + r0, crossing(1) + r0, contrast
+    (top, c_top), (bottom, c_bottom) = crossing(-1), crossing(1)
+    return top + r0, bottom + r0, min(c_top, c_bottom)
 
 
 def learn_eye(frame: Image, centre: FloatArray, axes: FaceAxes, reach: float = 0.22) -> tuple[EyeModel, FloatArray] | None:

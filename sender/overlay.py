@@ -87,13 +87,19 @@ class OverlayWriter:
         rate = Fraction(fps).limit_denominator(1001) if fps > 0 else Fraction(30)
         try:
             self._container = av.open(str(self._temp), mode="w", format="mp4")
-            self._stream = self._container.add_stream("libx264", rate=rate)
-        except Exception:  # noqa: BLE001 - fall back to any H.264 encoder this FFmpeg has
+        except Exception as error:  # noqa: BLE001 - any FFmpeg failure is a one-line error
+            self._temp.unlink(missing_ok=True)
+            raise InkfaceError(f"cannot write overlay {self.path}: {error}") from None
+        for codec in ("libx264", "h264"):
             try:
-                self._stream = self._container.add_stream("h264", rate=rate)
-            except Exception as error:  # noqa: BLE001
-                self._temp.unlink(missing_ok=True)
-                raise InkfaceError(f"cannot write overlay {self.path}: no H.264 encoder ({error})") from None
+                self._stream = self._container.add_stream(codec, rate=rate)
+                break
+            except Exception:  # noqa: BLE001 - try the next H.264 encoder
+                continue
+        else:
+            self._container.close()
+            self._temp.unlink(missing_ok=True)
+            raise InkfaceError(f"cannot write overlay {self.path}: this FFmpeg has no H.264 encoder")
         self._stream.width, self._stream.height = self._size
         self._stream.pix_fmt = "yuv420p"
         self._stream.options = {"crf": "23", "preset": "veryfast"}
@@ -117,6 +123,7 @@ class OverlayWriter:
             for packet in self._stream.encode():
                 self._container.mux(packet)
             self._container.close()
+            os.chmod(self._temp, 0o644)  # mkstemp makes it private
             os.replace(self._temp, self.path)
         except BaseException:
             self._temp.unlink(missing_ok=True)

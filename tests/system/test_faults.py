@@ -91,48 +91,65 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
     del recovery_frames
 
 
-_FLOOD = """
+_SENDER = """
 import os, socket, sys, time
-target = (sys.argv[1], int(sys.argv[2])); seconds = float(sys.argv[3])
+import numpy as np
+from sender._wire import make_encoder
+from syshelpers import truth_recording
+target, seconds, junk_on = (sys.argv[1], int(sys.argv[2])), float(sys.argv[3]), sys.argv[4] == "junk"
+rec = truth_recording(seconds=seconds)
+encoder = make_encoder(30.0, "ours", None, clock=time.time)
 sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-junk = [os.urandom(n) for n in (3, 9, 12, 24, 60, 200, 1000)] * 20
-end, sent = time.monotonic() + seconds, 0
-while time.monotonic() < end:
-    for data in junk:
-        try:
-            sock.sendto(data, target)
-        except OSError:
-            pass
-    sent += len(junk)
+junk = [os.urandom(n) for n in (3, 9, 12, 24, 60, 200, 1000)] * 4
+start, sent = time.monotonic(), 0
+for i, (values, tracked) in enumerate(zip(rec.parameters(), rec.tracked)):
+    for data in encoder.encode(values, bool(tracked), time.time())[1]:
+        sock.sendto(data, target)
+    # junk from the sender's own address (what a spoofer or a broken sender sends):
+    # it goes through the session's decoder, not the cheap "foreign" check
+    while time.monotonic() < start + (i + 1) / 30:
+        if junk_on:
+            for data in junk:
+                try:
+                    sock.sendto(data, target)
+                except OSError:
+                    pass
+            sent += len(junk)
+        else:
+            time.sleep(0.001)
 print(sent)
 """
 
 
-def _render_rate(renderer: object, flood: bool) -> tuple[float, dict[str, object], int]:
-    daemon = _daemon(renderer, duration_s=2.0)
+def _render_rate(renderer: object, junk: bool) -> tuple[float, dict[str, object], int]:
+    import os
+    from pathlib import Path
+
+    daemon = _daemon(renderer, idle_exit_s=0.5)
     renders, _ = _record(daemon)
     address = daemon.address
     assert address is not None
-    proc: list[subprocess.Popen[str]] = []
-    if flood:  # junk arrives first, so it is parsed (no sender is locked on yet), then foreign
-        proc.append(subprocess.Popen([sys.executable, "-c", _FLOOD, *map(str, address), "2.2"],
-                                     stdout=subprocess.PIPE, text=True))
-    stats = run_receiver(daemon, during=lambda: play_udp(truth_recording(seconds=1.8), address))
-    sent = int(proc[0].communicate(timeout=20)[0]) if proc else 0
-    times = [r[0] for r in renders]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parent),
+                                                        os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-c", _SENDER, *map(str, address), "2.0",
+                             "junk" if junk else "clean"], stdout=subprocess.PIPE, text=True, env=env)
+    stats = run_receiver(daemon, during=lambda: proc.wait(timeout=60))
+    sent = int(proc.communicate(timeout=20)[0])
+    times = [r[0] for r in renders if r[1] != "neutral"]  # from the first frame on
     rate = (len(times) - 1) / (times[-1] - times[0])
     return rate, stats, sent
 
 
 def test_junk_flood_does_not_stall_rendering(renderer_factory: object) -> None:
     renderer = renderer_factory()  # type: ignore[operator]
-    base, _, _ = _render_rate(renderer, flood=False)
-    flooded, stats, sent = _render_rate(renderer, flood=True)
-    print(f"flood: {sent} junk datagrams sent, {stats['datagrams']} read, {stats['malformed']} malformed,"
-          f" {stats['foreign']} foreign; render {base:.1f} fps -> {flooded:.1f} fps;"
-          f" longest input slice {stats['input_ms_max']} ms")
+    base, base_stats, _ = _render_rate(renderer, junk=False)
+    flooded, stats, sent = _render_rate(renderer, junk=True)
+    print(f"flood: {sent} junk datagrams sent, {stats['datagrams']} read, {stats['malformed']} malformed;"
+          f" render {base:.1f} fps -> {flooded:.1f} fps; frames decoded {base_stats['frames_decoded']} ->"
+          f" {stats['frames_decoded']}; longest input slice {stats['input_ms_max']} ms"
+          f" ({stats['input_cpu_ms_max']} ms CPU)")
     assert sent > 10_000
-    assert stats["malformed"] + stats["foreign"] > 1000  # type: ignore[operator]
+    assert stats["malformed"] > 5000  # type: ignore[operator]
     assert flooded >= 0.9 * base
 
 

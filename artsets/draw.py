@@ -33,7 +33,12 @@ from scipy import ndimage
 
 SS = 4  # supersampling factor
 SHIFT = 4  # cv2.fillPoly sub-pixel bits
-PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 9, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_DEFAULT]
+PNG_PARAMS = [
+    cv2.IMWRITE_PNG_COMPRESSION,
+    9,
+    cv2.IMWRITE_PNG_STRATEGY,
+    cv2.IMWRITE_PNG_STRATEGY_DEFAULT,
+]
 HERE = Path(__file__).resolve().parent
 
 Vec = np.ndarray  # (2,) float64
@@ -54,8 +59,16 @@ def bump(t: np.ndarray, power: float = 1.0, skew: float = 1.0) -> np.ndarray:
     return np.sin(np.pi * s) ** power
 
 
-def arch(p0: Vec, p1: Vec, height: float, n: int = 64, power: float = 1.0, skew: float = 1.0,
-         dip: float = 0.0, dip_width: float = 0.08) -> Curve:
+def arch(
+    p0: Vec,
+    p1: Vec,
+    height: float,
+    n: int = 64,
+    power: float = 1.0,
+    skew: float = 1.0,
+    dip: float = 0.0,
+    dip_width: float = 0.08,
+) -> Curve:
     """A curve from p0 to p1 that bulges ``height`` px to the left of p0->p1 (up for
     a left-to-right chord), optionally with a small dip at its middle (a Cupid's bow)."""
     t = np.linspace(0.0, 1.0, n)
@@ -93,8 +106,15 @@ def polyline_lines(curve: Curve, pieces: int) -> list[tuple[Vec, Vec]]:
     return [(pts[i], pts[i + 1]) for i in range(pieces)]
 
 
-def ellipse(centre: Vec, rx: float, ry: float, n: int = 96, rot: float = 0.0, start: float = 0.0,
-            sweep: float = 2 * math.pi) -> Curve:
+def ellipse(
+    centre: Vec,
+    rx: float,
+    ry: float,
+    n: int = 96,
+    rot: float = 0.0,
+    start: float = 0.0,
+    sweep: float = 2 * math.pi,
+) -> Curve:
     a = start + np.linspace(0.0, sweep, n)
     c, s = math.cos(rot), math.sin(rot)
     x, y = rx * np.cos(a), ry * np.sin(a)
@@ -114,8 +134,15 @@ def spline(points: Sequence[Sequence[float]], n: int = 120, closed: bool = False
     for i in range(segs):
         p0, p1, p2, p3 = p[i], p[i + 1], p[i + 2], p[i + 3]
         t = np.linspace(0.0, 1.0, per, endpoint=(i == segs - 1))[:, None]
-        out.append(0.5 * ((2 * p1) + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t**2
-                          + (-p0 + 3 * p1 - 3 * p2 + p3) * t**3))
+        out.append(
+            0.5
+            * (
+                (2 * p1)
+                + (-p0 + p2) * t
+                + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t**2
+                + (-p0 + 3 * p1 - 3 * p2 + p3) * t**3
+            )
+        )
     return np.concatenate(out)
 
 
@@ -153,8 +180,13 @@ class Pen:
         return Pen(**{**self.__dict__, "width": self.width * factor})
 
     def tinted(self, colour: tuple[int, int, int], opacity: float | None = None) -> Pen:
-        return Pen(**{**self.__dict__, "colour": colour,
-                      "opacity": self.opacity if opacity is None else opacity})
+        return Pen(
+            **{
+                **self.__dict__,
+                "colour": colour,
+                "opacity": self.opacity if opacity is None else opacity,
+            }
+        )
 
 
 class Sheet:
@@ -164,8 +196,14 @@ class Sheet:
     and the head it shows through carry the very same texture at the same place.
     """
 
-    def __init__(self, size: tuple[int, int], origin: tuple[int, int], ground: tuple[int, int, int],
-                 opaque: bool, textures: Textures):
+    def __init__(
+        self,
+        size: tuple[int, int],
+        origin: tuple[int, int],
+        ground: tuple[int, int, int],
+        opaque: bool,
+        textures: Textures,
+    ):
         self.w, self.h = size
         self.ox, self.oy = origin
         self.W, self.H = self.w * SS, self.h * SS
@@ -173,13 +211,18 @@ class Sheet:
         self.rgb[:] = np.asarray(ground, np.float32) / 255.0
         self.alpha = np.full((self.H, self.W), 1.0 if opaque else 0.0, np.float32)
         self.tex = textures
+        # where hatch lines go: shared by a set's heads, so that they differ only in how
+        # each stroke is drawn (a gentle line boil, not flickering shading)
+        self.place_rng: np.random.Generator | None = None
 
     # coordinates: canvas px -> this sheet's supersampled fillPoly coordinates
     def _fixed(self, pts: np.ndarray) -> np.ndarray:
         local = (pts - (self.ox, self.oy)) * SS - 0.5
         return np.round(local * (1 << SHIFT)).astype(np.int32)
 
-    def coverage(self, polys: Sequence[np.ndarray]) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+    def coverage(
+        self, polys: Sequence[np.ndarray]
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
         fixed = [self._fixed(p) for p in polys if len(p) >= 3]
         if not fixed:
             return None
@@ -195,9 +238,15 @@ class Sheet:
         cv2.fillPoly(mask, [f - off for f in fixed], 255, cv2.LINE_AA, SHIFT)
         return mask.astype(np.float32) / 255.0, (x0, y0, x1, y1)
 
-    def paint(self, cov: tuple[np.ndarray, tuple[int, int, int, int]] | None,
-              colour: tuple[int, int, int], opacity: float = 1.0, grain: float = 0.0,
-              clip: np.ndarray | None = None, mode: str = "over") -> None:
+    def paint(
+        self,
+        cov: tuple[np.ndarray, tuple[int, int, int, int]] | None,
+        colour: tuple[int, int, int],
+        opacity: float = 1.0,
+        grain: float = 0.0,
+        clip: np.ndarray | None = None,
+        mode: str = "over",
+    ) -> None:
         if cov is None:
             return
         mask, (x0, y0, x1, y1) = cov
@@ -273,16 +322,17 @@ def stroke_polygon(centre: Curve, pen: Pen, rng: np.random.Generator) -> np.ndar
     if pen.overshoot:
         # run a little past (or stop a little short of) each end: imperfect closure
         for end in (0, 1):
-            amount = pen.overshoot * (0.4 + 0.9 * rng.random()) * (1 if rng.random() < 0.7 else -0.6)
+            amount = (
+                pen.overshoot * (0.4 + 0.9 * rng.random()) * (1 if rng.random() < 0.7 else -0.6)
+            )
             n = len(pts)
-            if end == 0:
-                d = pts[0] - pts[min(3, n - 1)]
-            else:
-                d = pts[-1] - pts[max(n - 4, 0)]
+            d = pts[0] - pts[min(3, n - 1)] if end == 0 else pts[-1] - pts[max(n - 4, 0)]
             d = d / max(np.hypot(*d), 1e-9)
             if amount > 0:
                 extra = (pts[0] if end == 0 else pts[-1]) + d * np.linspace(0, amount, 6)[1:, None]
-                pts = np.concatenate([extra[::-1], pts]) if end == 0 else np.concatenate([pts, extra])
+                pts = (
+                    np.concatenate([extra[::-1], pts]) if end == 0 else np.concatenate([pts, extra])
+                )
             else:
                 cut = min(int(-amount / 0.75), len(pts) // 3)
                 if cut:
@@ -306,8 +356,9 @@ def stroke_polygon(centre: Curve, pen: Pen, rng: np.random.Generator) -> np.ndar
     return np.concatenate([left, right[::-1]])
 
 
-def draw_stroke(sheet: Sheet, centre: Curve, pen: Pen, rng: np.random.Generator,
-                clip: np.ndarray | None = None) -> None:
+def draw_stroke(
+    sheet: Sheet, centre: Curve, pen: Pen, rng: np.random.Generator, clip: np.ndarray | None = None
+) -> None:
     for k in range(pen.passes):
         c = centre
         if k and pen.pass_jitter:
@@ -320,9 +371,18 @@ def draw_stroke(sheet: Sheet, centre: Curve, pen: Pen, rng: np.random.Generator,
         sheet.paint(sheet.coverage([poly]), pen.colour, op, pen.grain, clip)
 
 
-def fill(sheet: Sheet, outline: Curve, colour: tuple[int, int, int], rng: np.random.Generator,
-         opacity: float = 1.0, offset: float = 0.0, wobble: float = 0.0, grain: float = 0.0,
-         clip: np.ndarray | None = None, mode: str = "over") -> None:
+def fill(
+    sheet: Sheet,
+    outline: Curve,
+    colour: tuple[int, int, int],
+    rng: np.random.Generator,
+    opacity: float = 1.0,
+    offset: float = 0.0,
+    wobble: float = 0.0,
+    grain: float = 0.0,
+    clip: np.ndarray | None = None,
+    mode: str = "over",
+) -> None:
     """Flat fill of a closed outline, misregistered by up to ``offset`` px like a hand fill."""
     pts = resample(outline, 1.0)
     if wobble:
@@ -335,8 +395,16 @@ def fill(sheet: Sheet, outline: Curve, colour: tuple[int, int, int], rng: np.ran
     sheet.paint(sheet.coverage([pts]), colour, opacity, grain, clip, mode)
 
 
-def hatch(sheet: Sheet, region: np.ndarray, bbox: tuple[float, float, float, float], angle: float,
-          spacing: float, pen: Pen, rng: np.random.Generator, jitter: float = 0.25) -> None:
+def hatch(
+    sheet: Sheet,
+    region: np.ndarray,
+    bbox: tuple[float, float, float, float],
+    angle: float,
+    spacing: float,
+    pen: Pen,
+    rng: np.random.Generator,
+    jitter: float = 0.25,
+) -> None:
     """Parallel strokes across ``bbox`` (canvas px), clipped by the full-sheet mask ``region``."""
     x0, y0, x1, y1 = bbox
     cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
@@ -349,14 +417,18 @@ def hatch(sheet: Sheet, region: np.ndarray, bbox: tuple[float, float, float, flo
     polys = []
     k = -r
     while k <= r:
-        off = k + rng.normal(0.0, jitter * spacing)
+        off = k + (sheet.place_rng or rng).normal(0.0, jitter * spacing)
         a = np.array([cx, cy]) + nrm * off - d * r
         t = np.arange(0.0, 2 * r, step)
         pts = a + d * t[:, None]
         ix = np.clip(((pts[:, 0] - sheet.ox) * SS).astype(int), 0, sheet.W - 1)
         iy = np.clip(((pts[:, 1] - sheet.oy) * SS).astype(int), 0, sheet.H - 1)
-        inside_sheet = ((pts[:, 0] - sheet.ox) >= 0) & ((pts[:, 0] - sheet.ox) < sheet.w) & \
-            ((pts[:, 1] - sheet.oy) >= 0) & ((pts[:, 1] - sheet.oy) < sheet.h)
+        inside_sheet = (
+            ((pts[:, 0] - sheet.ox) >= 0)
+            & ((pts[:, 0] - sheet.ox) < sheet.w)
+            & ((pts[:, 1] - sheet.oy) >= 0)
+            & ((pts[:, 1] - sheet.oy) < sheet.h)
+        )
         on = (region[iy, ix] > 0.05) & inside_sheet
         edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
         for s0, s1 in zip(edges[::2], edges[1::2], strict=True):
@@ -443,8 +515,11 @@ class EyeGeom:
         return np.concatenate([self.upper, self.lower[::-1]])
 
     def lines(self) -> list[tuple[Vec, Vec]]:
-        return (polyline_lines(self.upper, 3) + polyline_lines(self.lower, 2)
-                + polyline_lines(self.brow, 2))
+        return (
+            polyline_lines(self.upper, 3)
+            + polyline_lines(self.lower, 2)
+            + polyline_lines(self.brow, 2)
+        )
 
 
 def eye_geometry(layout: Layout, expr: EyeExpr, side: int) -> EyeGeom:
@@ -497,35 +572,41 @@ class MouthGeom:
         return np.concatenate([self.outer_upper, self.outer_lower[::-1]])
 
     def lines(self) -> list[tuple[Vec, Vec]]:
-        return (polyline_lines(self.outer_upper, 3) + polyline_lines(self.inner_upper, 3)
-                + polyline_lines(self.inner_lower, 3) + polyline_lines(self.outer_lower, 3))
+        return (
+            polyline_lines(self.outer_upper, 3)
+            + polyline_lines(self.inner_upper, 3)
+            + polyline_lines(self.inner_lower, 3)
+            + polyline_lines(self.outer_lower, 3)
+        )
 
 
 def mouth_geometry(layout: Layout, expr: MouthExpr) -> MouthGeom:
     ipd = layout.ipd
     c = np.array(layout.mouth_centre)
     w = expr.width * ipd
-    u, l = expr.upper * ipd * layout.mouth_gain, expr.lower * ipd * layout.mouth_gain
+    u, lo_ = expr.upper * ipd * layout.mouth_gain, expr.lower * ipd * layout.mouth_gain
     left, right = c + (-w / 2, 0.0), c + (w / 2, 0.0)
     k = float(np.clip((0.82 / expr.width) ** 0.6, 0.65, 1.35))
     tu, tl = 0.10 * ipd * k * layout.mouth_gain, 0.15 * ipd * k * layout.mouth_gain
-    gap = u + l - tu - tl
+    gap = u + lo_ - tu - tl
     closed = gap < 3.0
     if closed:
         # the lips meet on one line; drawn as a 2 px sliver of mouth so that morphing it
         # toward an open mouth stretches the sliver open instead of cross-fading
-        meet = (c[1] - u + tu + c[1] + l - tl) / 2
+        meet = (c[1] - u + tu + c[1] + lo_ - tl) / 2
         iu, il = meet - 1.0 - c[1], meet + 1.0 - c[1]
         gap = 2.0
     else:
-        iu, il = -u + tu, l - tl
+        iu, il = -u + tu, lo_ - tl
     roundness = float(np.clip(gap / (0.5 * w), 0.0, 1.0))
     p_in = 1.0 - 0.45 * roundness
     outer_upper = arch(left, right, u, power=0.75, dip=min(0.022 * ipd * k, u * 0.4))
     inner_upper = arch(left, right, -iu, power=p_in)
     inner_lower = arch(left, right, -il, power=1.0 if closed else p_in)
-    outer_lower = arch(left, right, -l, power=0.7)
-    return MouthGeom(c, left, right, outer_upper, inner_upper, inner_lower, outer_lower, gap, w, closed)
+    outer_lower = arch(left, right, -lo_, power=0.7)
+    return MouthGeom(
+        c, left, right, outer_upper, inner_upper, inner_lower, outer_lower, gap, w, closed
+    )
 
 
 def training_of_eyes(expr: EyeExpr) -> list[float]:
@@ -612,8 +693,9 @@ class Painter:
             self.lashes(sheet, g, rng, closed=True)
         self.brow(sheet, g, expr, rng)
 
-    def iris_and_pupil(self, sheet: Sheet, g: EyeGeom, clip: np.ndarray,
-                       rng: np.random.Generator) -> None:
+    def iris_and_pupil(
+        self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator
+    ) -> None:
         c = g.pupil + (0.0, 0.02 * self.layout.ipd)
         fill(sheet, ellipse(c, g.iris_r, g.iris_r), self.iris, rng, clip=clip)
         fill(sheet, ellipse(c, g.iris_r * 0.5, g.iris_r * 0.5), self.pupil, rng, clip=clip)
@@ -636,8 +718,12 @@ class Painter:
 
     def brow(self, sheet: Sheet, g: EyeGeom, expr: EyeExpr, rng: np.random.Generator) -> None:
         pen = self.style.line
-        draw_stroke(sheet, g.brow, Pen(**{**pen.__dict__, "width": pen.width * 2.4,
-                                           "taper": 0.45, "taper_min": 0.2}), rng)
+        draw_stroke(
+            sheet,
+            g.brow,
+            Pen(**{**pen.__dict__, "width": pen.width * 2.4, "taper": 0.45, "taper_min": 0.2}),
+            rng,
+        )
 
     # ---- mouth
     def draw_mouth(self, expr: MouthExpr) -> tuple[np.ndarray, list[tuple[Vec, Vec]]]:
@@ -664,28 +750,40 @@ class Painter:
         draw_stroke(sheet, g.inner_upper, pen.scaled(1.15), rng)
         draw_stroke(sheet, g.inner_lower, pen.scaled(0.6), rng)
 
-    def mouth_inside(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def mouth_inside(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         opening = g.opening_outline()
         clip = sheet.mask_of([opening])
         fill(sheet, opening, self.mouth_in, rng)
         ipd = self.layout.ipd
         if expr.tongue:
             tc = point_at(g.inner_lower, 0.5) + (0.0, -0.05 * ipd)
-            fill(sheet, ellipse(tc, g.width * 0.28, max(g.gap * 0.32, 4.0)), self.tongue, rng, clip=clip)
+            fill(
+                sheet,
+                ellipse(tc, g.width * 0.28, max(g.gap * 0.32, 4.0)),
+                self.tongue,
+                rng,
+                clip=clip,
+            )
         if expr.teeth:
             band = max(min(g.gap * 0.3, 0.09 * ipd), 3.0)
             top = g.inner_upper[4:-4]
             teeth = np.concatenate([top - (0, 3), (top + (0, band))[::-1]])
             fill(sheet, teeth, self.teeth, rng, clip=clip)
 
-    def lip_marks(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def lip_marks(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         pen = self.style.line
         lo = g.outer_lower
         n = len(lo)
         draw_stroke(sheet, lo[int(n * 0.3) : int(n * 0.7)], pen.scaled(0.8), rng)
         self.corners(sheet, g, expr, rng)
 
-    def corners(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def corners(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         pen = self.style.line.scaled(0.7)
         ipd = self.layout.ipd
         curl = expr.lower - expr.upper  # > 0: corners up (smile), < 0: down (frown)
@@ -702,6 +800,7 @@ class Painter:
     def draw_head(self, index: int) -> np.ndarray:
         sheet = self.sheet(None)
         rng = rng_for(self.style, "head", str(index))
+        sheet.place_rng = rng_for(self.style, "head", "placement")
         self.head(sheet, rng)
         img = sheet.finish()
         return cut_holes(img, self.layout)
@@ -718,8 +817,13 @@ class Painter:
         c = np.array([mx - 0.3 * ipd, my + 0.45 * ipd])
         rx, ry = 1.0 * ipd, 1.08 * ipd
         scale = 1.0
-        for (x, y, w, h) in (self.layout.eyes, self.layout.mouth):
-            for px, py in ((x - 12, y - 12), (x + w + 12, y - 12), (x - 12, y + h + 12), (x + w + 12, y + h + 12)):
+        for x, y, w, h in (self.layout.eyes, self.layout.mouth):
+            for px, py in (
+                (x - 12, y - 12),
+                (x + w + 12, y - 12),
+                (x - 12, y + h + 12),
+                (x + w + 12, y + h + 12),
+            ):
                 scale = max(scale, math.hypot((px - c[0]) / rx, (py - c[1]) / ry))
         return sheet.mask_of([ellipse(c, rx * scale, ry * scale, n=200)], blur=blur)
 
@@ -739,23 +843,39 @@ class Painter:
             for corner in ((x, y), (x + w, y), (x, y + h), (x + w, y + h)):
                 d = cv2.pointPolygonTest(face, (float(corner[0]), float(corner[1])), True)
                 if d < 3.0:
-                    raise ValueError(f"{self.style.name}: {name} region corner {corner} is "
-                                     f"{-d:.1f} px outside the face outline")
+                    raise ValueError(
+                        f"{self.style.name}: {name} region corner {corner} is "
+                        f"{-d:.1f} px outside the face outline"
+                    )
 
     def nose(self) -> Curve:
         ipd = self.layout.ipd
         mx, my = self.layout.pupil_mid
-        return spline([(mx - 0.02 * ipd, my + 0.26 * ipd), (mx + 0.06 * ipd, my + 0.5 * ipd),
-                       (mx + 0.11 * ipd, my + 0.61 * ipd), (mx + 0.02 * ipd, my + 0.655 * ipd),
-                       (mx - 0.09 * ipd, my + 0.62 * ipd)], 40)
+        return spline(
+            [
+                (mx - 0.02 * ipd, my + 0.26 * ipd),
+                (mx + 0.06 * ipd, my + 0.5 * ipd),
+                (mx + 0.11 * ipd, my + 0.61 * ipd),
+                (mx + 0.02 * ipd, my + 0.655 * ipd),
+                (mx - 0.09 * ipd, my + 0.62 * ipd),
+            ],
+            40,
+        )
 
     def ear(self, side: int) -> Curve:
         ipd = self.layout.ipd
         mx, my = self.layout.pupil_mid
         x = mx + side * 1.38 * ipd
-        return spline([(x, my - 0.05 * ipd), (x + side * 0.22 * ipd, my - 0.12 * ipd),
-                       (x + side * 0.28 * ipd, my + 0.2 * ipd), (x + side * 0.12 * ipd, my + 0.5 * ipd),
-                       (x - side * 0.02 * ipd, my + 0.55 * ipd)], 40)
+        return spline(
+            [
+                (x, my - 0.05 * ipd),
+                (x + side * 0.22 * ipd, my - 0.12 * ipd),
+                (x + side * 0.28 * ipd, my + 0.2 * ipd),
+                (x + side * 0.12 * ipd, my + 0.5 * ipd),
+                (x - side * 0.02 * ipd, my + 0.55 * ipd),
+            ],
+            40,
+        )
 
 
 def cut_holes(img: np.ndarray, layout: Layout) -> np.ndarray:
@@ -764,7 +884,7 @@ def cut_holes(img: np.ndarray, layout: Layout) -> np.ndarray:
     h, w = img.shape[:2]
     keep = np.ones((h, w), np.float64)
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float64) + 0.5
-    for (rx, ry, rw, rh) in (layout.eyes, layout.mouth):
+    for rx, ry, rw, rh in (layout.eyes, layout.mouth):
         # distance inside a rounded rectangle, negative outside
         cx, cy = rx + rw / 2, ry + rh / 2
         radius = min(rw, rh) * 0.35
@@ -809,8 +929,12 @@ def lines_toml(lines: list[tuple[Vec, Vec]], region: tuple[int, int, int, int]) 
 def build_set(style: Style, out: Path) -> list[Path]:
     """Draw every picture of ``style`` into ``out`` and write its manifest; returns the files."""
     out.mkdir(parents=True, exist_ok=True)
-    textures = Textures(int.from_bytes(hashlib.sha256(style.name.encode()).digest()[:4], "little"),
-                        style.layout.canvas, style.paper, style.grain_scale)
+    textures = Textures(
+        int.from_bytes(hashlib.sha256(style.name.encode()).digest()[:4], "little"),
+        style.layout.canvas,
+        style.paper,
+        style.grain_scale,
+    )
     painter = PAINTERS[style.painter](style, textures)
     lay = painter.layout
     painter.check_layout()
@@ -845,21 +969,29 @@ def build_set(style: Style, out: Path) -> list[Path]:
     for expr in EYES:
         img, lines = painter.draw_eyes(expr)
         save(f"eyes_{expr.name}.png", img)
-        toml += ["", "[[eyes]]", f'name = "{expr.name}"', f'image = "eyes_{expr.name}.png"',
-                 f"training = [{', '.join(fmt(v, 3) for v in training_of_eyes(expr))}]",
-                 f"lines = {lines_toml(lines, lay.eyes)}"]
+        toml += [
+            "",
+            "[[eyes]]",
+            f'name = "{expr.name}"',
+            f'image = "eyes_{expr.name}.png"',
+            f"training = [{', '.join(fmt(v, 3) for v in training_of_eyes(expr))}]",
+            f"lines = {lines_toml(lines, lay.eyes)}",
+        ]
     for expr in MOUTHS:
         img, lines = painter.draw_mouth(expr)
         save(f"mouth_{expr.name}.png", img)
-        toml += ["", "[[mouths]]", f'name = "{expr.name}"', f'image = "mouth_{expr.name}.png"',
-                 f"training = [{', '.join(fmt(v, 3) for v in training_of_mouth(expr))}]",
-                 f"lines = {lines_toml(lines, lay.mouth)}"]
+        toml += [
+            "",
+            "[[mouths]]",
+            f'name = "{expr.name}"',
+            f'image = "mouth_{expr.name}.png"',
+            f"training = [{', '.join(fmt(v, 3) for v in training_of_mouth(expr))}]",
+            f"lines = {lines_toml(lines, lay.mouth)}",
+        ]
     manifest = out / "artset.toml"
     manifest.write_text("\n".join(toml) + "\n", encoding="utf-8")
     written.append(manifest)
     return written
-
-
 
 
 def fit_regions(layout: Layout, pad_eyes: float, pad_mouth: float) -> Layout:
@@ -880,23 +1012,36 @@ def fit_regions(layout: Layout, pad_eyes: float, pad_mouth: float) -> Layout:
     for expr in EYES:
         for side in (-1, 1):
             g = eye_geometry(layout, expr, side)
-            eye_curves += [g.upper, g.lower, g.brow,
-                           ellipse(g.pupil, g.iris_r, g.iris_r)]
+            eye_curves += [g.upper, g.lower, g.brow, ellipse(g.pupil, g.iris_r, g.iris_r)]
     mouth_curves: list[Curve] = []
     for mexpr in MOUTHS:
         g2 = mouth_geometry(layout, mexpr)
         mouth_curves += [g2.outer_upper, g2.outer_lower]
-    return Layout(**{**layout.__dict__, "eyes": rect(eye_curves, pad_eyes),
-                     "mouth": rect(mouth_curves, pad_mouth)})
+    return Layout(
+        **{
+            **layout.__dict__,
+            "eyes": rect(eye_curves, pad_eyes),
+            "mouth": rect(mouth_curves, pad_mouth),
+        }
+    )
 
 
 def region_mask(sheet: Sheet, layout: Layout, grow: float) -> np.ndarray:
     """1 over the eye and mouth regions grown by ``grow`` px, softened over a few px (what
     head shading must stay off: the head is see-through there)."""
     polys = []
-    for (x, y, w, h) in (layout.eyes, layout.mouth):
-        polys.append(np.array([(x - grow, y - grow), (x + w + grow, y - grow),
-                               (x + w + grow, y + h + grow), (x - grow, y + h + grow)], np.float64))
+    for x, y, w, h in (layout.eyes, layout.mouth):
+        polys.append(
+            np.array(
+                [
+                    (x - grow, y - grow),
+                    (x + w + grow, y - grow),
+                    (x + w + grow, y + h + grow),
+                    (x - grow, y + h + grow),
+                ],
+                np.float64,
+            )
+        )
     return np.clip(sheet.mask_of(polys, blur=grow / 2.0) * 1.5, 0.0, 1.0)
 
 
@@ -907,25 +1052,46 @@ class InkPainter(Painter):
     """Clean black pen on white, cross-hatched shading."""
 
     def __init__(self, style: Style, textures: Textures):
-        super().__init__(style, textures, eye_white=style.skin, iris=(70, 70, 70), pupil=(12, 12, 12),
-                         mouth_in=(28, 24, 24), teeth=(252, 250, 244), tongue=(150, 150, 150))
+        super().__init__(
+            style,
+            textures,
+            eye_white=style.skin,
+            iris=(70, 70, 70),
+            pupil=(12, 12, 12),
+            mouth_in=(28, 24, 24),
+            teeth=(252, 250, 244),
+            tongue=(150, 150, 150),
+        )
 
-    def iris_and_pupil(self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator) -> None:
+    def iris_and_pupil(
+        self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator
+    ) -> None:
         c = g.pupil + (0.0, 0.02 * self.layout.ipd)
         pen = self.style.line.scaled(0.6)
         iris = ellipse(c, g.iris_r, g.iris_r)
         imask = sheet.mask_of([iris]) * clip
-        hatch(sheet, imask, (c[0] - g.iris_r, c[1] - g.iris_r, c[0] + g.iris_r, c[1] + g.iris_r),
-              0.9, 3.2, pen.scaled(0.7), rng)
+        hatch(
+            sheet,
+            imask,
+            (c[0] - g.iris_r, c[1] - g.iris_r, c[0] + g.iris_r, c[1] + g.iris_r),
+            0.9,
+            3.2,
+            pen.scaled(0.7),
+            rng,
+        )
         fill(sheet, ellipse(c, g.iris_r * 0.48, g.iris_r * 0.48), self.pupil, rng, clip=clip)
         draw_stroke(sheet, iris, pen, rng, clip=clip)
         hl = c + (-0.38 * g.iris_r, -0.38 * g.iris_r)
         fill(sheet, ellipse(hl, g.iris_r * 0.2, g.iris_r * 0.18), self.style.skin, rng, clip=clip)
 
-    def mouth_inside(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def mouth_inside(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         super().mouth_inside(sheet, g, expr, rng)
 
-    def lip_marks(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def lip_marks(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         super().lip_marks(sheet, g, expr, rng)
         up = g.outer_upper
         n = len(up)
@@ -936,8 +1102,15 @@ class InkPainter(Painter):
         c = point_at(lo, 0.5)
         shade = ellipse(c + (0, 0.09 * ipd), 0.16 * ipd, 0.05 * ipd)
         m = sheet.mask_of([shade], blur=1.5)
-        hatch(sheet, m, (c[0] - 0.2 * ipd, c[1], c[0] + 0.2 * ipd, c[1] + 0.2 * ipd), 2.2, 3.5,
-              self.style.line.scaled(0.45), rng)
+        hatch(
+            sheet,
+            m,
+            (c[0] - 0.2 * ipd, c[1], c[0] + 0.2 * ipd, c[1] + 0.2 * ipd),
+            2.2,
+            3.5,
+            self.style.line.scaled(0.45),
+            rng,
+        )
 
     def head(self, sheet: Sheet, rng: np.random.Generator) -> None:
         lay = self.layout
@@ -946,18 +1119,42 @@ class InkPainter(Painter):
         pen = self.style.line
         face = self.face_outline()
         ears = [self.ear(-1), self.ear(1)]
-        neck = np.array([(mx - 0.55 * ipd, my + 1.5 * ipd), (mx - 0.62 * ipd, 512 + 4),
-                         (mx + 0.62 * ipd, 512 + 4), (mx + 0.55 * ipd, my + 1.5 * ipd)])
+        neck = np.array(
+            [
+                (mx - 0.55 * ipd, my + 1.5 * ipd),
+                (mx - 0.62 * ipd, 512 + 4),
+                (mx + 0.62 * ipd, 512 + 4),
+                (mx + 0.55 * ipd, my + 1.5 * ipd),
+            ]
+        )
         fill(sheet, neck, self.style.skin, rng)
         # shadow on the neck under the jaw
         face_m = sheet.mask_of([face])
         jaw_shadow = sheet.mask_of([face + (0.0, 0.3 * ipd)]) * (1.0 - face_m)
         neck_m = sheet.mask_of([neck]) * jaw_shadow
-        hatch(sheet, neck_m, (mx - ipd, my + 1.5 * ipd, mx + ipd, 512), 0.75, 4.0, pen.scaled(0.45), rng)
+        hatch(
+            sheet,
+            neck_m,
+            (mx - ipd, my + 1.5 * ipd, mx + ipd, 512),
+            0.75,
+            4.0,
+            pen.scaled(0.45),
+            rng,
+        )
         for side in (-1, 1):
-            draw_stroke(sheet, spline([(mx + side * 0.55 * ipd, my + 1.6 * ipd),
-                                       (mx + side * 0.58 * ipd, my + 2.1 * ipd),
-                                       (mx + side * 0.64 * ipd, 512 + 3)], 30), pen, rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (mx + side * 0.55 * ipd, my + 1.6 * ipd),
+                        (mx + side * 0.58 * ipd, my + 2.1 * ipd),
+                        (mx + side * 0.64 * ipd, 512 + 3),
+                    ],
+                    30,
+                ),
+                pen,
+                rng,
+            )
         for e in ears:
             fill(sheet, np.concatenate([e, e[:1]]), self.style.skin, rng)
         fill(sheet, face, self.style.skin, rng)
@@ -965,45 +1162,102 @@ class InkPainter(Painter):
         # cheek shading: hatch a crescent along the viewer's right jaw
         cres = self.lit_side(sheet)
         crescent = face_m * (1.0 - cres) * avoid
-        hatch(sheet, crescent, (mx, my - 0.5 * ipd, mx + 1.5 * ipd, my + 2.3 * ipd), 0.95, 4.2,
-              pen.scaled(0.4), rng)
+        hatch(
+            sheet,
+            crescent,
+            (mx, my - 0.5 * ipd, mx + 1.5 * ipd, my + 2.3 * ipd),
+            0.95,
+            4.2,
+            pen.scaled(0.4),
+            rng,
+        )
         # ears
         for side, e in zip((-1, 1), ears, strict=True):
             draw_stroke(sheet, e, pen, rng)
             x = mx + side * 1.42 * ipd
-            draw_stroke(sheet, spline([(x, my + 0.02 * ipd), (x + side * 0.1 * ipd, my + 0.1 * ipd),
-                                       (x + side * 0.08 * ipd, my + 0.3 * ipd)], 20), pen.scaled(0.6), rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (x, my + 0.02 * ipd),
+                        (x + side * 0.1 * ipd, my + 0.1 * ipd),
+                        (x + side * 0.08 * ipd, my + 0.3 * ipd),
+                    ],
+                    20,
+                ),
+                pen.scaled(0.6),
+                rng,
+            )
         draw_stroke(sheet, face, pen.scaled(1.15), rng)
         # nose
         draw_stroke(sheet, self.nose(), pen, rng)
         nostril = ellipse((mx + 0.06 * ipd, my + 0.6 * ipd), 0.03 * ipd, 0.014 * ipd)
         fill(sheet, nostril, (20, 20, 20), rng, opacity=0.8)
         # hair: a cap of hatched strands with a swoosh of bangs
-        hair = spline([(mx - 1.47 * ipd, my - 0.05 * ipd), (mx - 1.4 * ipd, my - 1.0 * ipd),
-                       (mx - 0.8 * ipd, my - 1.6 * ipd), (mx + 0.1 * ipd, my - 1.75 * ipd),
-                       (mx + 0.95 * ipd, my - 1.5 * ipd), (mx + 1.45 * ipd, my - 0.9 * ipd),
-                       (mx + 1.48 * ipd, my - 0.05 * ipd), (mx + 1.25 * ipd, my - 0.75 * ipd),
-                       (mx + 0.4 * ipd, my - 0.92 * ipd), (mx - 0.2 * ipd, my - 0.8 * ipd),
-                       (mx - 0.65 * ipd, my - 1.0 * ipd), (mx - 1.25 * ipd, my - 0.8 * ipd)],
-                      320, closed=True)
+        hair = spline(
+            [
+                (mx - 1.47 * ipd, my - 0.05 * ipd),
+                (mx - 1.4 * ipd, my - 1.0 * ipd),
+                (mx - 0.8 * ipd, my - 1.6 * ipd),
+                (mx + 0.1 * ipd, my - 1.75 * ipd),
+                (mx + 0.95 * ipd, my - 1.5 * ipd),
+                (mx + 1.45 * ipd, my - 0.9 * ipd),
+                (mx + 1.48 * ipd, my - 0.05 * ipd),
+                (mx + 1.25 * ipd, my - 0.75 * ipd),
+                (mx + 0.4 * ipd, my - 0.92 * ipd),
+                (mx - 0.2 * ipd, my - 0.8 * ipd),
+                (mx - 0.65 * ipd, my - 1.0 * ipd),
+                (mx - 1.25 * ipd, my - 0.8 * ipd),
+            ],
+            320,
+            closed=True,
+        )
         hair_m = sheet.mask_of([hair]) * avoid
         fill(sheet, hair, self.style.skin, rng)
-        hatch(sheet, hair_m, (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my), 1.15, 3.0,
-              pen.scaled(0.5), rng)
-        hatch(sheet, hair_m * sheet.mask_of([ellipse((mx - 0.3 * ipd, my - 1.0 * ipd), 1.1 * ipd, 0.55 * ipd)]),
-              (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my), -0.6, 3.5, pen.scaled(0.45), rng)
+        hatch(
+            sheet,
+            hair_m,
+            (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my),
+            1.15,
+            3.0,
+            pen.scaled(0.5),
+            rng,
+        )
+        hatch(
+            sheet,
+            hair_m
+            * sheet.mask_of([ellipse((mx - 0.3 * ipd, my - 1.0 * ipd), 1.1 * ipd, 0.55 * ipd)]),
+            (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my),
+            -0.6,
+            3.5,
+            pen.scaled(0.45),
+            rng,
+        )
         draw_stroke(sheet, hair, pen.scaled(1.1), rng)
         for k in range(7):
             a = -0.9 + 0.28 * k
             p0 = np.array([mx + math.sin(a) * 0.6 * ipd, my - 1.55 * ipd + abs(a) * 0.3 * ipd])
             p1 = p0 + (0.35 * ipd, 0.35 * ipd + 0.1 * ipd * math.cos(a * 2))
-            draw_stroke(sheet, spline([p0, (p0 + p1) / 2 + (0.1 * ipd, -0.05 * ipd), p1], 24),
-                        pen.scaled(0.55), rng)
+            draw_stroke(
+                sheet,
+                spline([p0, (p0 + p1) / 2 + (0.1 * ipd, -0.05 * ipd), p1], 24),
+                pen.scaled(0.55),
+                rng,
+            )
 
 
-def wash(sheet: Sheet, outline: Curve, colour: tuple[int, int, int], rng: np.random.Generator,
-         opacity: float = 0.6, soft: float = 2.0, edge: float = 0.35, wobble: float = 2.0,
-         offset: float = 1.5, clip: np.ndarray | None = None) -> None:
+def wash(
+    sheet: Sheet,
+    outline: Curve,
+    colour: tuple[int, int, int],
+    rng: np.random.Generator,
+    opacity: float = 0.6,
+    soft: float = 2.0,
+    edge: float = 0.35,
+    wobble: float = 2.0,
+    offset: float = 1.5,
+    clip: np.ndarray | None = None,
+) -> None:
     """A watercolour-like wash: a soft, misregistered tint whose edge pools darker."""
     pts = resample(outline, 1.0)
     c = pts.mean(axis=0)
@@ -1029,18 +1283,49 @@ class WavyPainter(Painter):
     """A loose, wobbly brush in sepia ink with watercolour washes."""
 
     def __init__(self, style: Style, textures: Textures):
-        super().__init__(style, textures, eye_white=(255, 252, 246), iris=(86, 120, 70), pupil=(30, 20, 16),
-                         lip=None, mouth_in=(92, 30, 34), teeth=(255, 252, 244), tongue=(222, 110, 112),
-                         pad_eyes=8.0, pad_mouth=9.0)
+        super().__init__(
+            style,
+            textures,
+            eye_white=(255, 252, 246),
+            iris=(86, 120, 70),
+            pupil=(30, 20, 16),
+            lip=None,
+            mouth_in=(92, 30, 34),
+            teeth=(255, 252, 244),
+            tongue=(222, 110, 112),
+            pad_eyes=8.0,
+            pad_mouth=9.0,
+        )
 
-    def iris_and_pupil(self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator) -> None:
+    def iris_and_pupil(
+        self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator
+    ) -> None:
         c = g.pupil + (0.0, 0.025 * self.layout.ipd)
-        fill(sheet, ellipse(c, g.iris_r, g.iris_r), self.iris, rng, clip=clip, wobble=0.8, offset=0.6)
-        fill(sheet, ellipse(c, g.iris_r * 0.5, g.iris_r * 0.52), self.pupil, rng, clip=clip, wobble=0.5)
-        fill(sheet, ellipse(c + (-0.3 * g.iris_r, -0.35 * g.iris_r), g.iris_r * 0.24, g.iris_r * 0.2),
-             (255, 255, 250), rng, clip=clip)
-        draw_stroke(sheet, ellipse(c, g.iris_r, g.iris_r, start=rng.random() * 6), self.style.line.scaled(0.45),
-                    rng, clip=clip)
+        fill(
+            sheet, ellipse(c, g.iris_r, g.iris_r), self.iris, rng, clip=clip, wobble=0.8, offset=0.6
+        )
+        fill(
+            sheet,
+            ellipse(c, g.iris_r * 0.5, g.iris_r * 0.52),
+            self.pupil,
+            rng,
+            clip=clip,
+            wobble=0.5,
+        )
+        fill(
+            sheet,
+            ellipse(c + (-0.3 * g.iris_r, -0.35 * g.iris_r), g.iris_r * 0.24, g.iris_r * 0.2),
+            (255, 255, 250),
+            rng,
+            clip=clip,
+        )
+        draw_stroke(
+            sheet,
+            ellipse(c, g.iris_r, g.iris_r, start=rng.random() * 6),
+            self.style.line.scaled(0.45),
+            rng,
+            clip=clip,
+        )
 
     def eye(self, sheet: Sheet, g: EyeGeom, expr: EyeExpr, rng: np.random.Generator) -> None:
         super().eye(sheet, g, expr, rng)
@@ -1049,13 +1334,26 @@ class WavyPainter(Painter):
             crease = np.concatenate([g.upper, (g.upper + (0, -0.07 * self.layout.ipd))[::-1]])
             wash(sheet, crease, (226, 170, 150), rng, opacity=0.5, soft=1.5, wobble=1.0)
             self.lashes(sheet, g, rng, closed=False)
-            draw_stroke(sheet, g.upper + (0, -0.06 * self.layout.ipd), self.style.line.scaled(0.35), rng)
+            draw_stroke(
+                sheet, g.upper + (0, -0.06 * self.layout.ipd), self.style.line.scaled(0.35), rng
+            )
 
     def mouth(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
-        wash(sheet, g.lips_outline(), (222, 120, 112), rng, opacity=0.55, soft=1.2, wobble=1.2, offset=1.0)
+        wash(
+            sheet,
+            g.lips_outline(),
+            (222, 120, 112),
+            rng,
+            opacity=0.55,
+            soft=1.2,
+            wobble=1.2,
+            offset=1.0,
+        )
         super().mouth(sheet, g, expr, rng)
 
-    def lip_marks(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def lip_marks(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         pen = self.style.line
         lo, up = g.outer_lower, g.outer_upper
         n = len(lo)
@@ -1069,17 +1367,41 @@ class WavyPainter(Painter):
         mx, my = lay.pupil_mid
         pen = self.style.line
         face = self.face_outline()
-        neck = np.array([(mx - 0.52 * ipd, my + 1.5 * ipd), (mx - 0.7 * ipd, 512 + 4),
-                         (mx + 0.7 * ipd, 512 + 4), (mx + 0.52 * ipd, my + 1.5 * ipd)])
+        neck = np.array(
+            [
+                (mx - 0.52 * ipd, my + 1.5 * ipd),
+                (mx - 0.7 * ipd, 512 + 4),
+                (mx + 0.7 * ipd, 512 + 4),
+                (mx + 0.52 * ipd, my + 1.5 * ipd),
+            ]
+        )
         fill(sheet, neck, self.style.skin, rng)
         face_m = sheet.mask_of([face])
         neck_m = sheet.mask_of([neck]) * (1.0 - face_m)
-        wash(sheet, face + (0.0, 0.28 * ipd), (200, 150, 130), rng, opacity=0.6, soft=3.0, wobble=2.0,
-             clip=neck_m)
+        wash(
+            sheet,
+            face + (0.0, 0.28 * ipd),
+            (200, 150, 130),
+            rng,
+            opacity=0.6,
+            soft=3.0,
+            wobble=2.0,
+            clip=neck_m,
+        )
         for side in (-1, 1):
-            draw_stroke(sheet, spline([(mx + side * 0.52 * ipd, my + 1.6 * ipd),
-                                       (mx + side * 0.58 * ipd, my + 2.1 * ipd),
-                                       (mx + side * 0.72 * ipd, 512 + 3)], 30), pen, rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (mx + side * 0.52 * ipd, my + 1.6 * ipd),
+                        (mx + side * 0.58 * ipd, my + 2.1 * ipd),
+                        (mx + side * 0.72 * ipd, 512 + 3),
+                    ],
+                    30,
+                ),
+                pen,
+                rng,
+            )
         ears = [self.ear(-1), self.ear(1)]
         for e in ears:
             fill(sheet, np.concatenate([e, e[:1]]), self.style.skin, rng)
@@ -1088,44 +1410,111 @@ class WavyPainter(Painter):
         avoid = 1.0 - region_mask(sheet, lay, 10)
         # cheeks and a shadow down the viewer's right side of the face, kept off the regions
         for side in (-1, 1):
-            wash(sheet, ellipse((mx + side * 1.02 * ipd, my + 0.8 * ipd), 0.19 * ipd, 0.14 * ipd),
-                 (240, 140, 130), rng, opacity=0.45, soft=5.0, wobble=3.0, clip=avoid)
+            wash(
+                sheet,
+                ellipse((mx + side * 1.02 * ipd, my + 0.8 * ipd), 0.19 * ipd, 0.14 * ipd),
+                (240, 140, 130),
+                rng,
+                opacity=0.45,
+                soft=5.0,
+                wobble=3.0,
+                clip=avoid,
+            )
         cres = self.lit_side(sheet)
-        wash(sheet, face, (214, 170, 150), rng, opacity=0.5, soft=3.0, wobble=0.0, offset=0.0,
-             clip=(1.0 - cres) * avoid)
+        wash(
+            sheet,
+            face,
+            (214, 170, 150),
+            rng,
+            opacity=0.5,
+            soft=3.0,
+            wobble=0.0,
+            offset=0.0,
+            clip=(1.0 - cres) * avoid,
+        )
         for side, e in zip((-1, 1), ears, strict=True):
             draw_stroke(sheet, e, pen, rng)
             x = mx + side * 1.42 * ipd
-            draw_stroke(sheet, spline([(x, my + 0.02 * ipd), (x + side * 0.1 * ipd, my + 0.12 * ipd),
-                                       (x + side * 0.06 * ipd, my + 0.32 * ipd)], 20), pen.scaled(0.5), rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (x, my + 0.02 * ipd),
+                        (x + side * 0.1 * ipd, my + 0.12 * ipd),
+                        (x + side * 0.06 * ipd, my + 0.32 * ipd),
+                    ],
+                    20,
+                ),
+                pen.scaled(0.5),
+                rng,
+            )
         draw_stroke(sheet, face[:130], pen.scaled(1.1), rng)
         draw_stroke(sheet, face[120:], pen.scaled(1.1), rng)
         draw_stroke(sheet, self.nose(), pen.scaled(0.9), rng)
-        wash(sheet, ellipse((mx + 0.04 * ipd, my + 0.5 * ipd), 0.07 * ipd, 0.12 * ipd), (220, 150, 130), rng,
-             opacity=0.35, soft=2.0)
-        # hair: a wash of auburn under loose wavy locks
-        hair = spline([(mx - 1.5 * ipd, my + 0.35 * ipd), (mx - 1.48 * ipd, my - 0.9 * ipd),
-                       (mx - 0.85 * ipd, my - 1.62 * ipd), (mx + 0.1 * ipd, my - 1.78 * ipd),
-                       (mx + 1.0 * ipd, my - 1.55 * ipd), (mx + 1.5 * ipd, my - 0.85 * ipd),
-                       (mx + 1.52 * ipd, my + 0.3 * ipd), (mx + 1.3 * ipd, my - 0.55 * ipd),
-                       (mx + 0.9 * ipd, my - 0.95 * ipd), (mx + 0.2 * ipd, my - 1.05 * ipd),
-                       (mx - 0.35 * ipd, my - 0.82 * ipd), (mx - 1.0 * ipd, my - 0.9 * ipd),
-                       (mx - 1.32 * ipd, my - 0.45 * ipd)], 320, closed=True)
-        fill(sheet, hair, (196, 112, 70), rng, opacity=0.9, offset=1.5, wobble=1.5)
+        wash(
+            sheet,
+            ellipse((mx + 0.04 * ipd, my + 0.5 * ipd), 0.07 * ipd, 0.12 * ipd),
+            (220, 150, 130),
+            rng,
+            opacity=0.35,
+            soft=2.0,
+        )
+        # hair: a wavy auburn bob: scalloped outline, scalloped bangs, S-shaped locks
+        c = np.array([mx, my - 0.2 * ipd])
+        theta = np.linspace(math.radians(196), math.radians(-16), 260)
+        scallop = 1.0 + 0.035 * np.sin(theta * 11.0)
+        outer = (
+            c
+            + np.stack([1.58 * ipd * np.cos(theta), -1.5 * ipd * np.sin(theta)], axis=1)
+            * scallop[:, None]
+        )
+        u = np.linspace(0.0, 1.0, 200)
+        bangs_y = (
+            my
+            - 0.86 * ipd
+            + 0.07 * ipd * np.abs(np.sin(u * math.pi * 5))
+            - 0.06 * ipd * np.sin(u * math.pi)
+        )
+        bangs = np.stack([mx + 1.28 * ipd - 2.56 * ipd * u, bangs_y], axis=1)
+        right_side = spline(
+            [
+                outer[-1],
+                (mx + 1.36 * ipd, my + 0.1 * ipd),
+                (mx + 1.3 * ipd, my - 0.5 * ipd),
+                bangs[0],
+            ],
+            40,
+        )
+        left_side = spline(
+            [
+                bangs[-1],
+                (mx - 1.3 * ipd, my - 0.5 * ipd),
+                (mx - 1.36 * ipd, my + 0.1 * ipd),
+                outer[0],
+            ],
+            40,
+        )
+        hair = np.concatenate([outer, right_side, bangs, left_side])
+        fill(sheet, hair, (196, 112, 70), rng, opacity=0.9, offset=1.5, wobble=1.0)
         wash(sheet, hair, (150, 80, 60), rng, opacity=0.5, soft=4.0)
-        locks = [
-            [(-0.2, -1.72), (-0.9, -1.45), (-1.35, -0.8), (-1.45, 0.25)],
-            [(0.1, -1.7), (-0.5, -1.3), (-1.05, -0.95), (-1.3, -0.5)],
-            [(0.1, -1.7), (0.3, -1.3), (0.05, -1.07), (-0.35, -0.85)],
-            [(0.15, -1.72), (0.8, -1.5), (1.3, -0.95), (1.48, 0.2)],
-            [(0.3, -1.6), (0.7, -1.2), (1.05, -0.9), (1.3, -0.55)],
-            [(-0.5, -1.55), (-0.7, -1.25), (-1.1, -1.1), (-1.3, -0.9)],
-            [(0.55, -1.55), (0.45, -1.3), (0.6, -1.08), (0.95, -0.95)],
-        ]
-        for lock in locks:
-            pts = [(mx + x * ipd, my + y * ipd) for x, y in lock]
-            draw_stroke(sheet, spline(pts, 60), pen.scaled(0.8), rng)
-        draw_stroke(sheet, hair, pen.scaled(1.0), rng)
+        hm = sheet.mask_of([hair])
+        crown = np.array([mx + 0.15 * ipd, my - 1.72 * ipd])
+        for k in range(13):
+            f = (k + 0.5) / 13
+            end = point_at(
+                np.concatenate([left_side[::-1], bangs[::-1], right_side[::-1]]), 0.04 + 0.92 * f
+            )
+            d = end - crown
+            n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9)
+            t = np.linspace(0.0, 1.0, 50)[:, None]
+            lock = (
+                crown
+                + d * t
+                + n * (0.07 * ipd * np.sin(t * math.pi * 2.0 + k)) * np.sin(t * math.pi)
+            )
+            draw_stroke(sheet, lock, pen.scaled(0.55 + 0.3 * (k % 2)), rng, clip=hm)
+        draw_stroke(sheet, outer, pen.scaled(1.1), rng)
+        draw_stroke(sheet, np.concatenate([right_side, bangs, left_side]), pen.scaled(0.9), rng)
 
 
 # --------------------------------------------------------------------------- "blue"
@@ -1136,28 +1525,92 @@ class BluePainter(Painter):
 
     def __init__(self, style: Style, textures: Textures):
         line = style.line
-        super().__init__(style, textures, eye_white=style.skin, iris=line.colour, pupil=(22, 40, 96),
-                         mouth_in=(40, 62, 128), teeth=style.skin, tongue=(120, 140, 190),
-                         pad_eyes=8.0, pad_mouth=9.0)
+        super().__init__(
+            style,
+            textures,
+            eye_white=style.skin,
+            iris=line.colour,
+            pupil=(22, 40, 96),
+            mouth_in=(40, 62, 128),
+            teeth=style.skin,
+            tongue=(120, 140, 190),
+            pad_eyes=8.0,
+            pad_mouth=9.0,
+        )
 
-    def shade(self, sheet: Sheet, region: np.ndarray, bbox: tuple[float, float, float, float],
-              rng: np.random.Generator, angle: float = 0.9, spacing: float = 3.6, cross: bool = False,
-              opacity: float = 0.45) -> None:
-        pen = Pen(width=1.0, colour=self.style.line.colour, opacity=opacity, wobble=0.5, wobble_len=30,
-                  pressure=0.5, taper=0.3, taper_min=0.05, grain=0.7)
+    def shade(
+        self,
+        sheet: Sheet,
+        region: np.ndarray,
+        bbox: tuple[float, float, float, float],
+        rng: np.random.Generator,
+        angle: float = 0.9,
+        spacing: float = 3.6,
+        cross: bool = False,
+        opacity: float = 0.45,
+    ) -> None:
+        pen = Pen(
+            width=1.0,
+            colour=self.style.line.colour,
+            opacity=opacity,
+            wobble=0.5,
+            wobble_len=30,
+            pressure=0.5,
+            taper=0.3,
+            taper_min=0.05,
+            grain=0.7,
+        )
         hatch(sheet, region, bbox, angle, spacing, pen, rng, jitter=0.3)
         if cross:
-            hatch(sheet, region, bbox, angle - 1.3, spacing * 1.3, pen.tinted(pen.colour, opacity * 0.7), rng)
+            hatch(
+                sheet,
+                region,
+                bbox,
+                angle - 1.3,
+                spacing * 1.3,
+                pen.tinted(pen.colour, opacity * 0.7),
+                rng,
+            )
 
-    def iris_and_pupil(self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator) -> None:
+    def iris_and_pupil(
+        self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator
+    ) -> None:
         c = g.pupil + (0.0, 0.02 * self.layout.ipd)
         r = g.iris_r
         m = sheet.mask_of([ellipse(c, r, r)]) * clip
-        self.shade(sheet, m, (c[0] - r, c[1] - r, c[0] + r, c[1] + r), rng, angle=1.1, spacing=2.2,
-                   cross=True, opacity=0.6)
-        fill(sheet, ellipse(c, r * 0.46, r * 0.46), self.pupil, rng, clip=clip, opacity=0.9, grain=0.4)
-        fill(sheet, ellipse(c + (-0.35 * r, -0.38 * r), r * 0.22, r * 0.2), self.style.skin, rng, clip=clip)
-        draw_stroke(sheet, ellipse(c, r, r, start=rng.random() * 6), self.style.line.scaled(0.6), rng, clip=clip)
+        self.shade(
+            sheet,
+            m,
+            (c[0] - r, c[1] - r, c[0] + r, c[1] + r),
+            rng,
+            angle=1.1,
+            spacing=2.2,
+            cross=True,
+            opacity=0.6,
+        )
+        fill(
+            sheet,
+            ellipse(c, r * 0.46, r * 0.46),
+            self.pupil,
+            rng,
+            clip=clip,
+            opacity=0.9,
+            grain=0.4,
+        )
+        fill(
+            sheet,
+            ellipse(c + (-0.35 * r, -0.38 * r), r * 0.22, r * 0.2),
+            self.style.skin,
+            rng,
+            clip=clip,
+        )
+        draw_stroke(
+            sheet,
+            ellipse(c, r, r, start=rng.random() * 6),
+            self.style.line.scaled(0.6),
+            rng,
+            clip=clip,
+        )
 
     def eye(self, sheet: Sheet, g: EyeGeom, expr: EyeExpr, rng: np.random.Generator) -> None:
         super().eye(sheet, g, expr, rng)
@@ -1168,8 +1621,15 @@ class BluePainter(Painter):
         m = sheet.mask_of([band], blur=2.0)
         x0, y0 = np.minimum(g.brow.min(axis=0), g.upper.min(axis=0))
         x1, y1 = np.maximum(g.brow.max(axis=0), g.upper.max(axis=0))
-        self.shade(sheet, m, (x0, y0, x1, y1), rng, angle=0.5 if g.side > 0 else -0.5 + math.pi,
-                   spacing=3.4, opacity=0.3)
+        self.shade(
+            sheet,
+            m,
+            (x0, y0, x1, y1),
+            rng,
+            angle=0.5 if g.side > 0 else -0.5 + math.pi,
+            spacing=3.4,
+            opacity=0.3,
+        )
 
     def brow(self, sheet: Sheet, g: EyeGeom, expr: EyeExpr, rng: np.random.Generator) -> None:
         # short feathery strokes along the brow
@@ -1197,13 +1657,17 @@ class BluePainter(Painter):
         x1, y1 = lips.max(axis=0)
         self.shade(sheet, m, (x0, y0, x1, y1), rng, angle=0.2, spacing=3.0, opacity=0.35)
 
-    def mouth_inside(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def mouth_inside(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         opening = g.opening_outline()
         clip = sheet.mask_of([opening])
         x0, y0 = opening.min(axis=0)
         x1, y1 = opening.max(axis=0)
         fill(sheet, opening, self.mouth_in, rng, opacity=0.55, grain=0.6)
-        self.shade(sheet, clip, (x0, y0, x1, y1), rng, angle=0.8, spacing=2.0, cross=True, opacity=0.7)
+        self.shade(
+            sheet, clip, (x0, y0, x1, y1), rng, angle=0.8, spacing=2.0, cross=True, opacity=0.7
+        )
         ipd = self.layout.ipd
         if expr.tongue:
             tc = point_at(g.inner_lower, 0.5) + (0.0, -0.05 * ipd)
@@ -1223,58 +1687,133 @@ class BluePainter(Painter):
         mx, my = lay.pupil_mid
         pen = self.style.line
         face = self.face_outline()
-        neck = np.array([(mx - 0.5 * ipd, my + 1.5 * ipd), (mx - 0.62 * ipd, 512 + 4),
-                         (mx + 0.62 * ipd, 512 + 4), (mx + 0.5 * ipd, my + 1.5 * ipd)])
+        neck = np.array(
+            [
+                (mx - 0.5 * ipd, my + 1.5 * ipd),
+                (mx - 0.62 * ipd, 512 + 4),
+                (mx + 0.62 * ipd, 512 + 4),
+                (mx + 0.5 * ipd, my + 1.5 * ipd),
+            ]
+        )
         fill(sheet, neck, self.style.skin, rng)
         face_m = sheet.mask_of([face])
         neck_m = sheet.mask_of([neck]) * (1.0 - face_m)
-        self.shade(sheet, neck_m * sheet.mask_of([face + (0, 0.35 * ipd)]), (mx - ipd, my + 1.4 * ipd, mx + ipd, 512),
-                   rng, angle=0.7, spacing=3.0, cross=True, opacity=0.45)
+        self.shade(
+            sheet,
+            neck_m * sheet.mask_of([face + (0, 0.35 * ipd)]),
+            (mx - ipd, my + 1.4 * ipd, mx + ipd, 512),
+            rng,
+            angle=0.7,
+            spacing=3.0,
+            cross=True,
+            opacity=0.45,
+        )
         for side in (-1, 1):
-            draw_stroke(sheet, spline([(mx + side * 0.5 * ipd, my + 1.62 * ipd),
-                                       (mx + side * 0.55 * ipd, my + 2.1 * ipd),
-                                       (mx + side * 0.64 * ipd, 512 + 3)], 30), pen, rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (mx + side * 0.5 * ipd, my + 1.62 * ipd),
+                        (mx + side * 0.55 * ipd, my + 2.1 * ipd),
+                        (mx + side * 0.64 * ipd, 512 + 3),
+                    ],
+                    30,
+                ),
+                pen,
+                rng,
+            )
         ears = [self.ear(-1), self.ear(1)]
         for e in ears:
             fill(sheet, np.concatenate([e, e[:1]]), self.style.skin, rng)
         fill(sheet, face, self.style.skin, rng)
         avoid = 1.0 - region_mask(sheet, lay, 10)
         cres = self.lit_side(sheet, blur=4.0)
-        self.shade(sheet, face_m * (1.0 - cres) * avoid, (mx - 1.5 * ipd, my - 1.5 * ipd, mx + 1.5 * ipd, my + 2.2 * ipd),
-                   rng, angle=1.0, spacing=3.2, opacity=0.4)
+        self.shade(
+            sheet,
+            face_m * (1.0 - cres) * avoid,
+            (mx - 1.5 * ipd, my - 1.5 * ipd, mx + 1.5 * ipd, my + 2.2 * ipd),
+            rng,
+            angle=1.0,
+            spacing=3.2,
+            opacity=0.4,
+        )
         for side, e in zip((-1, 1), ears, strict=True):
             draw_stroke(sheet, e, pen, rng)
             x = mx + side * 1.42 * ipd
-            draw_stroke(sheet, spline([(x, my + 0.02 * ipd), (x + side * 0.1 * ipd, my + 0.1 * ipd),
-                                       (x + side * 0.08 * ipd, my + 0.3 * ipd)], 20), pen.scaled(0.6), rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (x, my + 0.02 * ipd),
+                        (x + side * 0.1 * ipd, my + 0.1 * ipd),
+                        (x + side * 0.08 * ipd, my + 0.3 * ipd),
+                    ],
+                    20,
+                ),
+                pen.scaled(0.6),
+                rng,
+            )
         draw_stroke(sheet, face, pen.scaled(1.1), rng)
         nose = self.nose()
         draw_stroke(sheet, nose, pen, rng)
         side_m = sheet.mask_of([np.concatenate([nose, nose[::-1] + (0.06 * ipd, 0)])], blur=1.5)
-        self.shade(sheet, side_m, (mx - 0.2 * ipd, my + 0.2 * ipd, mx + 0.3 * ipd, my + 0.7 * ipd), rng,
-                   angle=1.2, spacing=2.6, opacity=0.4)
+        self.shade(
+            sheet,
+            side_m,
+            (mx - 0.2 * ipd, my + 0.2 * ipd, mx + 0.3 * ipd, my + 0.7 * ipd),
+            rng,
+            angle=1.2,
+            spacing=2.6,
+            opacity=0.4,
+        )
         # hair: long sketchy strands combed from a side parting down to the hairline
-        pts = [(mx - 1.46 * ipd, my + 0.1 * ipd), (mx - 1.42 * ipd, my - 0.95 * ipd),
-               (mx - 0.8 * ipd, my - 1.62 * ipd), (mx + 0.1 * ipd, my - 1.76 * ipd),
-               (mx + 1.0 * ipd, my - 1.52 * ipd), (mx + 1.47 * ipd, my - 0.85 * ipd),
-               (mx + 1.5 * ipd, my + 0.1 * ipd), (mx + 1.3 * ipd, my - 0.62 * ipd),
-               (mx + 0.6 * ipd, my - 1.02 * ipd), (mx - 0.25 * ipd, my - 0.98 * ipd),
-               (mx - 0.95 * ipd, my - 0.88 * ipd), (mx - 1.3 * ipd, my - 0.55 * ipd)]
+        pts = [
+            (mx - 1.46 * ipd, my + 0.1 * ipd),
+            (mx - 1.42 * ipd, my - 0.95 * ipd),
+            (mx - 0.8 * ipd, my - 1.62 * ipd),
+            (mx + 0.1 * ipd, my - 1.76 * ipd),
+            (mx + 1.0 * ipd, my - 1.52 * ipd),
+            (mx + 1.47 * ipd, my - 0.85 * ipd),
+            (mx + 1.5 * ipd, my + 0.1 * ipd),
+            (mx + 1.3 * ipd, my - 0.62 * ipd),
+            (mx + 0.6 * ipd, my - 1.02 * ipd),
+            (mx - 0.25 * ipd, my - 0.98 * ipd),
+            (mx - 0.95 * ipd, my - 0.88 * ipd),
+            (mx - 1.3 * ipd, my - 0.55 * ipd),
+        ]
         hair = spline(pts, 320, closed=True)
         fill(sheet, hair, self.style.skin, rng)
         hm = sheet.mask_of([hair])
-        self.shade(sheet, hm, (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my + 0.3 * ipd), rng,
-                   angle=1.3, spacing=3.0, opacity=0.3)
+        self.shade(
+            sheet,
+            hm,
+            (mx - 1.6 * ipd, my - 1.9 * ipd, mx + 1.6 * ipd, my + 0.3 * ipd),
+            rng,
+            angle=1.3,
+            spacing=3.0,
+            opacity=0.3,
+        )
         hairline = spline(pts[6:] + pts[:1], 200)  # right -> left, along the forehead
-        strand = Pen(**{**pen.__dict__, "width": 1.1, "passes": 1, "taper": 0.4, "overshoot": 0.0,
-                        "opacity": 0.75})
+        strand = Pen(
+            **{
+                **pen.__dict__,
+                "width": 1.1,
+                "passes": 1,
+                "taper": 0.4,
+                "overshoot": 0.0,
+                "opacity": 0.75,
+            }
+        )
         parting = np.array([mx + 0.45 * ipd, my - 1.66 * ipd])
         for k in range(46):
             u = (k + rng.random() * 0.6) / 46
             end = point_at(hairline, 1.0 - u)
             start = parting + rng.normal(0.0, 2.5, 2) + ((u - 0.7) * 0.25 * ipd, 0.0)
             side = -1.0 if end[0] < parting[0] else 1.0
-            mid = (start + end) / 2 + (side * 0.3 * ipd * (1 - abs(end[0] - mx) / (1.5 * ipd)), -0.28 * ipd)
+            mid = (start + end) / 2 + (
+                side * 0.3 * ipd * (1 - abs(end[0] - mx) / (1.5 * ipd)),
+                -0.28 * ipd,
+            )
             draw_stroke(sheet, spline([start, mid, end], 60), strand, rng, clip=hm)
         draw_stroke(sheet, hair, pen, rng)
 
@@ -1286,14 +1825,31 @@ class MonsterPainter(Painter):
     """A green monster in thick marker: yellow slit eyes, fangs, horns and warts."""
 
     def __init__(self, style: Style, textures: Textures):
-        super().__init__(style, textures, eye_white=(246, 222, 84), iris=(236, 120, 40), pupil=(20, 24, 16),
-                         mouth_in=(74, 22, 58), teeth=(250, 246, 226), tongue=(206, 84, 120),
-                         pad_eyes=10.0, pad_mouth=16.0)
+        super().__init__(
+            style,
+            textures,
+            eye_white=(246, 222, 84),
+            iris=(236, 120, 40),
+            pupil=(20, 24, 16),
+            mouth_in=(74, 22, 58),
+            teeth=(250, 246, 226),
+            tongue=(206, 84, 120),
+            pad_eyes=10.0,
+            pad_mouth=16.0,
+        )
 
     def face_outline(self) -> Curve:
         ipd = self.layout.ipd
         mx, my = self.layout.pupil_mid
-        half = [(0.0, -1.3), (0.8, -1.25), (1.3, -0.75), (1.45, 0.1), (1.44, 0.9), (1.27, 1.5), (0.82, 1.9)]
+        half = [
+            (0.0, -1.3),
+            (0.8, -1.25),
+            (1.3, -0.75),
+            (1.45, 0.1),
+            (1.44, 0.9),
+            (1.27, 1.5),
+            (0.82, 1.9),
+        ]
         right = [(mx + x * ipd, my + y * ipd) for x, y in half]
         left = [(mx - x * ipd, my + y * ipd) for x, y in half[:0:-1]]
         return spline(right + [(mx, my + 2.02 * ipd)] + left, 260, closed=True)
@@ -1302,25 +1858,54 @@ class MonsterPainter(Painter):
         ipd = self.layout.ipd
         mx, my = self.layout.pupil_mid
         x = mx + side * 1.4 * ipd
-        return spline([(x, my - 0.2 * ipd), (x + side * 0.3 * ipd, my - 0.45 * ipd),
-                       (x + side * 0.62 * ipd, my - 0.72 * ipd), (x + side * 0.42 * ipd, my + 0.05 * ipd),
-                       (x + side * 0.1 * ipd, my + 0.45 * ipd), (x - side * 0.03 * ipd, my + 0.5 * ipd)], 60)
+        return spline(
+            [
+                (x, my - 0.2 * ipd),
+                (x + side * 0.3 * ipd, my - 0.45 * ipd),
+                (x + side * 0.62 * ipd, my - 0.72 * ipd),
+                (x + side * 0.42 * ipd, my + 0.05 * ipd),
+                (x + side * 0.1 * ipd, my + 0.45 * ipd),
+                (x - side * 0.03 * ipd, my + 0.5 * ipd),
+            ],
+            60,
+        )
 
-    def iris_and_pupil(self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator) -> None:
+    def iris_and_pupil(
+        self, sheet: Sheet, g: EyeGeom, clip: np.ndarray, rng: np.random.Generator
+    ) -> None:
         c = g.pupil + (0.0, 0.02 * self.layout.ipd)
         r = g.iris_r * 1.05
         fill(sheet, ellipse(c, r, r), self.iris, rng, clip=clip)
-        fill(sheet, ellipse(c + (0, 0.3 * r), r * 0.8, r * 0.6), (200, 70, 30), rng, clip=clip, opacity=0.5)
+        fill(
+            sheet,
+            ellipse(c + (0, 0.3 * r), r * 0.8, r * 0.6),
+            (200, 70, 30),
+            rng,
+            clip=clip,
+            opacity=0.5,
+        )
         fill(sheet, ellipse(c, r * 0.2, r * 0.85), self.pupil, rng, clip=clip)
-        fill(sheet, ellipse(c + (-0.45 * r, -0.4 * r), r * 0.2, r * 0.17), (255, 255, 240), rng, clip=clip)
+        fill(
+            sheet,
+            ellipse(c + (-0.45 * r, -0.4 * r), r * 0.2, r * 0.17),
+            (255, 255, 240),
+            rng,
+            clip=clip,
+        )
 
     def eye(self, sheet: Sheet, g: EyeGeom, expr: EyeExpr, rng: np.random.Generator) -> None:
         ipd = self.layout.ipd
         # a dark, baggy socket around the eye
-        sock = ellipse((g.pupil[0], g.pupil[1] + 0.04 * ipd), 0.34 * ipd, 0.22 * ipd + g.opening * 0.45)
+        sock = ellipse(
+            (g.pupil[0], g.pupil[1] + 0.04 * ipd), 0.34 * ipd, 0.22 * ipd + g.opening * 0.45
+        )
         fill(sheet, sock, (90, 150, 70), rng, opacity=0.55, wobble=1.5, offset=1.0)
-        bag = arch(g.inner + (0, 0.07 * ipd), g.outer + (0, 0.07 * ipd),
-                   -(1 if g.side > 0 else -1) * 0.08 * ipd, power=1.0)
+        bag = arch(
+            g.inner + (0, 0.07 * ipd),
+            g.outer + (0, 0.07 * ipd),
+            -(1 if g.side > 0 else -1) * 0.08 * ipd,
+            power=1.0,
+        )
         draw_stroke(sheet, bag, self.style.line.scaled(0.45), rng)
         super().eye(sheet, g, expr, rng)
 
@@ -1348,15 +1933,28 @@ class MonsterPainter(Painter):
             self.fangs(sheet, g, rng, open_=False)
         self.lip_marks(sheet, g, expr, rng)
 
-    def mouth_inside(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def mouth_inside(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         opening = g.opening_outline()
         clip = sheet.mask_of([opening])
         fill(sheet, opening, self.mouth_in, rng)
         if expr.tongue or g.gap > 20:
             tc = point_at(g.inner_lower, 0.5) + (0.0, -0.04 * self.layout.ipd)
-            fill(sheet, ellipse(tc, g.width * 0.3, max(g.gap * 0.3, 4.0)), self.tongue, rng, clip=clip)
-            draw_stroke(sheet, np.stack([tc + (0, -0.2 * g.gap * 0.3), tc + (0, 0.25 * g.gap * 0.3)]),
-                        self.style.line.scaled(0.4), rng, clip=clip)
+            fill(
+                sheet,
+                ellipse(tc, g.width * 0.3, max(g.gap * 0.3, 4.0)),
+                self.tongue,
+                rng,
+                clip=clip,
+            )
+            draw_stroke(
+                sheet,
+                np.stack([tc + (0, -0.2 * g.gap * 0.3), tc + (0, 0.25 * g.gap * 0.3)]),
+                self.style.line.scaled(0.4),
+                rng,
+                clip=clip,
+            )
 
     def fangs(self, sheet: Sheet, g: MouthGeom, rng: np.random.Generator, open_: bool) -> None:
         ipd = self.layout.ipd
@@ -1372,15 +1970,32 @@ class MonsterPainter(Painter):
                 d = q - p
                 d /= max(np.hypot(*d), 1e-9)
                 tip = p + (0, size if down else -size * (0.9 if open_ else 1.25))
-                tooth = np.stack([p - d * 0.045 * ipd, tip, p + d * 0.045 * ipd,
-                                  p + d * 0.045 * ipd + (0, -4 if down else 4), p - d * 0.045 * ipd + (0, -4 if down else 4)])
-                outline = spline([tooth[0], (tooth[0] + tip) / 2 + d * 0.8, tip, (tip + tooth[2]) / 2 + d * 0.8,
-                                  tooth[2]], 40)
+                tooth = np.stack(
+                    [
+                        p - d * 0.045 * ipd,
+                        tip,
+                        p + d * 0.045 * ipd,
+                        p + d * 0.045 * ipd + (0, -4 if down else 4),
+                        p - d * 0.045 * ipd + (0, -4 if down else 4),
+                    ]
+                )
+                outline = spline(
+                    [
+                        tooth[0],
+                        (tooth[0] + tip) / 2 + d * 0.8,
+                        tip,
+                        (tip + tooth[2]) / 2 + d * 0.8,
+                        tooth[2],
+                    ],
+                    40,
+                )
                 body = np.concatenate([outline, tooth[3:]])
                 fill(sheet, body, self.teeth, rng)
                 draw_stroke(sheet, outline, pen, rng)
 
-    def lip_marks(self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator) -> None:
+    def lip_marks(
+        self, sheet: Sheet, g: MouthGeom, expr: MouthExpr, rng: np.random.Generator
+    ) -> None:
         pen = self.style.line
         lo = g.outer_lower
         n = len(lo)
@@ -1395,20 +2010,44 @@ class MonsterPainter(Painter):
         skin = self.style.skin
         dark = (86, 140, 64)
         face = self.face_outline()
-        neck = np.array([(mx - 0.8 * ipd, my + 1.5 * ipd), (mx - 1.0 * ipd, 512 + 4),
-                         (mx + 1.0 * ipd, 512 + 4), (mx + 0.8 * ipd, my + 1.5 * ipd)])
+        neck = np.array(
+            [
+                (mx - 0.8 * ipd, my + 1.5 * ipd),
+                (mx - 1.0 * ipd, 512 + 4),
+                (mx + 1.0 * ipd, 512 + 4),
+                (mx + 0.8 * ipd, my + 1.5 * ipd),
+            ]
+        )
         fill(sheet, neck, skin, rng)
         fill(sheet, neck, dark, rng, opacity=0.6)
         for side in (-1, 1):
-            draw_stroke(sheet, spline([(mx + side * 0.8 * ipd, my + 1.7 * ipd),
-                                       (mx + side * 0.85 * ipd, my + 2.1 * ipd),
-                                       (mx + side * 1.0 * ipd, 512 + 3)], 30), pen, rng)
+            draw_stroke(
+                sheet,
+                spline(
+                    [
+                        (mx + side * 0.8 * ipd, my + 1.7 * ipd),
+                        (mx + side * 0.85 * ipd, my + 2.1 * ipd),
+                        (mx + side * 1.0 * ipd, 512 + 3),
+                    ],
+                    30,
+                ),
+                pen,
+                rng,
+            )
         # horns behind the head
         for side in (-1, 1):
             base = np.array([mx + side * 0.75 * ipd, my - 1.05 * ipd])
-            horn = spline([base + (-side * 0.18 * ipd, 0.1 * ipd), base + (side * 0.05 * ipd, -0.45 * ipd),
-                           base + (side * 0.45 * ipd, -0.75 * ipd), base + (side * 0.3 * ipd, -0.35 * ipd),
-                           base + (side * 0.3 * ipd, 0.15 * ipd)], 80, closed=True)
+            horn = spline(
+                [
+                    base + (-side * 0.18 * ipd, 0.1 * ipd),
+                    base + (side * 0.05 * ipd, -0.45 * ipd),
+                    base + (side * 0.45 * ipd, -0.75 * ipd),
+                    base + (side * 0.3 * ipd, -0.35 * ipd),
+                    base + (side * 0.3 * ipd, 0.15 * ipd),
+                ],
+                80,
+                closed=True,
+            )
             fill(sheet, horn, (236, 226, 190), rng)
             for k in range(3):
                 a = point_at(horn[: len(horn) // 2], 0.35 + 0.18 * k)
@@ -1428,78 +2067,173 @@ class MonsterPainter(Painter):
         shade_m = face_m * (1.0 - cres) * avoid
         sheet.paint((shade_m, (0, 0, sheet.W, sheet.H)), dark, 0.75)
         # warts and spots (off the regions)
-        spots = [(-1.05, -0.55, 0.07), (-0.7, -0.95, 0.045), (1.0, 1.15, 0.06), (1.12, 0.75, 0.04),
-                 (-1.05, 1.2, 0.05), (0.35, -1.0, 0.04), (-0.25, -1.12, 0.03)]
+        spots = [
+            (-1.05, -0.55, 0.07),
+            (-0.7, -0.95, 0.045),
+            (1.0, 1.15, 0.06),
+            (1.12, 0.75, 0.04),
+            (-1.05, 1.2, 0.05),
+            (0.35, -1.0, 0.04),
+            (-0.25, -1.12, 0.03),
+        ]
         for x, y, r in spots:
             c = np.array([mx + x * ipd, my + y * ipd])
             spot = ellipse(c, r * ipd, r * ipd * 0.85)
             fill(sheet, spot, dark, rng, clip=avoid, wobble=0.5)
             draw_stroke(sheet, spot[5:70], pen.scaled(0.35), rng, clip=avoid)
         # a stitched scar across the forehead
-        scar = spline([(mx - 0.9 * ipd, my - 0.72 * ipd), (mx - 0.5 * ipd, my - 0.8 * ipd),
-                       (mx - 0.1 * ipd, my - 0.78 * ipd)], 40)
+        scar = spline(
+            [
+                (mx - 0.9 * ipd, my - 0.72 * ipd),
+                (mx - 0.5 * ipd, my - 0.8 * ipd),
+                (mx - 0.1 * ipd, my - 0.78 * ipd),
+            ],
+            40,
+        )
         draw_stroke(sheet, scar, pen.scaled(0.6), rng, clip=avoid)
         for f in (0.15, 0.4, 0.65, 0.9):
             p = point_at(scar, f)
-            draw_stroke(sheet, np.stack([p + (-2, -0.06 * ipd), p + (2, 0.06 * ipd)]), pen.scaled(0.45), rng,
-                        clip=avoid)
-        for side, e in zip((-1, 1), ears, strict=True):
+            draw_stroke(
+                sheet,
+                np.stack([p + (-2, -0.06 * ipd), p + (2, 0.06 * ipd)]),
+                pen.scaled(0.45),
+                rng,
+                clip=avoid,
+            )
+        for e in ears:
             draw_stroke(sheet, e, pen, rng)
         draw_stroke(sheet, face, pen.scaled(1.15), rng)
         # a broad, snouty nose with two nostrils
         n0 = np.array([mx, my + 0.45 * ipd])
-        snout = spline([n0 + (-0.2 * ipd, 0.12 * ipd), n0 + (-0.12 * ipd, -0.02 * ipd), n0 + (0, -0.05 * ipd),
-                        n0 + (0.12 * ipd, -0.02 * ipd), n0 + (0.2 * ipd, 0.12 * ipd)], 40)
+        snout = spline(
+            [
+                n0 + (-0.2 * ipd, 0.12 * ipd),
+                n0 + (-0.12 * ipd, -0.02 * ipd),
+                n0 + (0, -0.05 * ipd),
+                n0 + (0.12 * ipd, -0.02 * ipd),
+                n0 + (0.2 * ipd, 0.12 * ipd),
+            ],
+            40,
+        )
         fill(sheet, np.concatenate([snout, [n0 + (0, 0.16 * ipd)]]), dark, rng, opacity=0.6)
         draw_stroke(sheet, snout, pen.scaled(0.8), rng)
         for side in (-1, 1):
-            fill(sheet, ellipse(n0 + (side * 0.08 * ipd, 0.1 * ipd), 0.035 * ipd, 0.022 * ipd, rot=side * 0.5),
-                 (24, 40, 20), rng)
+            fill(
+                sheet,
+                ellipse(
+                    n0 + (side * 0.08 * ipd, 0.1 * ipd), 0.035 * ipd, 0.022 * ipd, rot=side * 0.5
+                ),
+                (24, 40, 20),
+                rng,
+            )
         # a tuft of hair between the horns
         for k in range(7):
             x = mx + (k - 3) * 0.12 * ipd
             base = np.array([x, my - 1.22 * ipd])
             tip = base + ((k - 3) * 0.06 * ipd, -0.35 * ipd - 0.05 * ipd * (3 - abs(k - 3)))
-            draw_stroke(sheet, spline([base, (base + tip) / 2 + (0.05 * ipd, 0), tip], 20),
-                        pen.scaled(0.9), rng)
+            draw_stroke(
+                sheet,
+                spline([base, (base + tip) / 2 + (0.05 * ipd, 0), tip], 20),
+                pen.scaled(0.9),
+                rng,
+            )
 
 
 PAINTERS: dict[str, Callable[[Style, Textures], Painter]] = {
-    "ink": InkPainter, "wavy": WavyPainter, "blue": BluePainter, "monster": MonsterPainter,
+    "ink": InkPainter,
+    "wavy": WavyPainter,
+    "blue": BluePainter,
+    "monster": MonsterPainter,
 }
 
 STYLES: dict[str, Style] = {
     "ink": Style(
-        name="ink", description="clean black pen, cross-hatched shading", seed=11,
-        skin=(253, 251, 246), paper=0.0,
-        line=Pen(width=2.6, colour=(18, 18, 20), wobble=0.45, wobble_len=45, pressure=0.45,
-                 taper=0.16, overshoot=2.5),
-        painter="ink"),
+        name="ink",
+        description="clean black pen, cross-hatched shading",
+        seed=11,
+        skin=(253, 251, 246),
+        paper=0.0,
+        line=Pen(
+            width=2.6,
+            colour=(18, 18, 20),
+            wobble=0.45,
+            wobble_len=45,
+            pressure=0.45,
+            taper=0.16,
+            overshoot=2.5,
+        ),
+        painter="ink",
+    ),
     "wavy": Style(
-        name="wavy", description="loose wobbly sepia brush with watercolour washes", seed=23,
-        skin=(250, 228, 206), paper=0.0,
-        line=Pen(width=3.6, colour=(62, 36, 28), wobble=1.5, wobble_len=16, pressure=0.95,
-                 pressure_len=14, taper=0.3, taper_min=0.05, overshoot=6.0),
-        painter="wavy"),
+        name="wavy",
+        description="loose wobbly sepia brush with watercolour washes",
+        seed=23,
+        skin=(250, 228, 206),
+        paper=0.0,
+        line=Pen(
+            width=3.6,
+            colour=(62, 36, 28),
+            wobble=2.1,
+            wobble_len=20,
+            pressure=0.95,
+            pressure_len=14,
+            taper=0.3,
+            taper_min=0.05,
+            overshoot=6.0,
+        ),
+        painter="wavy",
+    ),
     "blue": Style(
-        name="blue", description="blue pencil sketch on toned paper", seed=37,
-        skin=(238, 233, 216), paper=0.0,
-        line=Pen(width=1.7, colour=(44, 82, 168), opacity=0.85, wobble=0.7, wobble_len=25, pressure=0.6,
-                 taper=0.25, taper_min=0.1, passes=3, pass_jitter=0.7, grain=0.55, overshoot=7.0),
-        painter="blue"),
+        name="blue",
+        description="blue pencil sketch on toned paper",
+        seed=37,
+        skin=(238, 233, 216),
+        paper=0.0,
+        line=Pen(
+            width=1.7,
+            colour=(44, 82, 168),
+            opacity=0.85,
+            wobble=0.7,
+            wobble_len=25,
+            pressure=0.6,
+            taper=0.25,
+            taper_min=0.1,
+            passes=3,
+            pass_jitter=0.7,
+            grain=0.55,
+            overshoot=7.0,
+        ),
+        painter="blue",
+    ),
     "monster": Style(
-        name="monster", description="green monster in thick marker", seed=41,
-        skin=(132, 192, 96), paper=0.0,
-        line=Pen(width=4.6, colour=(22, 40, 22), opacity=0.95, wobble=0.7, wobble_len=40, pressure=0.15,
-                 taper=0.06, taper_min=0.55, overshoot=3.0),
-        layout=Layout(eye_gain=2.9, iris=0.15, pupil_mid=(256.0, 238.0), mouth_centre=(256.0, 364.0)),
-        painter="monster"),
+        name="monster",
+        description="green monster in thick marker",
+        seed=41,
+        skin=(132, 192, 96),
+        paper=0.0,
+        line=Pen(
+            width=4.6,
+            colour=(22, 40, 22),
+            opacity=0.95,
+            wobble=0.7,
+            wobble_len=40,
+            pressure=0.15,
+            taper=0.06,
+            taper_min=0.55,
+            overshoot=3.0,
+        ),
+        layout=Layout(
+            eye_gain=2.9, iris=0.15, pupil_mid=(256.0, 238.0), mouth_centre=(256.0, 364.0)
+        ),
+        painter="monster",
+    ),
 }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("names", nargs="*", help=f"sets to draw (default all: {', '.join(STYLES)})")
     parser.add_argument("--out", type=Path, default=HERE, help="parent folder (default: artsets/)")
     args = parser.parse_args(argv)

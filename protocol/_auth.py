@@ -40,7 +40,9 @@ def load_key(data: bytes) -> bytes:
     if len(key) < 16:
         from ._errors import ProtocolError
 
-        raise ProtocolError(f"key is {len(key)} bytes, it must be at least 16 (e.g. 32 random hex digits)")
+        raise ProtocolError(
+            f"key is {len(key)} bytes, it must be at least 16 (e.g. 32 random hex digits)"
+        )
     return key
 
 

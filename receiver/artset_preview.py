@@ -48,13 +48,32 @@ GAP = 12
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("artset", metavar="NAME", help="installed set's name, a set folder, or its artset.toml")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="SHEET.png", help="where to write the sheet")
-    parser.add_argument("--grid", default="6x4", metavar="COLSxROWS",
-                        help="in-between samples across each part's PCA plane (default 6x4)")
-    parser.add_argument("--method", choices=("tables", "exact"), default="tables",
-                        help="polymorph: the fast warp tables (default, what the renderers draw) or exact")
-    parser.add_argument("--lines", action="store_true", help="also overlay the in-between control lines")
+    parser.add_argument(
+        "artset", metavar="NAME", help="installed set's name, a set folder, or its artset.toml"
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=Path,
+        metavar="SHEET.png",
+        help="where to write the sheet",
+    )
+    parser.add_argument(
+        "--grid",
+        default="6x4",
+        metavar="COLSxROWS",
+        help="in-between samples across each part's PCA plane (default 6x4)",
+    )
+    parser.add_argument(
+        "--method",
+        choices=("tables", "exact"),
+        default="tables",
+        help="polymorph: the fast warp tables (default, what the renderers draw) or exact",
+    )
+    parser.add_argument(
+        "--lines", action="store_true", help="also overlay the in-between control lines"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,26 +82,39 @@ def run(args: argparse.Namespace) -> int:
         if cols < 1 or rows < 1:
             raise ValueError
     except ValueError:
-        raise SystemExit(f"inkface artset preview: error: --grid must be COLSxROWS, e.g. 6x4, got {args.grid!r}") from None
+        raise SystemExit(
+            f"inkface artset preview: error: --grid must be COLSxROWS, e.g. 6x4, got {args.grid!r}"
+        ) from None
     artset = load_artset(args.artset)
     sheet = contact_sheet(artset, grid=(cols, rows), method=args.method, inbetween_lines=args.lines)
     write_png(args.output, sheet)
     height, width = sheet.shape[:2]
-    print(f"{args.output}: {width}x{height} contact sheet of {artset.name!r} "
-          f"({len(artset.heads)} heads, {len(artset.eyes.drawings)} eyes, {len(artset.mouths.drawings)} mouths, "
-          f"{cols}x{rows} in-betweens per part, method {args.method})")
+    print(
+        f"{args.output}: {width}x{height} contact sheet of {artset.name!r} "
+        f"({len(artset.heads)} heads, {len(artset.eyes.drawings)} eyes, "
+        f"{len(artset.mouths.drawings)} mouths, "
+        f"{cols}x{rows} in-betweens per part, method {args.method})"
+    )
     return 0
 
 
 # -- the sheet ---------------------------------------------------------------------------
 
 
-def contact_sheet(artset: ArtSet, grid: tuple[int, int] = (6, 4), method: str = "tables",
-                  inbetween_lines: bool = False) -> npt.NDArray[np.uint8]:
+def contact_sheet(
+    artset: ArtSet,
+    grid: tuple[int, int] = (6, 4),
+    method: str = "tables",
+    inbetween_lines: bool = False,
+) -> npt.NDArray[np.uint8]:
     """(H, W, 3) uint8 RGB: the whole contact sheet (see the module docstring)."""
     meta = artset.meta
-    blocks: list[Image] = [text_block(f"{meta.name}: {meta.style}", 3),
-                           text_block(f"by {meta.author}, licence {meta.licence}; canvas {meta.canvas[0]}x{meta.canvas[1]}", 2)]
+    blocks: list[Image] = [
+        text_block(f"{meta.name}: {meta.style}", 3),
+        text_block(
+            f"by {meta.author}, licence {meta.licence}; canvas {meta.canvas[0]}x{meta.canvas[1]}", 2
+        ),
+    ]
     # heads and the neutral face
     heads = [labelled(checker_under(h.image), f"head {h.name}") for h in artset.heads]
     neutral = compose_canvas(artset, np.full(10, np.nan), 0, "tables")  # NaN -> neutral values
@@ -93,25 +125,37 @@ def contact_sheet(artset: ArtSet, grid: tuple[int, int] = (6, 4), method: str = 
     blocks.append(row(heads, scale_to=min(320, meta.canvas[1])))
     for part in artset.parts:
         count = len(part.lines[0]) if len(part.drawings) else 0
-        blocks.append(text_block(f"{part.name}: {len(part.drawings)} drawings, {count} control lines each", 2))
+        blocks.append(
+            text_block(f"{part.name}: {len(part.drawings)} drawings, {count} control lines each", 2)
+        )
         tiles = []
         for drawing in part.drawings:
-            tile = over_colour(drawing.image.astype(np.float32) / 255.0, (1.0, 1.0, 1.0), premultiplied=False)
+            tile = over_colour(
+                drawing.image.astype(np.float32) / 255.0, (1.0, 1.0, 1.0), premultiplied=False
+            )
             draw_lines(tile, drawing.lines)
             numbers = ", ".join(f"{v:g}" for v in drawing.training)
             tiles.append(labelled(tile, f"{drawing.name} [{numbers}]"))
-        blocks.append(row(tiles))
+        width, height = part.size
+        blocks.append(
+            row(tiles, scale_to=_tile_height(width, height) + (tiles[0].shape[0] - height))
+        )
     for part in artset.parts:
         cols, rows_ = grid
-        blocks.append(text_block(
-            f"{part.name}: in-betweens across the PCA plane ({cols}x{rows_}, {method}); "
-            "grey frame = outside the hull, dark frame = nearest a drawing", 2))
+        blocks.append(
+            text_block(
+                f"{part.name}: in-betweens across the PCA plane ({cols}x{rows_}, {method}); "
+                "grey frame = outside the hull, dark frame = nearest a drawing",
+                2,
+            )
+        )
         blocks.append(inbetween_grid(part, grid, method, inbetween_lines))
     return to_uint8(stack(blocks))
 
 
-def inbetween_grid(part: Part, grid: tuple[int, int] = (6, 4), method: str = "tables",
-                   lines: bool = False) -> Image:
+def inbetween_grid(
+    part: Part, grid: tuple[int, int] = (6, 4), method: str = "tables", lines: bool = False
+) -> Image:
     """The part's in-betweens on a cols x rows grid over its PCA plane, as one image."""
     mapping = part.mapping
     cols, rows_ = grid
@@ -145,13 +189,27 @@ def inbetween_grid(part: Part, grid: tuple[int, int] = (6, 4), method: str = "ta
             if lines:
                 mixed = np.einsum("d,dlpq->lpq", blend.weights, part.lines[blend.indices])
                 draw_lines(tile, mixed)
-            framed = np.empty((height + 6, width + 6, 3), np.float32)
-            colour = (0.2, 0.2, 0.25) if (r, c) in cells_near else (0.7, 0.7, 0.7) if blend.outside else BACKGROUND
+            tile = resize(tile, _tile_height(width, height))
+            framed = np.empty((tile.shape[0] + 6, tile.shape[1] + 6, 3), np.float32)
+            colour = (
+                (0.2, 0.2, 0.25)
+                if (r, c) in cells_near
+                else (0.7, 0.7, 0.7)
+                if blend.outside
+                else BACKGROUND
+            )
             framed[:] = colour
             framed[3:-3, 3:-3] = tile
             line_tiles.append(framed)
         tiles.append(row(line_tiles, gap=4))
     return stack(tiles, gap=4)
+
+
+MAX_TILE_WIDTH = 300  # larger part drawings are shown scaled down to this width
+
+
+def _tile_height(width: int, height: int) -> int:
+    return max(int(round(height * min(1.0, MAX_TILE_WIDTH / width))), 1)
 
 
 # -- drawing helpers (numpy only) ----------------------------------------------------------
@@ -161,7 +219,9 @@ def to_uint8(image: Image) -> npt.NDArray[np.uint8]:
     return np.clip(np.floor(image * 255.0 + 0.5), 0, 255).astype(np.uint8)
 
 
-def over_colour(rgba: npt.ArrayLike, colour: tuple[float, float, float], premultiplied: bool = True) -> Image:
+def over_colour(
+    rgba: npt.ArrayLike, colour: tuple[float, float, float], premultiplied: bool = True
+) -> Image:
     """RGBA float (premultiplied unless told) over an opaque colour -> RGB float."""
     image = np.asarray(rgba, dtype=np.float32)
     alpha = image[..., 3:4]
@@ -201,8 +261,13 @@ def draw_lines(image: Image, lines: npt.ArrayLike) -> None:
         disc(image, p, 2.2, colour)
 
 
-def segment(image: Image, p: npt.ArrayLike, q: npt.ArrayLike, colour: tuple[float, float, float],
-            width: float) -> None:
+def segment(
+    image: Image,
+    p: npt.ArrayLike,
+    q: npt.ArrayLike,
+    colour: tuple[float, float, float],
+    width: float,
+) -> None:
     """An antialiased line of ``width`` px from p to q (continuous pixel coordinates)."""
     p, q = np.asarray(p, np.float64), np.asarray(q, np.float64)
     h, w = image.shape[:2]
@@ -216,19 +281,27 @@ def segment(image: Image, p: npt.ArrayLike, q: npt.ArrayLike, colour: tuple[floa
     ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float64) + 0.5
     d = q - p
     dd = float(d @ d)
-    t = np.clip(((xs - p[0]) * d[0] + (ys - p[1]) * d[1]) / dd, 0.0, 1.0) if dd > 0 else np.zeros_like(xs)
+    t = (
+        np.clip(((xs - p[0]) * d[0] + (ys - p[1]) * d[1]) / dd, 0.0, 1.0)
+        if dd > 0
+        else np.zeros_like(xs)
+    )
     dist = np.hypot(xs - (p[0] + t * d[0]), ys - (p[1] + t * d[1]))
     alpha = np.clip(width / 2.0 + 0.5 - dist, 0.0, 1.0).astype(np.float32)[..., None]
     window = image[y0:y1, x0:x1]
     window += (np.asarray(colour, np.float32) - window) * alpha
 
 
-def disc(image: Image, centre: npt.ArrayLike, radius: float, colour: tuple[float, float, float]) -> None:
+def disc(
+    image: Image, centre: npt.ArrayLike, radius: float, colour: tuple[float, float, float]
+) -> None:
     c = np.asarray(centre, np.float64)
     segment(image, c, c + (1e-3, 0.0), colour, 2.0 * radius)
 
 
-def rectangle(image: Image, x: float, y: float, w: float, h: float, colour: tuple[float, float, float]) -> None:
+def rectangle(
+    image: Image, x: float, y: float, w: float, h: float, colour: tuple[float, float, float]
+) -> None:
     corners = [(x, y), (x + w, y), (x + w, y + h), (x, y + h)]
     for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
         segment(image, a, b, colour, 1.5)
@@ -240,8 +313,8 @@ def resize(image: Image, height: int) -> Image:
     if h == height:
         return image
     width = max(int(round(w * height / h)), 1)
-    ys = (np.arange(height + 1) * h / height)
-    xs = (np.arange(width + 1) * w / width)
+    ys = np.arange(height + 1) * h / height
+    xs = np.arange(width + 1) * w / width
     if height < h:
         # box filter via cumulative sums
         cum = np.zeros((h + 1, w + 1, image.shape[2]), np.float64)
@@ -252,8 +325,12 @@ def resize(image: Image, height: int) -> Image:
             x0 = np.floor(xv).astype(int)
             return cum[np.clip(y0, 0, h)][:, np.clip(x0, 0, w)]
 
-        total = at(ys[1:], xs[1:]) - at(ys[:-1], xs[1:]) - at(ys[1:], xs[:-1]) + at(ys[:-1], xs[:-1])
-        area = (np.floor(ys[1:]) - np.floor(ys[:-1]))[:, None, None] * (np.floor(xs[1:]) - np.floor(xs[:-1]))[None, :, None]
+        total = (
+            at(ys[1:], xs[1:]) - at(ys[:-1], xs[1:]) - at(ys[1:], xs[:-1]) + at(ys[:-1], xs[:-1])
+        )
+        area = (np.floor(ys[1:]) - np.floor(ys[:-1]))[:, None, None] * (
+            np.floor(xs[1:]) - np.floor(xs[:-1])
+        )[None, :, None]
         return (total / np.maximum(area, 1)).astype(np.float32)
     yi = np.minimum((np.arange(height) * h / height).astype(int), h - 1)
     xi = np.minimum((np.arange(width) * w / width).astype(int), w - 1)
@@ -304,27 +381,71 @@ def stack_tight(blocks: list[Image]) -> Image:
 
 # A 3x5 pixel font: enough to name drawings and print numbers. Unknown characters are blank.
 _FONT = {
-    "a": "010101111101101", "b": "110101110101110", "c": "011100100100011", "d": "110101101101110",
-    "e": "111100110100111", "f": "111100110100100", "g": "011100101101011", "h": "101101111101101",
-    "i": "111010010010111", "j": "001001001101010", "k": "101101110101101", "l": "100100100100111",
-    "m": "101111111101101", "n": "110101101101101", "o": "010101101101010", "p": "110101110100100",
-    "q": "010101101110011", "r": "110101110101101", "s": "011100010001110", "t": "111010010010010",
-    "u": "101101101101111", "v": "101101101101010", "w": "101101111111101", "x": "101101010101101",
-    "y": "101101010010010", "z": "111001010100111",
-    "0": "111101101101111", "1": "010110010010111", "2": "110001010100111", "3": "110001010001110",
-    "4": "101101111001001", "5": "111100110001110", "6": "011100111101111", "7": "111001010010010",
-    "8": "111101111101111", "9": "111101111001110",
-    ".": "000000000000010", ",": "000000000010100", ":": "000010000010000", "-": "000000111000000",
-    "_": "000000000000111", "(": "010100100100010", ")": "010001001001010", "[": "110100100100110",
-    "]": "011001001001011", "/": "001001010100100", "'": "010010000000000", '"': "101101000000000",
-    "=": "000111000111000", "+": "000010111010000", ";": "000010000010100", "!": "010010010000010",
-    "?": "110001010000010", "*": "000101010101000", "<": "001010100010001",
-    ">": "100010001010100", "&": "010101010101011", "%": "101001010100101", "#": "101111101111101",
+    "a": "010101111101101",
+    "b": "110101110101110",
+    "c": "011100100100011",
+    "d": "110101101101110",
+    "e": "111100110100111",
+    "f": "111100110100100",
+    "g": "011100101101011",
+    "h": "101101111101101",
+    "i": "111010010010111",
+    "j": "001001001101010",
+    "k": "101101110101101",
+    "l": "100100100100111",
+    "m": "101111111101101",
+    "n": "110101101101101",
+    "o": "010101101101010",
+    "p": "110101110100100",
+    "q": "010101101110011",
+    "r": "110101110101101",
+    "s": "011100010001110",
+    "t": "111010010010010",
+    "u": "101101101101111",
+    "v": "101101101101010",
+    "w": "101101111111101",
+    "x": "101101010101101",
+    "y": "101101010010010",
+    "z": "111001010100111",
+    "0": "111101101101111",
+    "1": "010110010010111",
+    "2": "110001010100111",
+    "3": "110001010001110",
+    "4": "101101111001001",
+    "5": "111100110001110",
+    "6": "011100111101111",
+    "7": "111001010010010",
+    "8": "111101111101111",
+    "9": "111101111001110",
+    ".": "000000000000010",
+    ",": "000000000010100",
+    ":": "000010000010000",
+    "-": "000000111000000",
+    "_": "000000000000111",
+    "(": "010100100100010",
+    ")": "010001001001010",
+    "[": "110100100100110",
+    "]": "011001001001011",
+    "/": "001001010100100",
+    "'": "010010000000000",
+    '"': "101101000000000",
+    "=": "000111000111000",
+    "+": "000010111010000",
+    ";": "000010000010100",
+    "!": "010010010000010",
+    "?": "110001010000010",
+    "*": "000101010101000",
+    "<": "001010100010001",
+    ">": "100010001010100",
+    "&": "010101010101011",
+    "%": "101001010100101",
+    "#": "101111101111101",
 }
 
 
-def text_block(text: str, scale: int = 2, width: int | None = None,
-               colour: tuple[float, float, float] = INK) -> Image:
+def text_block(
+    text: str, scale: int = 2, width: int | None = None, colour: tuple[float, float, float] = INK
+) -> Image:
     """One line of ``text`` in the 3x5 font at ``scale`` (clipped to ``width`` if given)."""
     glyph_w, glyph_h = 4 * scale, 5 * scale
     natural = max(len(text) * glyph_w, 1)

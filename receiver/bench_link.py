@@ -34,24 +34,45 @@ DEFAULT_VIDEO = "liveportrait_d3.mp4"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--baud", type=float, default=2400.0, help="link rate, bits/s of UDP payload")
+    parser.add_argument(
+        "--baud", type=float, default=2400.0, help="link rate, bits/s of UDP payload"
+    )
     parser.add_argument("--fps", type=int, choices=(30, 15, 10), default=30, help="stream rate")
     parser.add_argument("--loss", type=float, default=0.0, help="datagram loss probability")
     parser.add_argument("--jitter-ms", type=float, default=0.0, help="extra delay, uniform 0..J ms")
-    parser.add_argument("--count-headers", action="store_true",
-                        help="count 28 bytes of IPv4+UDP header per datagram against the baud")
-    parser.add_argument("--input", type=Path, metavar="REC.ifp", help="a recording instead of tracking")
-    parser.add_argument("--video", type=Path, metavar="VIDEO", help="video to track (default: shared data)")
+    parser.add_argument(
+        "--count-headers",
+        action="store_true",
+        help="count 28 bytes of IPv4+UDP header per datagram against the baud",
+    )
+    parser.add_argument(
+        "--input", type=Path, metavar="REC.ifp", help="a recording instead of tracking"
+    )
+    parser.add_argument(
+        "--video", type=Path, metavar="VIDEO", help="video to track (default: shared data)"
+    )
     parser.add_argument("--seconds", type=float, help="stream only the first S seconds")
     parser.add_argument("--frames-per-datagram", type=int, help="default: the sender's choice")
-    parser.add_argument("--key-file", type=Path, metavar="FILE", help="authenticate (adds the tag's bits)")
+    parser.add_argument(
+        "--key-file", type=Path, metavar="FILE", help="authenticate (adds the tag's bits)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the link's impairments")
+    parser.add_argument(
+        "--rate-control",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the sender is told the link's baud and keeps each frame's delay under"
+        " 80 ms by coarsening small changes when the line is busy (default: on)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _shared_video() -> Path | None:
-    root = Path(os.environ.get("INKFACE_SHARED_DATA", Path(__file__).resolve().parents[1].parent
-                               / "shared" / "data"))
+    root = Path(
+        os.environ.get(
+            "INKFACE_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"
+        )
+    )
     path = root / "video" / DEFAULT_VIDEO
     return path if path.is_file() else None
 
@@ -67,7 +88,9 @@ def tracked_recording(video: Path | None = None) -> Any:
     stat = path.stat()
     tracker_src = Path(__file__).resolve().parents[1] / "sender" / "tracker.py"
     version = tracker_src.stat().st_mtime_ns if tracker_src.exists() else 0
-    key = hashlib.sha256(f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}|{version}".encode()).hexdigest()[:16]
+    key = hashlib.sha256(
+        f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}|{version}".encode()
+    ).hexdigest()[:16]
     cached = _cache_dir().parent / "bench-link" / f"{path.stem}-{key}.ifp"
     if cached.is_file():
         return read_recording(cached)
@@ -79,8 +102,12 @@ def tracked_recording(video: Path | None = None) -> Any:
             m = tracker.update(frame)
             tracked.append(bool(m.tracked))
             params.append(m.parameters if m.tracked else np.full(10, np.nan))
-    recording = Recording.from_parameters(fps, np.array(params), np.array(tracked),
-                                          metadata={"source": str(path), "tool": "inkface bench link"})
+    recording = Recording.from_parameters(
+        fps,
+        np.array(params),
+        np.array(tracked),
+        metadata={"source": str(path), "tool": "inkface bench link"},
+    )
     cached.parent.mkdir(parents=True, exist_ok=True)
     write_recording(cached, recording)
     return recording
@@ -122,10 +149,19 @@ def _pct(values: list[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 2) if values else None
 
 
-def run_link(recording: Any, baud: float = 2400.0, fps: int = 30, loss: float = 0.0,
-             jitter_ms: float = 0.0, seconds: float | None = None, count_headers: bool = False,
-             frames_per_datagram: int | None = None, key: bytes | None = None,
-             seed: int = 0) -> dict[str, Any]:
+def run_link(
+    recording: Any,
+    baud: float = 2400.0,
+    fps: int = 30,
+    loss: float = 0.0,
+    jitter_ms: float = 0.0,
+    seconds: float | None = None,
+    count_headers: bool = False,
+    frames_per_datagram: int | None = None,
+    key: bytes | None = None,
+    seed: int = 0,
+    rate_control: bool = True,
+) -> dict[str, Any]:
     """Stream ``recording`` through the emulated link; the benchmark's figures."""
     from protocol import dequantise
     from sender._wire import make_decimator, make_encoder
@@ -134,11 +170,19 @@ def run_link(recording: Any, baud: float = 2400.0, fps: int = 30, loss: float = 
     stream_fps = recording.fps / factor
     receiver = _Receiver(key)
     receiver.start()
-    link = LinkConfig(baud=baud, count_headers=count_headers, loss=loss, jitter_s=jitter_ms / 1000.0,
-                      seed=seed)
+    link = LinkConfig(
+        baud=baud, count_headers=count_headers, loss=loss, jitter_s=jitter_ms / 1000.0, seed=seed
+    )
     relay = LinkRelay(receiver.sock.getsockname(), link).start()
     decimator = make_decimator(factor)
-    encoder = make_encoder(stream_fps, "ours", key, per_datagram=frames_per_datagram, clock=time.time)
+    encoder = make_encoder(
+        stream_fps,
+        "ours",
+        key,
+        per_datagram=frames_per_datagram,
+        clock=time.time,
+        link_baud=baud if rate_control else None,
+    )
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     params = recording.parameters()
     count = len(params) if seconds is None else min(len(params), int(seconds * recording.fps))
@@ -152,7 +196,9 @@ def run_link(recording: Any, baud: float = 2400.0, fps: int = 30, loss: float = 
             if delay > 0:
                 time.sleep(delay)
             tracked = bool(recording.tracked[i])
-            for values, ok, when in decimator.push(params[i] if tracked else None, tracked, time.time()):
+            for values, ok, when in decimator.push(
+                params[i] if tracked else None, tracked, time.time()
+            ):
                 codes, datagrams = encoder.encode(values, ok, when)
                 sent_codes.append(codes)
                 sent_values.append(values if ok else None)
@@ -175,13 +221,36 @@ def run_link(recording: Any, baud: float = 2400.0, fps: int = 30, loss: float = 
         receiver.stop.set()
         receiver.join(timeout=2)
         receiver.sock.close()
-    return _figures(receiver, relay, sent_codes, sent_values, payload, duration, baud, stream_fps,
-                    dequantise, link)
+    result = _figures(
+        receiver,
+        relay,
+        sent_codes,
+        sent_values,
+        payload,
+        duration,
+        baud,
+        stream_fps,
+        dequantise,
+        link,
+    )
+    rate = getattr(encoder, "rate", None)
+    result["rate_control"] = rate is not None
+    result["frames_coarsened"] = rate.coarsened if rate is not None else 0
+    return result
 
 
-def _figures(receiver: _Receiver, relay: LinkRelay, sent_codes: list[Any], sent_values: list[Any],
-             payload: int, duration: float, baud: float, fps: float, dequantise: Any,
-             link: LinkConfig) -> dict[str, Any]:
+def _figures(
+    receiver: _Receiver,
+    relay: LinkRelay,
+    sent_codes: list[Any],
+    sent_values: list[Any],
+    payload: int,
+    duration: float,
+    baud: float,
+    fps: float,
+    dequantise: Any,
+    link: LinkConfig,
+) -> dict[str, Any]:
     delivered = receiver.frames
     clocks = sorted(delivered)
     base = clocks[0] if clocks else 0
@@ -197,21 +266,32 @@ def _figures(receiver: _Receiver, relay: LinkRelay, sent_codes: list[Any], sent_
     stats = relay.model.stats
     waits = stats.queue_delays_s
     quarter = max(1, len(waits) // 4)
-    early, late = (float(np.mean(waits[:quarter])) if waits else 0.0,
-                   float(np.mean(waits[-quarter:])) if waits else 0.0)
+    early, late = (
+        float(np.mean(waits[:quarter])) if waits else 0.0,
+        float(np.mean(waits[-quarter:])) if waits else 0.0,
+    )
     return {
-        "baud": baud, "fps": round(fps, 3),
-        "frames_sent": len(sent_codes), "frames_delivered": len(delivered),
+        "baud": baud,
+        "fps": round(fps, 3),
+        "frames_sent": len(sent_codes),
+        "frames_delivered": len(delivered),
         "delivered_fps": round(len(delivered) / duration, 2) if duration > 0 else None,
-        "latency_ms_p50": _pct(latencies, 50), "latency_ms_p95": _pct(latencies, 95),
+        "latency_ms_p50": _pct(latencies, 50),
+        "latency_ms_p95": _pct(latencies, 95),
         "payload_bits_per_s": round(8 * payload / duration, 1) if duration > 0 else None,
         "max_queue_ms": round(stats.max_queue_s * 1000, 2),
         "param_error_max": round(max(errors), 5) if errors else None,
+        "param_error_p95": round(float(np.percentile(errors, 95)), 5) if errors else None,
         "code_error_max": max(code_errors) if code_errors else None,
-        "queue_ms_first_quarter": round(early * 1000, 2), "queue_ms_last_quarter": round(late * 1000, 2),
+        "queue_ms_first_quarter": round(early * 1000, 2),
+        "queue_ms_last_quarter": round(late * 1000, 2),
         "queue_growing": bool(late > early + 0.05),
-        "datagrams": stats.offered, "link_lost": stats.lost, "receiver_lost": receiver.session.counters.lost,
-        "loss": link.loss, "jitter_ms": link.jitter_s * 1000, "count_headers": link.count_headers,
+        "datagrams": stats.offered,
+        "link_lost": stats.lost,
+        "receiver_lost": receiver.session.counters.lost,
+        "loss": link.loss,
+        "jitter_ms": link.jitter_s * 1000,
+        "count_headers": link.count_headers,
         "duration_s": round(duration, 2),
     }
 
@@ -227,15 +307,28 @@ def run(args: argparse.Namespace) -> int:
     else:
         recording = tracked_recording(args.video)
         source = str(recording.metadata.get("source", "tracked video"))
-    result = run_link(recording, args.baud, args.fps, args.loss, args.jitter_ms, args.seconds,
-                      args.count_headers, args.frames_per_datagram, read_key(args.key_file), args.seed)
+    result = run_link(
+        recording,
+        args.baud,
+        args.fps,
+        args.loss,
+        args.jitter_ms,
+        args.seconds,
+        args.count_headers,
+        args.frames_per_datagram,
+        read_key(args.key_file),
+        args.seed,
+        args.rate_control,
+    )
     result["source"] = source
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"link {result['baud']:g} baud, {result['fps']:g} fps: {result['frames_delivered']}/"
-          f"{result['frames_sent']} frames delivered, latency p50 {result['latency_ms_p50']} ms "
-          f"p95 {result['latency_ms_p95']} ms, {result['payload_bits_per_s']} bit/s payload, "
-          f"max queue {result['max_queue_ms']} ms")
+    print(
+        f"link {result['baud']:g} baud, {result['fps']:g} fps: {result['frames_delivered']}/"
+        f"{result['frames_sent']} frames delivered, latency p50 {result['latency_ms_p50']} ms "
+        f"p95 {result['latency_ms_p95']} ms, {result['payload_bits_per_s']} bit/s payload, "
+        f"max queue {result['max_queue_ms']} ms"
+    )
     print(json.dumps(result))
     return 0

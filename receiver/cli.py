@@ -29,12 +29,12 @@ class CommandModule(Protocol):
 COMMANDS: dict[str, tuple[str, str]] = {
     "artset": ("receiver.cmd_artset", "art-set tools: validate, list, ..."),
     "bridge": ("sender.cmd_bridge", "relay OpenSeeFace / VMC / our stream over UDP, converting"),
-    "demo": ("receiver.cmd_demo", "the whole system on a built-in sample: writes a side-by-side video"),
+    "demo": ("receiver.cmd_demo", "the whole system on a built-in sample, as a video"),
     "fap": ("sender.cmd_fap", "MPEG-4 .fap files: import into / export from .ifp recordings"),
-    "play": ("sender.cmd_play", "stream a recording over UDP or to standard output, with its timing"),
-    "receive": ("receiver.cmd_receive", "receive a parameter stream and render it with an art set"),
-    "render": ("receiver.cmd_render", "render a recording (.ifp/.fap) offline to a video, PNGs, a pipe or a window"),
-    "send": ("sender.cmd_send", "track a face in a video or webcam and stream it over UDP"),
+    "play": ("sender.cmd_play", "stream a recording over UDP or to stdout, timed"),
+    "receive": ("receiver.cmd_receive", "render a received parameter stream"),
+    "render": ("receiver.cmd_render", "render a recording offline: video, PNGs, pipe, window"),
+    "send": ("sender.cmd_send", "track a face (video, webcam) and stream it over UDP"),
     "track": ("sender.cmd_track", "track a face in a video, image folder or webcam into an .ifp recording"),
     "train": ("sender.cmd_train", "per-user training: pick the user's frame for each drawing"),
 }
@@ -42,9 +42,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
 # `inkface bench NAME`: name -> (module, one-line help).
 BENCHES: dict[str, tuple[str, str]] = {
     "bandwidth": ("sender.bench_bandwidth", "bits per second of a real tracked stream at 30/15/10 fps"),
-    "link": ("receiver.bench_link", "a tracked stream through an emulated 2400/800-baud link"),
+    "link": ("receiver.bench_link", "a tracked stream through an emulated slow link"),
     "morph": ("receiver.bench_morph", "fast-path warp error, mapping and reference-frame cost"),
-    "render": ("receiver.bench_render", "GL frame time (readback included) vs the numpy reference at 640x480"),
+    "render": ("receiver.bench_render", "GL ms per 640x480 frame vs the numpy reference"),
     "tracker": ("sender.bench_tracker", "face tracker accuracy vs reference landmarks, blink labels and speed"),
 }
 

@@ -22,6 +22,7 @@ from .cli import CommandModule
 
 # action -> (module or "module:object", one-line help). Keep alphabetical.
 ACTIONS: dict[str, tuple[str, str]] = {
+    "from-video": ("sender.artset_from_video", "build an art set from a video of your face (photoreal)"),
     "list": (
         "receiver.cmd_artset:ListAction",
         "print the installed art sets, one per line, name first",

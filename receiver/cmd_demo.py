@@ -30,12 +30,25 @@ SIZE = (640, 480)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("out/demo.mp4"), metavar="PATH",
-                        help="side-by-side video to write (default out/demo.mp4)")
-    parser.add_argument("--artset", metavar="NAME", help="art set (default: the first installed one)")
-    parser.add_argument("--source", metavar="VIDEO", help="a video to use instead of the built-in sample")
-    parser.add_argument("--training", type=Path, metavar="PROFILE", help="training profile for the receiver")
-    parser.add_argument("--fps", type=int, choices=(30, 15, 10), default=30, help="stream rate (default 30)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/demo.mp4"),
+        metavar="PATH",
+        help="side-by-side video to write (default out/demo.mp4)",
+    )
+    parser.add_argument(
+        "--artset", metavar="NAME", help="art set (default: the first installed one)"
+    )
+    parser.add_argument(
+        "--source", metavar="VIDEO", help="a video to use instead of the built-in sample"
+    )
+    parser.add_argument(
+        "--training", type=Path, metavar="PROFILE", help="training profile for the receiver"
+    )
+    parser.add_argument(
+        "--fps", type=int, choices=(30, 15, 10), default=30, help="stream rate (default 30)"
+    )
     parser.add_argument("--json", action="store_true", help="print the stats as one JSON object")
 
 
@@ -65,8 +78,9 @@ def _fit(frame: npt.NDArray[np.uint8], size: tuple[int, int]) -> npt.NDArray[np.
         return frame
     h, w = frame.shape[:2]
     scale = min(size[0] / w, size[1] / h)
-    resized = cv2.resize(frame, (max(1, round(w * scale)), max(1, round(h * scale))),
-                         interpolation=cv2.INTER_AREA)
+    resized = cv2.resize(
+        frame, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA
+    )
     out = np.zeros((size[1], size[0], 3), np.uint8)
     y, x = (size[1] - resized.shape[0]) // 2, (size[0] - resized.shape[1]) // 2
     out[y : y + resized.shape[0], x : x + resized.shape[1]] = resized
@@ -84,7 +98,7 @@ class _SideBySide:
 
     def __init__(self, out: Path, fps: float, source: str, source_fps: float) -> None:
         self.out, self.fps, self.source, self.source_fps = out, fps, source, source_fps
-        self._raw = tempfile.TemporaryFile(prefix="inkface-demo-", suffix=".rgb")
+        self._raw = tempfile.TemporaryFile(prefix="inkface-demo-", suffix=".rgb")  # noqa: SIM115
         self.indices: list[int] = []
 
     def rendered(self, frame: npt.NDArray[np.uint8], expression: Any) -> None:
@@ -101,8 +115,10 @@ class _SideBySide:
         frame_bytes = SIZE[0] * SIZE[1] * 3
         self._raw.seek(0)
         written = 0
-        with open_source(self.source) as source, \
-                open_sink(self.out, (2 * SIZE[0], SIZE[1]), self.fps) as sink:
+        with (
+            open_source(self.source) as source,
+            open_sink(self.out, (2 * SIZE[0], SIZE[1]), self.fps) as sink,
+        ):
             frames = iter(source)
             current, position = None, -1
             for index in self.indices:
@@ -123,8 +139,13 @@ class _SideBySide:
         self._raw.close()
 
 
-def run_demo(out: Path, artset: str | None = None, source: str | None = None,
-             training: Path | None = None, fps: int = 30) -> dict[str, Any]:
+def run_demo(
+    out: Path,
+    artset: str | None = None,
+    source: str | None = None,
+    training: Path | None = None,
+    fps: int = 30,
+) -> dict[str, Any]:
     """Run sender and receiver on loopback; write the side-by-side video; return the stats."""
     from receiver.daemon import ReceiverConfig, ReceiverDaemon, make_renderer
     from receiver.sinks import NullSink
@@ -137,8 +158,12 @@ def run_demo(out: Path, artset: str | None = None, source: str | None = None,
     out.parent.mkdir(parents=True, exist_ok=True)
     renderer = make_renderer(artset_name, SIZE, training)
     receiver = ReceiverDaemon(
-        ReceiverConfig(artset=artset_name, sink="null", listen=("127.0.0.1", 0), fps=30.0, size=SIZE),
-        renderer=renderer, sink=NullSink(SIZE, 30.0))
+        ReceiverConfig(
+            artset=artset_name, sink="null", listen=("127.0.0.1", 0), fps=30.0, size=SIZE
+        ),
+        renderer=renderer,
+        sink=NullSink(SIZE, 30.0),
+    )
     address = receiver.address
     assert address is not None
     sender = SenderDaemon(SenderConfig(source=spec, to=address, fps=fps, realtime=True))
@@ -174,10 +199,13 @@ def run_demo(out: Path, artset: str | None = None, source: str | None = None,
         raise holder["error"]
     sender_stats = holder["stats"]
     stats = {
-        "out": str(out), "artset": artset_name, "source": spec,
+        "out": str(out),
+        "artset": artset_name,
+        "source": spec,
         "source_frames": sender_stats.source_frames,
         "tracked_fraction": round(sender_stats.tracked / max(sender_stats.source_frames, 1), 3),
-        "frames_sent": sender_stats.frames_sent, "dropped_by_sender": sender_stats.dropped,
+        "frames_sent": sender_stats.frames_sent,
+        "dropped_by_sender": sender_stats.dropped,
         "payload_bits_per_s": sender_stats.as_dict()["payload_bits_per_s"],
         "video_frames": video_frames,
         **{k: v for k, v in result.items() if k not in ("peer",)},
@@ -191,10 +219,24 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(stats))
         return 0
-    print(f"inkface demo: wrote {stats['out']} ({stats['video_frames']} frames, source | cartoon, "
-          f"art set {stats['artset']})")
-    keys = ("source_frames", "tracked_fraction", "frames_sent", "payload_bits_per_s", "datagrams",
-            "frames_decoded", "lost", "rendered", "render_ms_p50", "render_ms_p95", "latency_ms_p50",
-            "latency_ms_p95", "wall_s")
+    print(
+        f"inkface demo: wrote {stats['out']} ({stats['video_frames']} frames, source | cartoon, "
+        f"art set {stats['artset']})"
+    )
+    keys = (
+        "source_frames",
+        "tracked_fraction",
+        "frames_sent",
+        "payload_bits_per_s",
+        "datagrams",
+        "frames_decoded",
+        "lost",
+        "rendered",
+        "render_ms_p50",
+        "render_ms_p95",
+        "latency_ms_p50",
+        "latency_ms_p95",
+        "wall_s",
+    )
     print(json.dumps({k: stats.get(k) for k in keys}))
     return 0

@@ -18,54 +18,131 @@ from receiver.daemon import ReceiverConfig, ReceiverDaemon
 
 __all__ = ["configure", "run", "STATS_KEYS"]
 
-STATS_KEYS = ("datagrams", "frames_decoded", "malformed", "foreign", "lost", "duplicates", "late",
-              "rendered", "render_ms_p50", "render_ms_p95", "latency_ms_p50", "latency_ms_p95")
+STATS_KEYS = (
+    "datagrams",
+    "frames_decoded",
+    "malformed",
+    "foreign",
+    "lost",
+    "duplicates",
+    "late",
+    "rendered",
+    "render_ms_p50",
+    "render_ms_p95",
+    "latency_ms_p50",
+    "latency_ms_p95",
+)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", nargs="?", type=Path, metavar="PATH",
-                        help="a recording to render (.ifp or .fap)")
-    parser.add_argument("--listen", type=host_port, metavar="HOST:PORT",
-                        help="UDP address to bind (the only one bound)")
-    parser.add_argument("--stdin", action="store_true", help="read an .ifp stream from standard input")
+    parser.add_argument(
+        "input", nargs="?", type=Path, metavar="PATH", help="a recording to render (.ifp or .fap)"
+    )
+    parser.add_argument(
+        "--listen",
+        type=host_port,
+        metavar="HOST:PORT",
+        help="UDP address to bind (the only one bound)",
+    )
+    parser.add_argument(
+        "--stdin", action="store_true", help="read an .ifp stream from standard input"
+    )
+    parser.add_argument(
+        "--input",
+        dest="input_format",
+        choices=("ours", "osf", "vmc"),
+        default="ours",
+        help="UDP payload: our stream (default), OpenSeeFace packets, or VMC blendshapes",
+    )
     parser.add_argument("--artset", required=True, metavar="NAME", help="art set name or folder")
-    parser.add_argument("--sink", required=True, metavar="SINK",
-                        help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/")
+    parser.add_argument(
+        "--sink",
+        required=True,
+        metavar="SINK",
+        help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/",
+    )
     parser.add_argument("--frames", type=int, metavar="N", help="stop after N rendered frames")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
-    parser.add_argument("--idle-exit", type=float, metavar="S",
-                        help="stop S seconds after the last datagram, once one came (UDP)")
-    parser.add_argument("--stats-json", type=Path, metavar="FILE",
-                        help="write stats here every second and at exit")
+    parser.add_argument(
+        "--idle-exit",
+        type=float,
+        metavar="S",
+        help="stop S seconds after the last datagram, once one came (UDP)",
+    )
+    parser.add_argument(
+        "--stats-json", type=Path, metavar="FILE", help="write stats here every second and at exit"
+    )
     parser.add_argument("--fps", type=float, default=30.0, help="render rate (default 30)")
-    parser.add_argument("--size", default="640x480", metavar="WxH", help="output size (default 640x480)")
-    parser.add_argument("--peer", type=peer, action="append", default=[], metavar="HOST[:PORT]",
-                        help="accept only this sender (repeatable); default: the first sender")
-    parser.add_argument("--key-file", type=Path, metavar="FILE",
-                        help="pre-shared key: accept only authenticated datagrams")
-    parser.add_argument("--training", type=Path, metavar="PROFILE",
-                        help="training profile: per-part training points replacing the art set's")
+    parser.add_argument(
+        "--size", default="640x480", metavar="WxH", help="output size (default 640x480)"
+    )
+    parser.add_argument(
+        "--peer",
+        type=peer,
+        action="append",
+        default=[],
+        metavar="HOST[:PORT]",
+        help="accept only this sender (repeatable); default: the first sender",
+    )
+    parser.add_argument(
+        "--key-file",
+        type=Path,
+        metavar="FILE",
+        help="pre-shared key: accept only authenticated datagrams",
+    )
+    parser.add_argument(
+        "--training",
+        type=Path,
+        metavar="PROFILE",
+        help="training profile: per-part training points replacing the art set's",
+    )
 
 
 def _sources(args: argparse.Namespace) -> int:
-    return sum(1 for given in (args.listen is not None, args.stdin, args.input is not None) if given)
+    return sum(
+        1 for given in (args.listen is not None, args.stdin, args.input is not None) if given
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     if _sources(args) != 1:
-        print("inkface: error: give exactly one input: --listen HOST:PORT, --stdin or a recording PATH",
-              file=sys.stderr)
+        print(
+            "inkface: error: give exactly one input: "
+            "--listen HOST:PORT, --stdin or a recording PATH",
+            file=sys.stderr,
+        )
+        return 2
+    if args.stdin and sys.stdin.isatty():
+        print(
+            "inkface: error: --stdin reads an .ifp stream: pipe one in "
+            "(inkface play REC.ifp --stdout | inkface receive --stdin ...)",
+            file=sys.stderr,
+        )
         return 2
     from receiver.sinks import parse_size
 
     peers = tuple((socket.gethostbyname(host), port) for host, port in args.peer)
     config = ReceiverConfig(
-        artset=args.artset, sink=args.sink, listen=args.listen, stdin=args.stdin, path=args.input,
-        frames=args.frames, duration_s=args.duration, idle_exit_s=args.idle_exit, stats_json=args.stats_json, fps=args.fps,
-        size=parse_size(args.size), peers=peers, key=read_key(args.key_file), training=args.training,
+        artset=args.artset,
+        sink=args.sink,
+        listen=args.listen,
+        stdin=args.stdin,
+        path=args.input,
+        frames=args.frames,
+        duration_s=args.duration,
+        idle_exit_s=args.idle_exit,
+        input_format=args.input_format,
+        stats_json=args.stats_json,
+        fps=args.fps,
+        size=parse_size(args.size),
+        peers=peers,
+        key=read_key(args.key_file),
+        training=args.training,
     )
     daemon = ReceiverDaemon(config)
-    previous = {sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         stats = daemon.run()
     finally:

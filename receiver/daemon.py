@@ -49,8 +49,15 @@ from protocol import (
 from protocol._datagram import HEADER_BYTES, VERSION
 from receiver.playout import Playout, PlayoutConfig
 
-__all__ = ["ReceiverConfig", "ReceiverDaemon", "ReceiverStats", "NetworkInput", "fap_body_decoder",
-           "make_renderer", "write_json_atomic"]
+__all__ = [
+    "ReceiverConfig",
+    "ReceiverDaemon",
+    "ReceiverStats",
+    "NetworkInput",
+    "fap_body_decoder",
+    "make_renderer",
+    "write_json_atomic",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -96,6 +103,9 @@ class ReceiverConfig:
     """Jitter buffer policy; default: PlayoutConfig at the stream's fps."""
     idle_exit_s: float | None = None
     """Network input: stop after this long without any datagram once one came."""
+    input_format: str = "ours"
+    """What arrives over UDP: our datagrams ("ours"), OpenSeeFace packets ("osf") or VMC
+    (OSC) blendshapes ("vmc"); the last two through ``sender.bridges``."""
 
 
 @dataclass(slots=True)
@@ -157,7 +167,20 @@ class NetworkInput:
 
             self.guard = ReplayGuard(config.key)
             verifier = self.guard
-        self.session = ReceiverSession(body_decoders={KIND_FAP: fap_body_decoder()}, verifier=verifier)
+        self.session = ReceiverSession(
+            body_decoders={KIND_FAP: fap_body_decoder()}, verifier=verifier
+        )
+        self.bridge: Any = None
+        self.bridge_frames = 0
+        if config.input_format != "ours":
+            # OpenSeeFace / VMC need the landmark geometry of sender/, so they live there
+            from sender.bridges import OsfInput, VmcInput
+
+            inputs = {"osf": OsfInput, "vmc": VmcInput}
+            if config.input_format not in inputs:
+                raise ValueError(f"input format {config.input_format!r}: expected ours, osf or vmc")
+            self.bridge = inputs[config.input_format]()
+        self._t0 = time.monotonic()
         self.locked: tuple[str, int] | None = None
         self.last_heard = -math.inf
         self.last_any = -math.inf
@@ -173,7 +196,10 @@ class NetworkInput:
     def _allowed(self, addr: tuple[str, int]) -> bool:
         if not self.config.peers:
             return True
-        return any(addr[0] == host and (port is None or port == addr[1]) for host, port in self.config.peers)
+        return any(
+            addr[0] == host and (port is None or port == addr[1])
+            for host, port in self.config.peers
+        )
 
     def wait(self, timeout: float) -> bool:
         readable, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
@@ -197,9 +223,14 @@ class NetworkInput:
         mono = time.monotonic()
         self.last_any = mono
         if not self._allowed(addr) or (
-            self.locked is not None and addr != self.locked and mono - self.last_heard <= self.config.relock_s
+            self.locked is not None
+            and addr != self.locked
+            and mono - self.last_heard <= self.config.relock_s
         ):
             self.stats.foreign += 1
+            return
+        if self.bridge is not None:
+            self._bridged(data, addr, mono)
             return
         if len(data) < _SHORTEST or data[0] >> 6 != VERSION:
             self.stats.prefiltered += 1  # not a v1 datagram: no need to parse it
@@ -224,6 +255,16 @@ class NetworkInput:
                     logger.info("receiver: sender %s:%d took over", *addr)
                 self.locked = addr
             self.last_heard = mono
+
+    def _bridged(self, data: bytes, addr: tuple[str, int], mono: float) -> None:
+        """An OpenSeeFace / VMC datagram: its vectors play at their arrival times."""
+        vectors = self.bridge.feed(data, time.time())
+        for values in vectors:
+            self.bridge_frames += 1
+            self.playout.push(mono - self._t0, values, True, mono)
+            mono += 1e-6  # several in one datagram: keep them distinct and in order
+        if vectors:
+            self.locked, self.last_heard = addr, time.monotonic()
 
     def _frame(self, event: FrameReceived, mono: float) -> None:
         fps = self.fps or 30.0
@@ -253,8 +294,14 @@ class NetworkInput:
 class ReceiverDaemon:
     """Runs a ReceiverConfig; ``run()`` returns the final stats dict."""
 
-    def __init__(self, config: ReceiverConfig, *, renderer: Any = None, sink: Any = None,
-                 on_render: Callable[[npt.NDArray[np.uint8], Any], None] | None = None) -> None:
+    def __init__(
+        self,
+        config: ReceiverConfig,
+        *,
+        renderer: Any = None,
+        sink: Any = None,
+        on_render: Callable[[npt.NDArray[np.uint8], Any], None] | None = None,
+    ) -> None:
         self.config = config
         self.stats = ReceiverStats()
         self._stop = threading.Event()
@@ -275,7 +322,9 @@ class ReceiverDaemon:
 
     # ----------------------------------------------------------------- run
     def run(self) -> dict[str, Any]:
-        renderer = self._renderer or make_renderer(self.config.artset, self.config.size, self.config.training)
+        renderer = self._renderer or make_renderer(
+            self.config.artset, self.config.size, self.config.training
+        )
         sink = self._sink
         if sink is None:
             from receiver.sinks import open_sink
@@ -304,7 +353,9 @@ class ReceiverDaemon:
             self._write_stats(final=True)
         return self.snapshot()
 
-    def _render(self, renderer: Any, sink: Any, params: npt.NDArray[np.float64], expression: Any) -> None:
+    def _render(
+        self, renderer: Any, sink: Any, params: npt.NDArray[np.float64], expression: Any
+    ) -> None:
         start = time.perf_counter()
         frame = renderer.render(params, self.stats.rendered)
         self.stats.render_ms.append((time.perf_counter() - start) * 1000.0)
@@ -365,9 +416,13 @@ class ReceiverDaemon:
     def _retime(self, fps: float) -> None:
         """The stream's fps became known: playout at that frame interval."""
         old = self.playout.config
-        self.playout.config = PlayoutConfig(**{**{f: getattr(old, f) for f in old.__dataclass_fields__},
-                                              "frame_interval_s": 1 / fps,
-                                              "min_delay_s": max(old.min_delay_s, 1 / fps)})
+        self.playout.config = PlayoutConfig(
+            **{
+                **{f: getattr(old, f) for f in old.__dataclass_fields__},
+                "frame_interval_s": 1 / fps,
+                "min_delay_s": max(old.min_delay_s, 1 / fps),
+            }
+        )
 
     def _run_stream(self, renderer: Any, sink: Any) -> None:
         from receiver.sinks import SinkClosed
@@ -403,26 +458,42 @@ class ReceiverDaemon:
         out: dict[str, Any] = {"datagrams": s.datagrams}
         if self.network is not None:
             c = self.network.session.counters
-            out.update(frames_decoded=c.frames_decoded, malformed=c.malformed + s.prefiltered,
-                       foreign=s.foreign,
-                       lost=c.lost, duplicates=c.duplicates + self.playout.counters.duplicates,
-                       late=c.late + self.playout.counters.late, unauthenticated=c.unauthenticated,
-                       restarts=c.restarts)
+            bridged = self.network.bridge
+            out.update(
+                frames_decoded=c.frames_decoded + self.network.bridge_frames,
+                malformed=c.malformed + s.prefiltered + (bridged.malformed if bridged else 0),
+                foreign=s.foreign,
+                lost=c.lost,
+                duplicates=c.duplicates + self.playout.counters.duplicates,
+                late=c.late + self.playout.counters.late,
+                unauthenticated=c.unauthenticated,
+                restarts=c.restarts,
+            )
         else:
-            out.update(frames_decoded=self._stream_counts.get("frames", 0), malformed=0, foreign=0,
-                       lost=0, duplicates=0, late=0)
+            out.update(
+                frames_decoded=self._stream_counts.get("frames", 0),
+                malformed=0,
+                foreign=0,
+                lost=0,
+                duplicates=0,
+                late=0,
+            )
         elapsed = max(time.monotonic() - s.started, 1e-9)
         out.update(
-            rendered=s.rendered, dropped_ticks=s.dropped_ticks,
+            rendered=s.rendered,
+            dropped_ticks=s.dropped_ticks,
             render_fps=round(s.rendered / elapsed, 2),
-            render_ms_p50=_pct(s.render_ms, 50), render_ms_p95=_pct(s.render_ms, 95),
-            latency_ms_p50=_pct(s.latency_ms, 50), latency_ms_p95=_pct(s.latency_ms, 95),
+            render_ms_p50=_pct(s.render_ms, 50),
+            render_ms_p95=_pct(s.render_ms, 95),
+            latency_ms_p50=_pct(s.latency_ms, 50),
+            latency_ms_p95=_pct(s.latency_ms, 95),
             display_latency_ms_p50=_pct(s.display_latency_ms, 50),
             display_latency_ms_p95=_pct(s.display_latency_ms, 95),
             input_ms_max=round(max(s.input_ms), 3) if s.input_ms else None,
             input_cpu_ms_max=round(max(s.input_cpu_ms), 3) if s.input_cpu_ms else None,
             playout_delay_ms=round(self.playout.delay_s * 1000, 1),
-            playout_jumps=self.playout.counters.jumps, elapsed_s=round(elapsed, 3),
+            playout_jumps=self.playout.counters.jumps,
+            elapsed_s=round(elapsed, 3),
         )
         if self.network is not None and self.network.locked is not None:
             out["peer"] = f"{self.network.locked[0]}:{self.network.locked[1]}"
@@ -453,7 +524,9 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
         raise
 
 
-def _at(buffered: list[tuple[float, npt.NDArray[np.float64], bool]], t: float) -> npt.NDArray[np.float64]:
+def _at(
+    buffered: list[tuple[float, npt.NDArray[np.float64], bool]], t: float
+) -> npt.NDArray[np.float64]:
     t0, p0, _ = buffered[0]
     if len(buffered) < 2 or t <= t0:
         return p0
@@ -464,7 +537,9 @@ def _at(buffered: list[tuple[float, npt.NDArray[np.float64], bool]], t: float) -
     return p0 + (p1 - p0) * u
 
 
-def _recording_frames(config: ReceiverConfig, counts: dict[str, int]) -> Iterator[tuple[float, Any, bool]]:
+def _recording_frames(
+    config: ReceiverConfig, counts: dict[str, int]
+) -> Iterator[tuple[float, Any, bool]]:
     """(time s, params (10,), tracked) of a recording file or an .ifp stream on stdin."""
     from protocol import RecordedFrame, RecordingDecoder, RecordingTruncated
 
@@ -472,7 +547,9 @@ def _recording_frames(config: ReceiverConfig, counts: dict[str, int]) -> Iterato
     if config.path is not None and not config.stdin:
         recording = _read_any(config.path)
         times = recording.frame_times()
-        for t, params, tracked in zip(times, recording.parameters(), recording.tracked, strict=True):
+        for t, params, tracked in zip(
+            times, recording.parameters(), recording.tracked, strict=True
+        ):
             counts["frames"] = counts.get("frames", 0) + 1
             yield float(t), params, bool(tracked)
         return
@@ -488,7 +565,9 @@ def _recording_frames(config: ReceiverConfig, counts: dict[str, int]) -> Iterato
                 hold = params if item.tracked else hold
                 yield item.time, params, item.tracked
             elif isinstance(item, RecordingTruncated):
-                logger.warning("recording on standard input ended early after %d frames", item.frames)
+                logger.warning(
+                    "recording on standard input ended early after %d frames", item.frames
+                )
         if not chunk or decoder.finished:
             return
 
@@ -496,50 +575,36 @@ def _recording_frames(config: ReceiverConfig, counts: dict[str, int]) -> Iterato
 class _ReferenceRenderer:
     """The numpy reference renderer behind the Renderer surface (when GL is unavailable)."""
 
-    def __init__(self, artset: Any, size: tuple[int, int], training: Any) -> None:
-        self.artset, self.size, self.training = artset, size, training
+    def __init__(self, artset: Any, size: tuple[int, int]) -> None:
+        self.artset, self.size = artset, size
 
     def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
         from receiver.reference import render_reference
 
-        return render_reference(self.artset, params, self.size, head_index=frame_index,
-                                training=self.training)
+        return render_reference(self.artset, params, self.size, head_index=frame_index)
 
     def release(self) -> None:
         pass
 
 
-def load_training(path: Path | None) -> dict[str, Any] | None:
-    """Per-part training points from a training profile (JSON ``{"eyes": [[4 numbers], ...],
-    "mouths": [[3 numbers], ...]}``, or whatever ``receiver.training`` reads when present)."""
-    if path is None:
-        return None
-    try:
-        from receiver import training as training_module  # type: ignore[attr-defined]
-    except ImportError:
-        training_module = None
-    if training_module is not None and hasattr(training_module, "load_training_points"):
-        points: dict[str, Any] = training_module.load_training_points(path)
-        return points
-    data = json.loads(Path(path).read_text())
-    parts = data.get("parts", data) if isinstance(data, dict) else {}
-    return {name: np.asarray(parts[name], dtype=np.float64) for name in ("eyes", "mouths") if name in parts}
-
-
 def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None = None) -> Any:
-    """The GL renderer (``receiver.gl``) for an art set; the numpy reference without GL."""
+    """The GL renderer (``receiver.gl``) for an art set, with a user's training profile
+    applied (``receiver.training``); the numpy reference renderer when GL can't load."""
     from receiver.artset import load_artset
 
     artset = load_artset(artset_name)
-    points = load_training(training)
+    if training is not None:
+        from receiver.training import apply_training, load_training
+
+        artset = apply_training(artset, load_training(training))
     try:
         from receiver import gl
     except ImportError as error:
         logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
-        return _ReferenceRenderer(artset, size, points)
+        return _ReferenceRenderer(artset, size)
     ctx = gl.create_context()
     try:
-        return _OwnedRenderer(gl.Renderer(ctx, artset, size=size, training=points), ctx)
+        return _OwnedRenderer(gl.Renderer(ctx, artset, size=size), ctx)
     except BaseException:
         ctx.release()
         raise
@@ -565,10 +630,9 @@ class _OwnedRenderer:
 
 def _read_any(path: Path) -> Any:
     if Path(path).suffix.lower() == ".fap":
-        from protocol._fap_recording import read_fap_recording
+        from protocol import read_fap_recording
 
         return read_fap_recording(path)
     from protocol import read_recording
 
     return read_recording(path)
-

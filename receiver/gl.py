@@ -23,7 +23,11 @@ has the conventions stage by stage), with GL doing the arithmetic:
 4. The output framebuffer is cleared to the background colour (or gets the background
    image, stretched to the output), and the canvas is drawn over it as one quad placed
    by ``reference.canvas_to_output`` (scale to fit, rotation about the pupil midpoint,
-   translation by the pupil offset), sampled GL_LINEAR / CLAMP_TO_EDGE.
+   translation by the pupil offset), sampled GL_LINEAR / CLAMP_TO_EDGE. The quad is one
+   canvas pixel larger all round and the fragment shader drops every pixel whose centre
+   maps outside the canvas (0 <= x < w, 0 <= y < h, the reference's rule), so the face's
+   outline does not depend on the rasteriser's sub-pixel snapping (on llvmpipe a centre
+   0.001 px outside the edge is taken in: an occasional outline pixel off by a full step).
 5. ``glReadPixels`` of the RGBA8 output into a numpy array (``out=`` reuses one).
 
 No image is ever flipped: image row 0 is framebuffer row 0 (clip y = 2 y / H - 1), so
@@ -33,6 +37,14 @@ Differences from the reference, all below a level or two: the canvas is an RGBA8
 framebuffer (the reference keeps float32), and the GPU/llvmpipe filters with limited
 sub-texel precision (8 bits on llvmpipe). ``tests/receiver/test_gl.py`` holds the
 measured bounds (mean absolute difference per channel <= 2 and a maximum).
+
+Cost (llvmpipe, 2 cores, 640x480, a bundled 512x512 set; ``inkface bench render``
+measures it): ~5 ms a frame on a quiet machine. Per pass, alone with ``glFinish``: each
+part ~1 ms (about 0.6 ms of it is setting up the mesh's 2 x 32 x 32 small triangles, the
+rest the three bilinear samples per pixel), the head ~1.1 ms (512 x 512 blended), the
+output ~1.1 ms (clear + the rotated canvas, bilinear, blended), the readback ~0.1 ms
+(1.2 MB); numpy (mappings, 6 x 33 x 33 source positions) ~0.25 ms; the vertex upload
+~0.02 ms (2 x 26 kB). Textures stay resident; no GL object is made per frame.
 
 Determinism: the same parameters and frame index give bit-identical frames on the same
 machine (no time, no randomness, no state carried between frames).
@@ -397,6 +409,8 @@ class Renderer:
         quad["source_size"] = self._canvas_size
         quad["target_size"] = self._canvas_size
         quad["transform"] = self._identity_canvas
+        quad["margin"] = 0.0
+        quad["clip"] = False
         self._heads[frame_index % len(self._heads)].use(0)
         self._quad.render(moderngl.TRIANGLE_STRIP)
 
@@ -415,7 +429,11 @@ class Renderer:
             self._quad.render(moderngl.TRIANGLE_STRIP)
             ctx.enable(moderngl.BLEND)
             quad["source_size"] = self._canvas_size
+        # One canvas pixel of margin, and the shader keeps exactly the pixels whose
+        # centre maps onto the canvas (the reference's rule; float32 precision).
         quad["transform"] = _mat3x2(matrix)
+        quad["margin"] = 1.0
+        quad["clip"] = True
         self._canvas.use(0)
         self._quad.render(moderngl.TRIANGLE_STRIP)
         ctx.disable(moderngl.BLEND)  # leave the shared context in its default state

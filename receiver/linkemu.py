@@ -152,8 +152,12 @@ class LinkRelay:
     second socket; runs in a daemon thread between ``start()`` and ``close()``.
     """
 
-    def __init__(self, target: tuple[str, int], config: LinkConfig | None = None,
-                 listen: tuple[str, int] = ("127.0.0.1", 0)) -> None:
+    def __init__(
+        self,
+        target: tuple[str, int],
+        config: LinkConfig | None = None,
+        listen: tuple[str, int] = ("127.0.0.1", 0),
+    ) -> None:
         self.model = LinkModel(config)
         self.target = target
         self._in = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -78,10 +78,10 @@ class Expression:
 @dataclass(slots=True)
 class PlayoutCounters:
     pushed: int = 0
-    late: int = 0          # older than what was already shown: dropped
-    duplicates: int = 0    # same media time already buffered: dropped
-    overflow: int = 0      # dropped to keep the buffer bounded
-    jumps: int = 0         # jumps to a frame after a long gap
+    late: int = 0  # older than what was already shown: dropped
+    duplicates: int = 0  # same media time already buffered: dropped
+    overflow: int = 0  # dropped to keep the buffer bounded
+    jumps: int = 0  # jumps to a frame after a long gap
     resets: int = 0
 
 

@@ -93,11 +93,10 @@ class WindowSink(Sink):
     # -- Sink -------------------------------------------------------------------------
     def _write(self, rgb: Frame) -> None:
         with self._lock:
+            # (close() still runs afterwards and ends the window thread)
             if self._user_closed:
-                self.closed = True
                 raise SinkClosed("the window was closed")
             if self._error is not None:
-                self.closed = True
                 raise SinkError(f"the window failed: {_one_line(self._error)}")
             self._pending = rgb.copy()  # the caller may reuse its buffer
             self._written += 1

@@ -5,16 +5,18 @@
   correlation with the stored picture of this user's eye is evaluated; with nothing
   tagged the neighbourhood of the previous pupil is searched; if the best score is
   below a threshold the eye is closed and the previous pupil is kept. The winner is
-  refined to sub-pixel precision with a dark-disc (iris) detector.
+  refined to sub-pixel precision with an iris detector (a dark disc of the iris's
+  learnt size with brighter sclera beside it). A matched eye whose pupil is not nearly
+  as dark as the open one's is closed too: a lash line fits the picture, it is not black.
 * Eyelids: along the face's vertical through the pupil, the first sample above and below
-  the pupil that is brighter than a threshold halfway between the iris and the skin
-  around the eye (lash line and iris are dark, lids are skin).
+  the pupil that is brighter than a threshold between the pupil's darkness and the lid
+  skin (lash line and iris are dark, lids are skin).
 * Eyebrows: above each pupil, the stored 1-D cross-section of the brow (the brightness
   profile across it) is matched along the face's vertical; the best correlation wins.
 
 All of it runs in a patch cut around the predicted pupil at ``PX`` pixels per IPD,
-aligned with the face, so every size below is a constant. This file knows one eye; the
-tracker owns two of them.
+aligned with the face, so sizes are constants (the iris radius is learnt per eye). This
+file knows one eye; the tracker owns two of them.
 """
 
 from __future__ import annotations
@@ -30,9 +32,10 @@ from ._track_util import FaceAxes, FloatArray, Image, Patch, cut_patch, paraboli
 PX = 64.0  # patch pixels per inter-pupil distance
 X_RANGE = (-0.42, 0.42)  # patch extent around the predicted pupil, IPD units
 Y_RANGE = (-0.92, 0.34)
-IRIS_RADIUS = 0.09  # IPD (an iris is ~11.7 mm across, an IPD ~63 mm)
-_R = IRIS_RADIUS * PX
-_TEMPLATE_HALF = (int(round(1.7 * _R)), int(round(1.2 * _R)))  # (x, y) half sizes, px
+# Iris radius candidates, IPD (an iris is ~11.7 mm across, an IPD ~63 mm: 0.093). Picking
+# among several by the detector's response favoured the whole dark eye area over the
+# iris on the test clips, so one anatomical size is used.
+IRIS_RADII = (0.09,)
 _LID_REACH_UP = 0.17  # how far above the pupil the upper lid is searched, IPD
 _LID_REACH_DOWN = 0.14  # how far below it the lower lid is
 _BROW_RANGE = (0.1, 0.8)  # brow search, IPD above the pupil
@@ -45,12 +48,16 @@ F32 = npt.NDArray[np.float32]
 
 @dataclass(slots=True)
 class EyeModel:
-    """What the tracker has learnt about one eye (mutable: refined while learning)."""
+    """What the tracker has learnt about one eye (mutable: refined while tracking)."""
 
     template: F32  # picture of the open eye around the pupil, prepared channel
+    radius: float  # iris radius, patch px
     brow_section: F32  # 1-D brightness profile across the brow, top to bottom
     brow_offset: float  # brow height above the pupil when learnt, IPD
-    open_ref: float  # eyelid opening of the open eye, IPD (slowly adapted)
+    open_ref: float  # eyelid opening of the open eye, IPD (adapted)
+    dark_ref: float  # how much darker than the lids the open pupil is, grey levels (adapted)
+    iris_ref: float  # iris detector response on the open eye (adapted)
+    score_ref: float = 0.9  # template correlation of the open eye (adapted)
     samples: int = 1  # frames averaged into the template
 
 
@@ -59,8 +66,10 @@ class EyeResult:
     """One eye in one frame, frame pixels."""
 
     pupil: FloatArray
-    found: bool  # the template matched (eye open); False: pupil kept from before
+    found: bool  # the pupil was seen (eye open); False: pupil kept from before
     score: float  # best template correlation
+    darkness: float  # pupil darkness below the lids now, relative to ``dark_ref`` (1 = as open)
+    iris: float  # iris detector response at the pupil
     lid_top: FloatArray
     lid_bottom: FloatArray
     opening: float  # lid distance, IPD
@@ -79,32 +88,55 @@ def prepare(patch: Patch) -> F32:
     return cv2.morphologyEx(red, cv2.MORPH_OPEN, _GLINT).astype(np.float32)
 
 
-def dark_disc(channel: F32) -> F32:
+def _odd(value: float) -> int:
+    return 2 * int(round(value)) + 1
+
+
+def dark_disc(channel: F32, radius: float) -> F32:
     """Mean of a ring around each pixel minus the mean of a disc-sized box on it: peaks on
     dark round blobs of the iris's size."""
-    k1 = 2 * int(round(0.8 * _R)) + 1
-    k2 = 2 * int(round(2.0 * _R)) + 1
+    k1, k2 = _odd(0.8 * radius), _odd(2.0 * radius)
     inner = cv2.boxFilter(channel, cv2.CV_32F, (k1, k1))
     outer = cv2.boxFilter(channel, cv2.CV_32F, (k2, k2))
     ring = (outer * (k2 * k2) - inner * (k1 * k1)) / (k2 * k2 - k1 * k1)
     return np.asarray(ring - inner, dtype=np.float32)
 
 
-def _eye_rows(patch: Patch, centre_v: float) -> tuple[int, int]:
-    top = int(max(centre_v - 0.3 * PX, 0))
-    bottom = int(min(centre_v + 0.3 * PX, patch.image.shape[0]))
-    return top, bottom
+def iris_score(channel: F32, radius: float) -> F32:
+    """Dark-disc response plus how much brighter than the disc both its sides are (the
+    sclera left and right of an iris; a lash line or a brow is dark on its sides too)."""
+    k = _odd(0.8 * radius)
+    disc = cv2.boxFilter(channel, cv2.CV_32F, (k, k))
+    side = cv2.boxFilter(channel, cv2.CV_32F, (max(3, k // 2) | 1, k))
+    shift = int(round(1.5 * radius))
+    left = np.roll(side, shift, axis=1)
+    right = np.roll(side, -shift, axis=1)
+    return np.asarray(dark_disc(channel, radius) + np.minimum(left, right) - disc, dtype=np.float32)
 
 
-def find_iris(channel: F32, patch: Patch, near: FloatArray | None, reach: float) -> tuple[FloatArray, float] | None:
-    """Dark-disc search: the iris centre (patch px) within ``reach`` IPD of ``near`` (default
-    the anchor) and its contrast (ring minus disc, grey levels)."""
-    response = dark_disc(channel)
+def _iris_at(channel: F32, point: FloatArray, radius: float) -> float:
+    """``iris_score`` at a patch point (the best within one pixel)."""
+    x, y = int(round(point[0])), int(round(point[1]))
+    margin = int(round(2.0 * radius)) + 2
+    h, w = channel.shape
+    x0, y0, x1, y1 = max(x - margin, 0), max(y - margin, 0), min(x + margin + 1, w), min(y + margin + 1, h)
+    if x1 - x0 < 3 or y1 - y0 < 3:
+        return 0.0
+    local = iris_score(np.ascontiguousarray(channel[y0:y1, x0:x1]), radius)
+    cx, cy = x - x0, y - y0
+    return float(local[max(cy - 1, 0) : cy + 2, max(cx - 1, 0) : cx + 2].max())
+
+
+def find_iris(channel: F32, patch: Patch, radius: float, reach: float,
+              near: FloatArray | None = None) -> tuple[FloatArray, float] | None:
+    """Iris search: the iris centre (patch px) within ``reach`` IPD of ``near`` (default
+    the anchor) and its ``iris_score`` response (grey levels)."""
+    response = iris_score(channel, radius)
     h, w = response.shape
     centre = patch.anchor if near is None else near
     ys, xs = np.mgrid[0:h, 0:w]
-    margin = int(round(1.2 * _R))
-    mask = ((xs - centre[0]) ** 2 + ((ys - centre[1]) * 1.4) ** 2 <= (reach * PX) ** 2)
+    margin = int(round(1.2 * radius))
+    mask = (xs - centre[0]) ** 2 + ((ys - centre[1]) * 1.4) ** 2 <= (reach * PX) ** 2
     mask &= (xs >= margin) & (xs < w - margin) & (ys >= margin) & (ys < h - margin)
     found = peak_2d(response, mask)
     if found is None:
@@ -113,8 +145,15 @@ def find_iris(channel: F32, patch: Patch, near: FloatArray | None, reach: float)
     return np.array([x, y]), value
 
 
-def _cut_template(channel: F32, centre: FloatArray) -> F32 | None:
-    tx, ty = _TEMPLATE_HALF
+TEMPLATE_SPAN = (1.7, 1.2)  # template half width, half height, in iris radii
+
+
+def _template_half(radius: float) -> tuple[int, int]:
+    return int(round(TEMPLATE_SPAN[0] * radius)), int(round(TEMPLATE_SPAN[1] * radius))
+
+
+def _cut_template(channel: F32, centre: FloatArray, radius: float) -> F32 | None:
+    tx, ty = _template_half(radius)
     x, y = int(round(centre[0])), int(round(centre[1]))
     if x - tx < 0 or y - ty < 0 or x + tx + 1 > channel.shape[1] or y + ty + 1 > channel.shape[0]:
         return None
@@ -137,6 +176,7 @@ def _brow_profile(channel: F32, pupil: FloatArray) -> tuple[F32, int]:
 
 
 def _learn_brow(channel: F32, pupil: FloatArray) -> tuple[F32, float] | None:
+    """The brow's cross-section: the darkest band 0.14-0.62 IPD above the pupil."""
     profile, r0 = _brow_profile(channel, pupil)
     smooth = cv2.GaussianBlur(profile.reshape(-1, 1), (1, 0), 2.0).ravel()
     lo = int(pupil[1] - 0.62 * PX) - r0
@@ -151,14 +191,16 @@ def _learn_brow(channel: F32, pupil: FloatArray) -> tuple[F32, float] | None:
     return section, (pupil[1] - (row + r0)) / PX
 
 
-def measure_lids(channel: F32, pupil: FloatArray) -> tuple[float, float, float]:
-    """(top_v, bottom_v, contrast): patch rows of the upper and lower lid on the vertical
-    through ``pupil``, and the contrast the threshold was set from.
+def measure_lids(channel: F32, pupil: FloatArray, dark_ref: float | None = None) -> tuple[float, float, float]:
+    """(top_v, bottom_v, depth): patch rows of the upper and lower lid on the vertical
+    through ``pupil``, and how much darker than the lids the darkest sample at the pupil
+    is (grey levels; small for a closed eye, whose lash line is not as dark as a pupil).
 
-    From the darkest sample next to the pupil (iris, or the lash line of a closed eye)
-    outward, the first sample brighter than a threshold halfway between that darkness
-    and the brightest skin within reach on that side. The threshold is per side and per
-    frame, so shadows under the brow or a made-up lid do not carry the lid away."""
+    From that darkest sample outward, the first sample brighter than the threshold: per
+    side, halfway between the darkest sample and the brightest lid skin within reach, and
+    no higher than halfway between the skin and the open eye's pupil (``dark_ref``), so a
+    closed eye's lash line does not count as an opening. Per side and per frame, so
+    shadows under the brow or a made-up lid do not carry the lid away."""
     up, down = _LID_REACH_UP * PX, _LID_REACH_DOWN * PX
     profile, r0 = _column_profile(channel, pupil[0], pupil[1] - up, pupil[1] + down, 3)
     profile = cv2.GaussianBlur(profile.reshape(-1, 1), (1, 0), 1.0).ravel()
@@ -167,56 +209,63 @@ def measure_lids(channel: F32, pupil: FloatArray) -> tuple[float, float, float]:
     lo = max(c - 4, 0)
     start = lo + int(np.argmin(profile[lo : c + 5]))
     iris = float(profile[start])
+    skin_up, skin_down = float(profile[: start + 1].max()), float(profile[start:].max())
+    depth = 0.5 * (skin_up + skin_down) - iris
 
-    def crossing(step: int) -> tuple[float, float]:
-        side = profile[: start + 1] if step < 0 else profile[start:]
-        contrast = float(side.max()) - iris
+    def crossing(step: int, skin: float) -> float:
+        contrast = skin - iris
         if contrast < 8.0:
-            return float(start), contrast
+            return float(start)
         threshold = iris + 0.5 * contrast
+        if dark_ref is not None:
+            threshold = min(threshold, skin - 0.5 * dark_ref)
+        if iris > threshold:
+            return float(start)
         i = start
         while 0 <= i + step < n and profile[i + step] <= threshold:
             i += step
         j = i + step
         if not 0 <= j < n:
-            return float(i), contrast
+            return float(i)
         a, b = float(profile[i]), float(profile[j])
         frac = (threshold - a) / (b - a) if b != a else 0.0
-        return i + step * float(np.clip(frac, 0.0, 1.0)), contrast
+        return i + step * float(np.clip(frac, 0.0, 1.0))
 
-    (top, c_top), (bottom, c_bottom) = crossing(-1), crossing(1)
-    return top + r0, bottom + r0, min(c_top, c_bottom)
+    return crossing(-1, skin_up) + r0, crossing(1, skin_down) + r0, depth
 
 
 def learn_eye(frame: Image, centre: FloatArray, axes: FaceAxes, reach: float = 0.22) -> tuple[EyeModel, FloatArray] | None:
-    """Find the iris near ``centre`` (frame px) with the dark-disc detector and learn the
+    """Find the iris near ``centre`` (frame px), trying each iris size, and learn the
     eye's template and brow cross-section there. Returns (model, pupil in frame px)."""
     patch = eye_patch(frame, centre, axes)
     channel = prepare(patch)
-    found = find_iris(channel, patch, None, reach)
-    if found is None:
+    best: tuple[FloatArray, float, float] | None = None
+    for fraction in IRIS_RADII:
+        radius = fraction * PX
+        found = find_iris(channel, patch, radius, reach)
+        if found is not None and (best is None or found[1] > best[1]):
+            best = (found[0], found[1], radius)
+    if best is None:
         return None
-    pupil, contrast = found
+    pupil, contrast, radius = best
     if contrast < 6.0:
         return None
-    template = _cut_template(channel, pupil)
+    template = _cut_template(channel, pupil, radius)
     brow = _learn_brow(channel, pupil)
     if template is None or brow is None or template.std() < 3.0:
         return None
-    top, bottom, _ = measure_lids(channel, pupil)
+    top, bottom, depth = measure_lids(channel, pupil)
     opening = (bottom - top) / PX
-    model = EyeModel(template=template, brow_section=brow[0], brow_offset=brow[1],
-                     open_ref=float(np.clip(opening, 0.07, 0.2)))
+    model = EyeModel(template=template, radius=radius, brow_section=brow[0], brow_offset=brow[1],
+                     open_ref=float(np.clip(opening, 0.07, 0.13)), dark_ref=max(depth, 16.0),
+                     iris_ref=max(contrast, 10.0))
     return model, patch.frame_points(pupil)
 
 
-def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeModel,
-              closed_below: float, search: float) -> EyeResult:
-    """Track one eye in ``frame`` from its predicted pupil (frame px)."""
-    patch = eye_patch(frame, predicted, axes)
-    channel = prepare(patch)
-    h, w = channel.shape
-    tx, ty = _TEMPLATE_HALF
+def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[FloatArray, float]:
+    """Template correlation at the pupil-coloured (tagged) pixels near the prediction, or
+    anywhere near it when nothing is tagged: (best pupil, patch px; its score)."""
+    tx, ty = _template_half(model.radius)
     score_map = cv2.matchTemplate(channel, model.template, cv2.TM_CCOEFF_NORMED)
     # Score-map cell (i, j) is the template centred on patch pixel (j + tx, i + ty).
     sh, sw = score_map.shape
@@ -224,29 +273,49 @@ def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeMod
     cx, cy = patch.anchor[0] - tx, patch.anchor[1] - ty
     in_reach = (xs - cx) ** 2 + ((ys - cy) * 1.5) ** 2 <= (search * PX) ** 2
     # Pupil-coloured pixels: dark in the red channel relative to this eye's surroundings.
-    r0, r1 = _eye_rows(patch, patch.anchor[1])
-    region = channel[r0:r1]
-    low, mid = float(region.min()), float(np.median(region))
+    rows = channel[int(max(patch.anchor[1] - 0.3 * PX, 0)) : int(patch.anchor[1] + 0.3 * PX)]
+    low, mid = float(rows.min()), float(np.median(rows))
     tags = channel[ty : ty + sh, tx : tx + sw] <= low + 0.35 * (mid - low)
     tags = cv2.dilate(tags.astype(np.uint8), None).astype(bool) & in_reach
     best = peak_2d(score_map, tags) if tags.any() else None
     if best is None:
         best = peak_2d(score_map, in_reach)
     assert best is not None
-    bx, by, score = best
-    found = score >= closed_below
-    if found:
-        pupil = np.array([bx + tx, by + ty])
+    return np.array([best[0] + tx, best[1] + ty]), best[2]
+
+
+def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeModel,
+              closed_below: float, search: float, closed_darkness: float = 0.55) -> EyeResult:
+    """Track one eye in ``frame`` from its predicted pupil (frame px)."""
+    patch = eye_patch(frame, predicted, axes)
+    channel = prepare(patch)
+    h, w = channel.shape
+    pupil, score = _match(channel, patch, model, search)
+    matched = score >= closed_below
+    if not matched:
+        # The stored picture does not fit (eyes opened wide, looking far up, a new
+        # light): fall back on the iris detector near the prediction.
+        iris = find_iris(channel, patch, model.radius, 0.18)
+        if iris is not None and iris[1] >= 0.6 * model.iris_ref:
+            matched, pupil = True, iris[0]
+    if matched:
         # Sub-pixel refinement on the iris itself, within a small radius of the match.
-        response = dark_disc(channel)
         yy, xx = np.mgrid[0:h, 0:w]
-        near = (xx - pupil[0]) ** 2 + (yy - pupil[1]) ** 2 <= (0.5 * _R) ** 2
-        refined = peak_2d(response, near)
+        near = (xx - pupil[0]) ** 2 + (yy - pupil[1]) ** 2 <= (0.5 * model.radius) ** 2
+        refined = peak_2d(dark_disc(channel, model.radius), near)
         if refined is not None:
             pupil = 0.5 * (pupil + np.array(refined[:2]))
     else:
         pupil = patch.anchor.copy()
-    top, bottom, _ = measure_lids(channel, pupil)
+    iris_now = _iris_at(channel, pupil, model.radius)
+    top, bottom, depth = measure_lids(channel, pupil, model.dark_ref)
+    darkness = depth / max(model.dark_ref, 1.0)
+    found = matched and darkness >= closed_darkness
+    if matched and not found:
+        # A closed eye: the template still likes the lash line, but no pupil is there.
+        # Keep the previous pupil (the paper's rule) and measure the lids there.
+        pupil = patch.anchor.copy()
+        top, bottom, depth = measure_lids(channel, pupil, model.dark_ref)
     opening = max(bottom - top, 0.0) / PX
     # Brow: the stored cross-section slid along the vertical above the pupil.
     profile, b0 = _brow_profile(channel, pupil)
@@ -258,8 +327,7 @@ def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeMod
         offsets = (pupil[1] - centres) / PX
         allowed = np.abs(offsets - model.brow_offset) <= 0.22
         if allowed.any():
-            scored = np.where(allowed, ncc, -np.inf)
-            k = int(np.argmax(scored))
+            k = int(np.argmax(np.where(allowed, ncc, -np.inf)))
             brow_score = float(ncc[k])
             row = parabolic_peak(ncc, k) + _BROW_HALF + b0
             brow_offset = (pupil[1] - row) / PX
@@ -269,7 +337,32 @@ def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeMod
         [pupil[0], bottom],
         [pupil[0], pupil[1] - brow_offset * PX],
     ]))
-    return EyeResult(points[0], found, score, points[1], points[2], opening, points[3], brow_score, brow_offset)
+    return EyeResult(points[0], found, score, darkness, iris_now, points[1], points[2], opening, points[3],
+                     brow_score, brow_offset)
+
+
+def reacquire_eye(frame: Image, expected: FloatArray, axes: FaceAxes, model: EyeModel,
+                  reach: float = 0.3) -> FloatArray | None:
+    """Look for a lost pupil with the iris detector around where it should be (frame px);
+    the pupil (frame px) if an iris about as clear as this eye's open iris is there."""
+    patch = eye_patch(frame, expected, axes)
+    channel = prepare(patch)
+    found = find_iris(channel, patch, model.radius, reach)
+    if found is None or found[1] < 0.7 * model.iris_ref:
+        return None
+    return patch.frame_points(found[0])
+
+
+def adapt_model(model: EyeModel, result: EyeResult, rate: float) -> None:
+    """Follow slow changes of the open eye (lighting, camera distance): the open lid
+    distance, the pupil's darkness and the usual match scores, from frames where the eye
+    is clearly open."""
+    if result.found and result.darkness > 0.75 and result.opening > 0.5 * model.open_ref \
+            and result.score > 0.9 * model.score_ref:
+        model.open_ref += rate * (result.opening - model.open_ref)
+        model.dark_ref += rate * (result.darkness * model.dark_ref - model.dark_ref)
+        model.score_ref += rate * (result.score - model.score_ref)
+        model.iris_ref += rate * (result.iris - model.iris_ref)
 
 
 def refine_model(model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxes, rate: float) -> None:
@@ -278,8 +371,8 @@ def refine_model(model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxe
         return
     patch = eye_patch(frame, result.pupil, axes)
     channel = prepare(patch)
-    template = _cut_template(channel, patch.anchor)
-    if template is None:
+    template = _cut_template(channel, patch.anchor, model.radius)
+    if template is None or template.shape != model.template.shape:
         return
     weight = max(rate, 1.0 / (model.samples + 1))
     model.template = ((1 - weight) * model.template + weight * template).astype(np.float32)

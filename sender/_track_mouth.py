@@ -181,7 +181,7 @@ def _select_blob(mask: npt.NDArray[np.uint8], patch: Patch, expected: FloatArray
 
 def _ray_exit(mask: npt.NDArray[np.uint8], start: FloatArray, directions: FloatArray, reach: float) -> FloatArray:
     """For each direction, the farthest mask pixel along the ray from ``start`` (patch px)."""
-    steps = np.arange(0.0, reach, 0.5)
+    steps = np.arange(0.0, reach, 1.0)
     pts = start[None, None, :] + steps[None, :, None] * directions[:, None, :]
     h, w = mask.shape
     xi = np.clip(np.round(pts[..., 0]).astype(int), 0, w - 1)
@@ -242,7 +242,7 @@ def _measure(filled: npt.NDArray[np.uint8], light: npt.NDArray[np.float32] | Non
     if moments["m00"] < 4:
         return None
     centre = np.array([moments["m10"] / moments["m00"], moments["m01"] / moments["m00"]])
-    reach = float(np.hypot(*filled.shape))
+    reach = min(float(np.hypot(*filled.shape)), 1.3 * PX)
     polygon = _ray_exit(filled, centre, _DIRECTIONS, reach)
     # Corners: the extremes along the face's horizontal (the polygon's leftmost and
     # rightmost points, taken on the blob's own outline so a sharp corner between two
@@ -381,7 +381,8 @@ def _plausible(shape: _Shape, blob: npt.NDArray[np.uint8]) -> bool:
 
 
 def track_mouth(frame: Image, axes: FaceAxes, model: MouthModel, adapt: float) -> MouthResult | None:
-    """Find the mouth of the face with these axes; adapts the colour models by ``adapt``.
+    """Find the mouth of the face with these axes; adapts the colour models by ``adapt``
+    (0: not in this frame).
     None when no plausible mouth is found (the next frame then searches afresh around
     the line between the lips)."""
     patch = mouth_patch(frame, axes)

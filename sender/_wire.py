@@ -14,14 +14,33 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, PARAM_COUNT, quantise
+from protocol import (
+    NEUTRAL,
+    Datagram,
+    SenderSession,
+    delta_frame,
+    encode_datagram,
+    quantise,
+)
+from protocol import SenderConfig as SessionConfig
 from protocol._auth import Signer
-from protocol._datagram import AUTH_TAG_BYTES, CLOCK_MODULUS, SEQ_MODULUS, TIMESTAMP_MODULUS, StreamInfo
-from protocol._session import SenderConfig as SessionConfig
-from protocol._session import SenderSession
+from protocol._datagram import (
+    AUTH_TAG_BYTES,
+    CLOCK_MODULUS,
+    SEQ_MODULUS,
+    TIMESTAMP_MODULUS,
+    StreamInfo,
+)
 
-__all__ = ["Decimator", "Encoder", "make_decimator", "make_encoder", "frames_per_datagram",
-           "key_interval"]
+__all__ = [
+    "Decimator",
+    "Encoder",
+    "RateControl",
+    "make_decimator",
+    "make_encoder",
+    "frames_per_datagram",
+    "key_interval",
+]
 
 FloatArray = npt.NDArray[np.float64]
 Frame = tuple[FloatArray | None, bool, float]
@@ -34,8 +53,9 @@ class Decimator(Protocol):
 
 
 class Encoder(Protocol):
-    def encode(self, params: FloatArray | None, tracked: bool,
-               now: float) -> tuple[npt.NDArray[np.uint8], list[bytes]]: ...
+    def encode(
+        self, params: FloatArray | None, tracked: bool, now: float
+    ) -> tuple[npt.NDArray[np.uint8], list[bytes]]: ...
 
     def flush(self, now: float) -> list[bytes]: ...
 
@@ -66,29 +86,93 @@ def make_decimator(factor: int) -> Decimator:
 
 
 def frames_per_datagram(fps: float, authenticated: bool) -> int:
-    """Frames per datagram: 1 for the lowest latency; 2 at 30 fps with a 32-bit tag."""
-    return 2 if authenticated and fps > 20 else 1
+    """Frames per datagram: 1 for the lowest latency; with a 32-bit tag per datagram, 3 at
+    30 and 10 fps, 2 at 15 fps, to fit 2400 / 800 baud (docs/protocol.md, section 8)."""
+    if not authenticated:
+        return 1
+    return 2 if 12 < fps <= 20 else 3
 
 
 def key_interval(fps: float) -> int:
-    """A key datagram every second (at least every 10 frames)."""
-    return max(10, int(round(fps)))
+    """A key datagram every 30 frames (1 s at 30 fps, 3 s at 10 fps): each costs 13 bytes
+    more than a delta datagram, which a 800-baud line feels for a long time."""
+    return 30
+
+
+class RateControl:
+    """Keeps each frame's delay on a serial link of ``baud`` under ``max_latency_s``.
+
+    The sender mirrors the link as a serial line (the receiver's side of the line is the
+    same model as ``receiver.linkemu``): a datagram waits for the ones before it, then
+    takes bits/baud. Before a frame is sent, the smallest *deadband* is chosen such that
+    the frame's datagram would arrive within ``max_latency_s``: code changes of at most
+    the deadband are held at the previous frame's codes (fewer, smaller deltas). With room
+    on the line the deadband is 0 and the stream is exact; after a key datagram or a
+    burst of motion a few frames are coarsened until the line has caught up. The deadband
+    stops at 8 code steps: past that the frame is sent anyway (late rather than wrong).
+    """
+
+    BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error
+
+    def __init__(self, baud: float, max_latency_s: float = 0.08, tag_bytes: int = 0) -> None:
+        self.baud, self.max_latency_s, self.tag_bytes = baud, max_latency_s, tag_bytes
+        self._line_free = -np.inf
+        self.coarsened = 0
+
+    def choose(
+        self, previous: npt.NDArray[np.uint8], exact: npt.NDArray[np.uint8], now: float
+    ) -> npt.NDArray[np.uint8]:
+        backlog = max(0.0, self._line_free - now)
+        before, target = previous.astype(int), exact.astype(int)
+        candidate = exact
+        for band in self.BANDS:
+            candidate = np.where(np.abs(target - before) > band, target, before).astype(np.uint8)
+            if backlog + self._bits(previous, candidate) / self.baud <= self.max_latency_s:
+                break
+        self.coarsened += int(not np.array_equal(candidate, exact))
+        return candidate
+
+    def _bits(self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8]) -> int:
+        frame = delta_frame(tuple(int(c) for c in previous), tuple(int(c) for c in codes))
+        return 8 * (len(encode_datagram(Datagram(seq=0, frames=(frame,)))) + self.tag_bytes)
+
+    def sent(self, data: bytes, now: float) -> None:
+        self._line_free = max(now, self._line_free) + 8 * len(data) / self.baud
 
 
 class _OursEncoder:
-    def __init__(self, fps: float, key: bytes | None, per_datagram: int | None, keys: int | None,
-                 signer: Signer | None) -> None:
+    def __init__(
+        self,
+        fps: float,
+        key: bytes | None,
+        per_datagram: int | None,
+        keys: int | None,
+        signer: Signer | None,
+        link_baud: float | None = None,
+    ) -> None:
+        per = per_datagram or frames_per_datagram(fps, key is not None)
         self.session = SenderSession(
-            SessionConfig(fps=fps, frames_per_datagram=per_datagram or frames_per_datagram(fps, key is not None),
-                          key_interval=keys or key_interval(fps)),
-            authenticator=signer)
+            SessionConfig(fps=fps, frames_per_datagram=per, key_interval=keys or key_interval(fps)),
+            authenticator=signer,
+        )
         self._last = quantise(NEUTRAL)
+        self.rate = (
+            RateControl(link_baud, tag_bytes=AUTH_TAG_BYTES if signer else 0)
+            if link_baud and per == 1
+            else None
+        )
 
-    def encode(self, params: FloatArray | None, tracked: bool,
-               now: float) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
+    def encode(
+        self, params: FloatArray | None, tracked: bool, now: float
+    ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
         if tracked and params is not None:
-            self._last = quantise(params)
-        return self._last.copy(), self.session.push(self._last, tracked and params is not None, now)
+            exact = quantise(params)
+            self._last = exact if self.rate is None else self.rate.choose(self._last, exact, now)
+        datagrams = self.session.push(self._last, tracked and params is not None, now)
+        if self.rate is not None:
+            for data in datagrams:
+                self.rate.sent(data, now)
+        return self._last.copy(), datagrams
 
     def flush(self, now: float) -> list[bytes]:
         return self.session.flush()
@@ -98,8 +182,9 @@ class _FapEncoder:
     """FAP datagrams (payload kind 1): every frame stands alone; a key datagram (with the
     stream block) every ``keys`` frames and the first two."""
 
-    def __init__(self, fps: float, per_datagram: int | None, keys: int | None,
-                 signer: Signer | None) -> None:
+    def __init__(
+        self, fps: float, per_datagram: int | None, keys: int | None, signer: Signer | None
+    ) -> None:
         self.fps = fps
         self.per = per_datagram or 1
         self.keys = keys or key_interval(fps)
@@ -112,8 +197,9 @@ class _FapEncoder:
         self._batch: list[tuple[Any, float]] = []
         self._last = quantise(NEUTRAL)
 
-    def encode(self, params: FloatArray | None, tracked: bool,
-               now: float) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
+    def encode(
+        self, params: FloatArray | None, tracked: bool, now: float
+    ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
         from protocol._fap_packet import fap_frame_from_parameters
 
         frame = None
@@ -128,11 +214,25 @@ class _FapEncoder:
 
         if not self._batch:
             return []
-        key = self._sent_keys < 2 or self._last_key is None or self._clock - self._last_key >= self.keys
-        stream = StreamInfo(self.stream_id, round(self.fps * 100), self._clock % CLOCK_MODULUS,
-                            math.floor(self._batch[0][1] * 1000) % TIMESTAMP_MODULUS) if key else None
+        key = (
+            self._sent_keys < 2
+            or self._last_key is None
+            or self._clock - self._last_key >= self.keys
+        )
+        stream = (
+            StreamInfo(
+                self.stream_id,
+                round(self.fps * 100),
+                self._clock % CLOCK_MODULUS,
+                math.floor(self._batch[0][1] * 1000) % TIMESTAMP_MODULUS,
+            )
+            if key
+            else None
+        )
         tag = bytes(AUTH_TAG_BYTES) if self._signer is not None else None
-        data = encode_fap_datagram(FapDatagram(self._seq, tuple(f for f, _ in self._batch), stream, tag))
+        data = encode_fap_datagram(
+            FapDatagram(self._seq, tuple(f for f, _ in self._batch), stream, tag)
+        )
         if self._signer is not None:
             data = data[:-AUTH_TAG_BYTES] + self._signer(data[:-AUTH_TAG_BYTES])
         if key:
@@ -144,13 +244,21 @@ class _FapEncoder:
         return [data]
 
 
-def make_encoder(fps: float, fmt: str = "ours", key: bytes | None = None, *,
-                 per_datagram: int | None = None, keys: int | None = None,
-                 clock: Any = None) -> Encoder:
-    """The encoder for ``--format`` (``ours`` or ``fap``), signing when ``key`` is given."""
+def make_encoder(
+    fps: float,
+    fmt: str = "ours",
+    key: bytes | None = None,
+    *,
+    per_datagram: int | None = None,
+    keys: int | None = None,
+    clock: Any = None,
+    link_baud: float | None = None,
+) -> Encoder:
+    """The encoder for ``--format`` (``ours`` or ``fap``), signing when ``key`` is given;
+    ``link_baud``: rate control for a serial link of that many bits/s (``RateControl``)."""
     signer = Signer(key, clock=clock) if key is not None else None
     if fmt == "fap":
         return _FapEncoder(fps, per_datagram, keys, signer)
     if fmt != "ours":
         raise ValueError(f"format {fmt!r}: expected 'ours' or 'fap'")
-    return _OursEncoder(fps, key, per_datagram, keys, signer)
+    return _OursEncoder(fps, key, per_datagram, keys, signer, link_baud)

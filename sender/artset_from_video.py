@@ -14,8 +14,9 @@ Steps:
    expression, in standardised eye + mouth parameters). By default the mouth drawings
    (6) and the eye drawings (4) are chosen by farthest-point sampling in the standardised
    mouth (k = 3) and eye (k = 4) parameter spaces, starting from the neutral frame, so they
-   span the user's tracked expressions; ``--mouth-frames`` / ``--eye-frames`` /
-   ``--head-frame`` choose them by frame index instead (0-based decode order).
+   span the user's tracked expressions (skipping implausible frames: mistracked, or the
+   head pitched so far that the crop would miss the feature); ``--mouth-frames`` /
+   ``--eye-frames`` / ``--head-frame`` choose them by frame index instead (0-based decode order).
 3. Align: each chosen frame is warped by the similarity that puts its pupils on the
    canvas pupils (IPD ``IPD`` px, horizontal, midpoint at ``PUPILS``), so head roll, scale
    and position drop out.
@@ -43,7 +44,7 @@ import numpy.typing as npt
 from protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError
 
 from .capture import open_source
-from .tracker import Features, FaceTracker
+from .tracker import FaceTracker, Features
 
 __all__ = ["FromVideoError", "build_from_video", "configure", "run"]
 
@@ -69,29 +70,70 @@ class _Sample:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("video", metavar="VIDEO", help="video file (or image folder) of your face")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="folder to write the art set into")
+    parser.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=Path,
+        metavar="DIR",
+        help="folder to write the art set into",
+    )
     parser.add_argument("--name", default=None, help="the set's name (default: the folder's name)")
-    parser.add_argument("--mouth-frames", default=None, metavar="N,N,...",
-                        help="frame indices for the mouth drawings (default: 6 picked to span your mouth movements)")
-    parser.add_argument("--eye-frames", default=None, metavar="N,N,...",
-                        help="frame indices for the eye drawings (default: 4 picked to span your eye/brow movements)")
-    parser.add_argument("--head-frame", type=int, default=None, metavar="N",
-                        help="frame index for the head (default: the most neutral tracked frame)")
-    parser.add_argument("--mouths", type=int, default=6, metavar="N", help="how many mouth drawings to pick (default 6)")
-    parser.add_argument("--eyes", type=int, default=4, metavar="N", help="how many eye drawings to pick (default 4)")
-    parser.add_argument("--max-frames", type=int, default=None, metavar="N", help="track at most N frames")
+    parser.add_argument(
+        "--mouth-frames",
+        default=None,
+        metavar="N,N,...",
+        help="frame indices for the mouth drawings (default: 6 picked to span your mouth)",
+    )
+    parser.add_argument(
+        "--eye-frames",
+        default=None,
+        metavar="N,N,...",
+        help="frame indices for the eye drawings (default: 4 picked to span your eyes/brows)",
+    )
+    parser.add_argument(
+        "--head-frame",
+        type=int,
+        default=None,
+        metavar="N",
+        help="frame index for the head (default: the most neutral tracked frame)",
+    )
+    parser.add_argument(
+        "--mouths",
+        type=int,
+        default=6,
+        metavar="N",
+        help="how many mouth drawings to pick (default 6)",
+    )
+    parser.add_argument(
+        "--eyes", type=int, default=4, metavar="N", help="how many eye drawings to pick (default 4)"
+    )
+    parser.add_argument(
+        "--max-frames", type=int, default=None, metavar="N", help="track at most N frames"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     summary = build_from_video(
-        args.video, args.output, name=args.name,
+        args.video,
+        args.output,
+        name=args.name,
         mouth_frames=_indices(args.mouth_frames, "--mouth-frames"),
         eye_frames=_indices(args.eye_frames, "--eye-frames"),
-        head_frame=args.head_frame, mouths=args.mouths, eyes=args.eyes, max_frames=args.max_frames,
+        head_frame=args.head_frame,
+        mouths=args.mouths,
+        eyes=args.eyes,
+        max_frames=args.max_frames,
     )
-    print(f"{args.output}: art set {summary['name']!r} from {summary['tracked']}/{summary['frames']} tracked frames; "
-          f"head frame {summary['head']}, eye frames {summary['eyes']}, mouth frames {summary['mouths']}")
-    print(f"check it: inkface artset validate {args.output}; inkface artset preview {args.output} -o sheet.png")
+    print(
+        f"{args.output}: art set {summary['name']!r} from "
+        f"{summary['tracked']}/{summary['frames']} tracked frames; head frame {summary['head']}, "
+        f"eye frames {summary['eyes']}, mouth frames {summary['mouths']}"
+    )
+    print(
+        f"check it: inkface artset validate {args.output}; "
+        f"inkface artset preview {args.output} -o sheet.png"
+    )
     return 0
 
 
@@ -101,7 +143,9 @@ def _indices(text: str | None, option: str) -> list[int] | None:
     try:
         values = [int(v) for v in text.replace(" ", "").split(",") if v]
     except ValueError:
-        raise FromVideoError(f"{option} must be comma-separated frame numbers, got {text!r}") from None
+        raise FromVideoError(
+            f"{option} must be comma-separated frame numbers, got {text!r}"
+        ) from None
     if not values or any(v < 0 for v in values):
         raise FromVideoError(f"{option} must list frame numbers >= 0, got {text!r}")
     return values
@@ -110,10 +154,18 @@ def _indices(text: str | None, option: str) -> list[int] | None:
 # -- the pipeline ----------------------------------------------------------------------
 
 
-def build_from_video(video: str | Path, output: str | Path, *, name: str | None = None,
-                     mouth_frames: list[int] | None = None, eye_frames: list[int] | None = None,
-                     head_frame: int | None = None, mouths: int = 6, eyes: int = 4,
-                     max_frames: int | None = None) -> dict[str, object]:
+def build_from_video(
+    video: str | Path,
+    output: str | Path,
+    *,
+    name: str | None = None,
+    mouth_frames: list[int] | None = None,
+    eye_frames: list[int] | None = None,
+    head_frame: int | None = None,
+    mouths: int = 6,
+    eyes: int = 4,
+    max_frames: int | None = None,
+) -> dict[str, object]:
     """Track ``video``, pick and align frames, write the art set into ``output``.
 
     Returns a summary: name, frames, tracked, head, eyes, mouths (the frame indices).
@@ -121,7 +173,9 @@ def build_from_video(video: str | Path, output: str | Path, *, name: str | None 
     output = Path(output)
     samples, total = _track(video, max_frames)
     if len(samples) < 3:
-        raise FromVideoError(f"{video}: only {len(samples)} of {total} frames tracked; at least 3 are needed")
+        raise FromVideoError(
+            f"{video}: only {len(samples)} of {total} frames tracked; at least 3 are needed"
+        )
     by_index = {s.index: s for s in samples}
 
     def chosen(indices: list[int] | None, option: str) -> list[_Sample] | None:
@@ -129,15 +183,23 @@ def build_from_video(video: str | Path, output: str | Path, *, name: str | None 
             return None
         missing = [i for i in indices if i not in by_index]
         if missing:
-            raise FromVideoError(f"{option}: frame(s) {', '.join(map(str, missing))} of {video} "
-                                 f"were not tracked (or are past its {total} frames)")
+            raise FromVideoError(
+                f"{option}: frame(s) {', '.join(map(str, missing))} of {video} "
+                f"were not tracked (or are past its {total} frames)"
+            )
         if len(set(indices)) != len(indices):
             raise FromVideoError(f"{option}: frame numbers repeat: {indices}")
         return [by_index[i] for i in indices]
 
-    head = chosen([head_frame], "--head-frame")[0] if head_frame is not None else _most_neutral(samples)  # type: ignore[index]
+    head = (
+        chosen([head_frame], "--head-frame")[0]
+        if head_frame is not None
+        else _most_neutral(samples)
+    )  # type: ignore[index]
     eye_picks = chosen(eye_frames, "--eye-frames") or _spread(samples, head, EYES_SLICE, eyes)
-    mouth_picks = chosen(mouth_frames, "--mouth-frames") or _spread(samples, head, MOUTH_SLICE, mouths)
+    mouth_picks = chosen(mouth_frames, "--mouth-frames") or _spread(
+        samples, head, MOUTH_SLICE, mouths
+    )
     wanted = {head.index, *(s.index for s in eye_picks), *(s.index for s in mouth_picks)}
     frames = _grab(video, wanted)
 
@@ -145,12 +207,22 @@ def build_from_video(video: str | Path, output: str | Path, *, name: str | None 
     output.mkdir(parents=True, exist_ok=True)
     set_name = name or output.resolve().name
     toml = [
-        f"# Made by `inkface artset from-video` from {Path(video).name} (frames are 0-based decode order).",
-        "format = 1", "", "[meta]", f"name = {_quote(set_name)}",
-        'style = "photoreal (video frames)"', f"author = {_quote('inkface artset from-video: ' + Path(video).name)}",
-        'licence = "as the source video"', f"canvas = [{CANVAS[0]}, {CANVAS[1]}]", "",
-        "[layout]", f"pupil_midpoint = [{PUPILS[0]:.1f}, {PUPILS[1]:.1f}]", "neutral_pupil = [0.5, 0.45]",
-        f"eyes = [{', '.join(map(str, eyes_region))}]", f"mouth = [{', '.join(map(str, mouth_region))}]",
+        f"# Made by `inkface artset from-video` from {Path(video).name} "
+        "(frame numbers: 0-based decode order).",
+        "format = 1",
+        "",
+        "[meta]",
+        f"name = {_quote(set_name)}",
+        'style = "photoreal (video frames)"',
+        f"author = {_quote('inkface artset from-video: ' + Path(video).name)}",
+        'licence = "as the source video"',
+        f"canvas = [{CANVAS[0]}, {CANVAS[1]}]",
+        "",
+        "[layout]",
+        f"pupil_midpoint = [{PUPILS[0]:.1f}, {PUPILS[1]:.1f}]",
+        "neutral_pupil = [0.5, 0.45]",
+        f"eyes = [{', '.join(map(str, eyes_region))}]",
+        f"mouth = [{', '.join(map(str, mouth_region))}]",
     ]
     head_image = _head(_align(frames[head.index], head.features), eyes_region, mouth_region)
     _write_png(output / "head.png", head_image)
@@ -167,15 +239,30 @@ def build_from_video(video: str | Path, output: str | Path, *, name: str | None 
             drawing = f"{part}_{sample.index:05d}"
             _write_png(output / f"{drawing}.png", rgba)
             transform = _similarity(sample.features)
-            lines = [(_apply(transform, p) - (x, y), _apply(transform, q) - (x, y)) for p, q in lines_of(sample.features)]
+            lines = [
+                (_apply(transform, p) - (x, y), _apply(transform, q) - (x, y))
+                for p, q in lines_of(sample.features)
+            ]
             training = sample.params[slice_]
-            toml += ["", f"[[{part}]]", f'name = "frame_{sample.index:05d}"', f'image = "{drawing}.png"',
-                     f"training = [{', '.join(f'{v:.4f}' for v in training)}]", "lines = ["]
+            toml += [
+                "",
+                f"[[{part}]]",
+                f'name = "frame_{sample.index:05d}"',
+                f'image = "{drawing}.png"',
+                f"training = [{', '.join(f'{v:.4f}' for v in training)}]",
+                "lines = [",
+            ]
             toml += [f"  [[{p[0]:.2f}, {p[1]:.2f}], [{q[0]:.2f}, {q[1]:.2f}]]," for p, q in lines]
             toml.append("]")
     (output / "artset.toml").write_text("\n".join(toml) + "\n", encoding="utf-8")
-    return {"name": set_name, "frames": total, "tracked": len(samples), "head": head.index,
-            "eyes": [s.index for s in eye_picks], "mouths": [s.index for s in mouth_picks]}
+    return {
+        "name": set_name,
+        "frames": total,
+        "tracked": len(samples),
+        "head": head.index,
+        "eyes": [s.index for s in eye_picks],
+        "mouths": [s.index for s in mouth_picks],
+    }
 
 
 def _track(video: str | Path, max_frames: int | None) -> tuple[list[_Sample], int]:
@@ -189,7 +276,9 @@ def _track(video: str | Path, max_frames: int | None) -> tuple[list[_Sample], in
             total += 1
             m = tracker.update(frame)
             if m.tracked and m.features is not None and np.isfinite(m.raw_parameters).all():
-                samples.append(_Sample(index, np.asarray(m.raw_parameters, np.float64).copy(), m.features))
+                samples.append(
+                    _Sample(index, np.asarray(m.raw_parameters, np.float64).copy(), m.features)
+                )
     return samples, total
 
 
@@ -203,7 +292,9 @@ def _grab(video: str | Path, wanted: set[int]) -> dict[int, Frame]:
             if index >= last:
                 break
     if len(frames) != len(wanted):
-        raise FromVideoError(f"{video}: could not decode frame(s) {sorted(wanted - set(frames))} again")
+        raise FromVideoError(
+            f"{video}: could not decode frame(s) {sorted(wanted - set(frames))} again"
+        )
     return frames
 
 
@@ -214,21 +305,51 @@ def _standardised(samples: list[_Sample], part: slice) -> npt.NDArray[np.float64
 
 
 def _most_neutral(samples: list[_Sample]) -> _Sample:
-    both = np.concatenate([_standardised(samples, EYES_SLICE), _standardised(samples, MOUTH_SLICE)], axis=1)
+    both = np.concatenate(
+        [_standardised(samples, EYES_SLICE), _standardised(samples, MOUTH_SLICE)], axis=1
+    )
     return samples[int(np.argmin(np.sum(both**2, axis=1)))]
 
 
+def _plausible(samples: list[_Sample], part: slice) -> list[bool]:
+    """Which samples may be picked for a part: farthest-point sampling loves outliers, and
+    the outliers of a tracked video are mostly mistracked frames or a pitched head (whose
+    crop would miss the feature). Kept: every parameter of the part within 3.5 robust
+    standard deviations (median, MAD) of the video's, and the mouth centre within 0.2 IPD
+    of its usual place relative to the pupils."""
+    values = np.stack([s.params[part] for s in samples])
+    median = np.median(values, axis=0)
+    mad = 1.4826 * np.median(np.abs(values - median), axis=0)
+    z = np.abs(values - median) / np.where(mad > 1e-9, mad, np.inf)
+    offsets = []
+    for sample in samples:
+        f = sample.features
+        matrix = _similarity(f)
+        centre = (_apply(matrix, f.mouth_left) + _apply(matrix, f.mouth_right)) / 2
+        offsets.append((centre - PUPILS) / IPD)
+    offset = np.stack(offsets)
+    shift = np.hypot(*(offset - np.median(offset, axis=0)).T)
+    return [
+        bool(a) and bool(b) for a, b in zip(np.all(z <= 3.5, axis=1), shift <= 0.2, strict=True)
+    ]
+
+
 def _spread(samples: list[_Sample], start: _Sample, part: slice, count: int) -> list[_Sample]:
-    """``count`` samples by farthest-point sampling in the part's standardised space."""
+    """``count`` samples by farthest-point sampling in the part's standardised space,
+    starting from ``start``, among the plausible samples (``_plausible``)."""
     points = _standardised(samples, part)
+    allowed = np.array(_plausible(samples, part))
+    allowed[samples.index(start)] = True
     picked = [samples.index(start)]
     distance = np.sum((points - points[picked[0]]) ** 2, axis=1)
-    while len(picked) < min(count, len(samples)):
+    distance[~allowed] = -1.0
+    while len(picked) < min(count, int(allowed.sum())):
         nxt = int(np.argmax(distance))
         if distance[nxt] <= 1e-12:
             break
         picked.append(nxt)
         distance = np.minimum(distance, np.sum((points - points[nxt]) ** 2, axis=1))
+        distance[~allowed] = -1.0
     return [samples[i] for i in picked]
 
 
@@ -239,7 +360,10 @@ def _similarity(features: Features) -> npt.NDArray[np.float64]:
     """2x3 matrix: frame pixels -> canvas pixels, pupils onto the canvas pupils.
 
     The subject's right pupil is on the viewer's left: it goes to (PUPILS - IPD/2, y)."""
-    src_a, src_b = np.asarray(features.pupil_right, np.float64), np.asarray(features.pupil_left, np.float64)
+    src_a, src_b = (
+        np.asarray(features.pupil_right, np.float64),
+        np.asarray(features.pupil_left, np.float64),
+    )
     dst_a = np.array([PUPILS[0] - IPD / 2, PUPILS[1]])
     dst_b = np.array([PUPILS[0] + IPD / 2, PUPILS[1]])
     s, d = src_b - src_a, dst_b - dst_a
@@ -260,9 +384,14 @@ def _align(frame: Frame, features: Features) -> Frame:
     """The frame warped into canvas pixels, RGB (pixel centres at +0.5 on both sides)."""
     matrix = _similarity(features)
     # cv2 puts pixel centres at integers; our coordinates put them at +0.5
-    shift = np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]]) @ np.vstack([matrix, [0, 0, 1]]) @ \
-        np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
-    warped = cv2.warpAffine(frame, shift[:2], CANVAS, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    shift = (
+        np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]])
+        @ np.vstack([matrix, [0, 0, 1]])
+        @ np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
+    )
+    warped = cv2.warpAffine(
+        frame, shift[:2], CANVAS, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT101
+    )
     return cv2.cvtColor(warped, cv2.COLOR_BGR2RGB)
 
 
@@ -270,16 +399,21 @@ def _regions(head: _Sample) -> tuple[tuple[int, int, int, int], tuple[int, int, 
     px, py = PUPILS
     eyes = (int(px - 1.0 * IPD), int(py - 0.62 * IPD), int(2.0 * IPD), int(0.95 * IPD))
     matrix = _similarity(head.features)
-    corners = (_apply(matrix, head.features.mouth_left) + _apply(matrix, head.features.mouth_right)) / 2
+    corners = (
+        _apply(matrix, head.features.mouth_left) + _apply(matrix, head.features.mouth_right)
+    ) / 2
     mx, my = float(corners[0]), float(corners[1])
     top = max(int(my - 0.38 * IPD), eyes[1] + eyes[3] + 4)
     bottom = min(int(my + 0.85 * IPD), CANVAS[1] - 4)
     half = int(0.8 * IPD)
-    mouth = (int(px) - half, top, 2 * half, max(bottom - top, 16))
+    left = min(max(int(mx) - half, 4), CANVAS[0] - 4 - 2 * half)
+    mouth = (left, top, 2 * half, max(bottom - top, 16))
     return eyes, mouth
 
 
-def _head(rgb: Frame, eyes: tuple[int, int, int, int], mouth: tuple[int, int, int, int]) -> npt.NDArray[np.uint8]:
+def _head(
+    rgb: Frame, eyes: tuple[int, int, int, int], mouth: tuple[int, int, int, int]
+) -> npt.NDArray[np.uint8]:
     """RGBA: an oval cut-out of the face holding both regions, feathered, with holes."""
     h, w = rgb.shape[:2]
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float64) + 0.5
@@ -289,7 +423,9 @@ def _head(rgb: Frame, eyes: tuple[int, int, int, int], mouth: tuple[int, int, in
     scale = 1.0
     for x, y, rw, rh in (eyes, mouth):
         for qx, qy in ((x, y), (x + rw, y), (x, y + rh), (x + rw, y + rh)):
-            scale = max(scale, math.hypot((qx - cx) / (rx - feather), (qy - cy) / (ry - feather)) * 1.02)
+            scale = max(
+                scale, math.hypot((qx - cx) / (rx - feather), (qy - cy) / (ry - feather)) * 1.02
+            )
     rx, ry = rx * scale, ry * scale
     radial = np.hypot((xs - cx) / rx, (ys - cy) / ry)
     alpha = _smoothstep((1.0 - radial) * min(rx, ry) / feather)

@@ -69,15 +69,27 @@ class BlinkLabel:
     eyes: str  # "both", "left" or "right" (the subject's sides)
 
 
-def load_blink_labels(path: Path) -> dict[str, list[BlinkLabel]]:
-    """{video stem: closures} from the label file (see tests/data/blinks.json)."""
+@dataclass(frozen=True, slots=True)
+class BlinkLabels:
+    """One video's labels: closures, the labelled frame span and ambiguous spans."""
+
+    closures: tuple[BlinkLabel, ...]
+    labelled: tuple[int, int]  # first, last labelled frame (inclusive)
+    ambiguous: tuple[tuple[int, int], ...] = ()
+
+
+def load_blink_labels(path: Path) -> dict[str, BlinkLabels]:
+    """{video stem: labels} from the label file (format: tests/data/blinks.json)."""
     if not path.is_file():
         return {}
     data = json.loads(path.read_text(encoding="utf-8"))
-    labels: dict[str, list[BlinkLabel]] = {}
+    labels: dict[str, BlinkLabels] = {}
     for stem, entry in data.get("videos", {}).items():
-        labels[stem] = [BlinkLabel(int(e["start"]), int(e["end"]), str(e.get("eyes", "both")))
-                        for e in entry.get("closures", [])]
+        closures = tuple(BlinkLabel(int(e["start"]), int(e["end"]), str(e.get("eyes", "both")))
+                         for e in entry.get("closures", []))
+        span = entry.get("labelled", [0, 10**9])
+        ambiguous = tuple((int(a), int(b)) for a, b in entry.get("ambiguous", []))
+        labels[stem] = BlinkLabels(closures, (int(span[0]), int(span[1])), ambiguous)
     return labels
 
 
@@ -134,13 +146,16 @@ def _closure_runs(closed: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
     return runs
 
 
-def blink_scores(measurements: list[Measurement], labels: list[BlinkLabel]) -> dict[str, Any]:
+def blink_scores(measurements: list[Measurement], labels: BlinkLabels) -> dict[str, Any]:
+    """Recall over the labelled closures (+-2 frames of slack) and false alarms: runs of
+    reported closure inside the labelled span that touch no closure and no ambiguous span."""
     n = len(measurements)
     left = np.array([m.tracked and m.eyes_closed[0] for m in measurements])
     right = np.array([m.tracked and m.eyes_closed[1] for m in measurements])
-    labels = [lab for lab in labels if lab.start < n]
+    first, last = labels.labelled[0], min(labels.labelled[1], n - 1)
+    closures = [lab for lab in labels.closures if first <= lab.start <= last]
     hits = 0
-    for lab in labels:
+    for lab in closures:
         lo, hi = max(lab.start - _TOLERANCE, 0), min(lab.end + _TOLERANCE, n - 1) + 1
         if lab.eyes == "left":
             hit = left[lo:hi].any()
@@ -149,15 +164,19 @@ def blink_scores(measurements: list[Measurement], labels: list[BlinkLabel]) -> d
         else:
             hit = (left[lo:hi] | right[lo:hi]).any()
         hits += bool(hit)
+    excused = [(lab.start, lab.end) for lab in labels.closures] + list(labels.ambiguous)
     false_alarms = 0
-    for start, end in _closure_runs(left | right):
-        if not any(start <= lab.end + _TOLERANCE and end >= lab.start - _TOLERANCE for lab in labels):
+    for start, end in _closure_runs((left | right)[: last + 1]):
+        if end < first:
+            continue
+        if not any(start <= b + _TOLERANCE and end >= a - _TOLERANCE for a, b in excused):
             false_alarms += 1
     return {
-        "blink_labels": len(labels),
+        "blink_labels": len(closures),
         "blink_hits": hits,
-        "blink_recall": round(hits / len(labels), 3) if labels else None,
+        "blink_recall": round(hits / len(closures), 3) if closures else None,
         "blink_false_alarms": false_alarms,
+        "blink_labelled_frames": last - first + 1,
     }
 
 
@@ -166,7 +185,7 @@ def _round(value: float | None, digits: int = 4) -> float | None:
 
 
 def score_video(measurements: list[Measurement], times: list[float], reference: Path | None,
-                labels: list[BlinkLabel] | None) -> tuple[dict[str, Any], dict[str, list[float]]]:
+                labels: BlinkLabels | None) -> tuple[dict[str, Any], dict[str, list[float]]]:
     """The per-video figures, and the raw error samples (for pooling into the summary)."""
     n = len(measurements)
     tracked = np.array([m.tracked for m in measurements])

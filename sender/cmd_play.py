@@ -9,15 +9,18 @@ as fast, ``0`` as fast as possible.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import socket
 import sys
 import threading
 import time
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
+from protocol import Recording
 from receiver._addr import host_port, read_key
 
 __all__ = ["configure", "run", "play_udp", "play_stream"]
@@ -27,16 +30,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", type=Path, metavar="REC", help=".ifp (or .fap) recording")
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--to", type=host_port, metavar="HOST:PORT", help="send over UDP")
-    where.add_argument("--stdout", action="store_true", help="write an .ifp stream to standard output")
-    parser.add_argument("--speed", type=float, default=1.0,
-                        help="1 = original timing (default), 0 = as fast as possible")
+    where.add_argument(
+        "--stdout", action="store_true", help="write an .ifp stream to standard output"
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="1 = original timing (default), 0 = as fast as possible",
+    )
     parser.add_argument("--format", choices=("ours", "fap"), default="ours", help="UDP payload")
     parser.add_argument("--key-file", type=Path, metavar="FILE", help="pre-shared key (UDP)")
 
 
-def _read(path: Path):  # type: ignore[no-untyped-def]
+def _read(path: Path) -> Recording:
     if path.suffix.lower() == ".fap":
-        from protocol._fap_recording import read_fap_recording
+        from protocol import read_fap_recording
 
         return read_fap_recording(path)
     from protocol import read_recording
@@ -52,8 +61,14 @@ def _pace(start: float, t: float, speed: float, stop: threading.Event) -> bool:
     return not (delay > 0 and stop.wait(delay)) and not stop.is_set()
 
 
-def play_udp(recording, to: tuple[str, int], speed: float = 1.0, fmt: str = "ours",  # type: ignore[no-untyped-def]
-             key: bytes | None = None, stop: threading.Event | None = None) -> int:
+def play_udp(
+    recording: Recording,
+    to: tuple[str, int],
+    speed: float = 1.0,
+    fmt: str = "ours",
+    key: bytes | None = None,
+    stop: threading.Event | None = None,
+) -> int:
     """Send every frame of ``recording`` to ``to``; the number of datagrams sent."""
     from sender._wire import make_encoder
 
@@ -64,7 +79,9 @@ def play_udp(recording, to: tuple[str, int], speed: float = 1.0, fmt: str = "our
     sent = 0
     start = time.monotonic()
     try:
-        for t, values, tracked in zip(recording.frame_times(), params, recording.tracked, strict=True):
+        for t, values, tracked in zip(
+            recording.frame_times(), params, recording.tracked, strict=True
+        ):
             if not _pace(start, float(t), speed, stop):
                 break
             _, datagrams = encoder.encode(values if tracked else None, bool(tracked), time.time())
@@ -82,14 +99,16 @@ def play_udp(recording, to: tuple[str, int], speed: float = 1.0, fmt: str = "our
 
 
 def _sendto(sock: socket.socket, data: bytes, to: tuple[str, int]) -> None:
-    try:
+    with contextlib.suppress(ConnectionRefusedError):  # nobody listening (yet): keep going
         sock.sendto(data, to)
-    except ConnectionRefusedError:
-        pass
 
 
-def play_stream(recording, out, speed: float = 1.0,  # type: ignore[no-untyped-def]
-                stop: threading.Event | None = None) -> int:
+def play_stream(
+    recording: Recording,
+    out: BinaryIO,
+    speed: float = 1.0,
+    stop: threading.Event | None = None,
+) -> int:
     """Write ``recording`` as an .ifp stream to the binary file ``out``, paced; frames written."""
     from protocol import RecordingEncoder
 
@@ -99,7 +118,9 @@ def play_stream(recording, out, speed: float = 1.0,  # type: ignore[no-untyped-d
     out.flush()
     start = time.monotonic()
     count = 0
-    for t, codes, tracked in zip(recording.frame_times(), recording.codes, recording.tracked, strict=True):
+    for t, codes, tracked in zip(
+        recording.frame_times(), recording.codes, recording.tracked, strict=True
+    ):
         if not _pace(start, float(t), speed, stop):
             break
         out.write(encoder.frame(np.asarray(codes), bool(tracked), float(t)))
@@ -116,12 +137,17 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit("inkface play: --speed must be >= 0")
     recording = _read(args.recording)
     stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         if args.stdout:
             if sys.stdout.isatty():
-                print("inkface: error: refusing to write a binary stream to a terminal; "
-                      "pipe it into 'inkface receive --stdin'", file=sys.stderr)
+                print(
+                    "inkface: error: refusing to write a binary stream to a terminal; "
+                    "pipe it into 'inkface receive --stdin'",
+                    file=sys.stderr,
+                )
                 return 2
             try:
                 play_stream(recording, sys.stdout.buffer, args.speed, stop)

@@ -15,21 +15,56 @@ __all__ = ["configure", "run"]
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", metavar="SOURCE",
-                        help="video file, image folder, webcam index, or 'sample' (the built-in sample video)")
-    parser.add_argument("--to", required=True, type=host_port, metavar="HOST:PORT",
-                        help="the receiver's UDP address")
-    parser.add_argument("--fps", type=int, choices=(30, 15, 10), default=30,
-                        help="stream rate; the source rate is averaged down to it (default 30)")
-    parser.add_argument("--record", type=Path, metavar="REC.ifp",
-                        help="also write the frames sent as a recording")
+    parser.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="video file, image folder, webcam index, or 'sample' (the built-in sample video)",
+    )
+    parser.add_argument(
+        "--to",
+        required=True,
+        type=host_port,
+        metavar="HOST:PORT",
+        help="the receiver's UDP address",
+    )
+    parser.add_argument(
+        "--fps",
+        type=int,
+        choices=(30, 15, 10),
+        default=30,
+        help="stream rate; the source rate is averaged down to it (default 30)",
+    )
+    parser.add_argument(
+        "--record", type=Path, metavar="REC.ifp", help="also write the frames sent as a recording"
+    )
     parser.add_argument("--profile", type=Path, metavar="FILE", help="tracker calibration profile")
-    parser.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=None,
-                        help="pace file sources at their frame rate (default: yes for files)")
-    parser.add_argument("--format", choices=("ours", "fap"), default="ours",
-                        help="payload: the ten parameters (ours) or MPEG-4 FAP frames")
-    parser.add_argument("--key-file", type=Path, metavar="FILE",
-                        help="pre-shared key: authenticate every datagram")
+    parser.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="pace file sources at their frame rate (default: yes for files)",
+    )
+    parser.add_argument(
+        "--format",
+        choices=("ours", "fap"),
+        default="ours",
+        help="payload: the ten parameters (ours) or MPEG-4 FAP frames",
+    )
+    parser.add_argument(
+        "--key-file", type=Path, metavar="FILE", help="pre-shared key: authenticate every datagram"
+    )
+    parser.add_argument(
+        "--key-interval",
+        type=int,
+        metavar="FRAMES",
+        help="frames between key datagrams (default 30): the most one loss can cost",
+    )
+    parser.add_argument(
+        "--link-baud",
+        type=float,
+        metavar="B",
+        help="rate control for a slow link of B bit/s of UDP payload (e.g. 2400)",
+    )
     parser.add_argument("--frames", type=int, metavar="N", help="stop after N source frames")
 
 
@@ -42,12 +77,23 @@ def _resolve(address: tuple[str, int]) -> tuple[str, int]:
 
 def run(args: argparse.Namespace) -> int:
     config = SenderConfig(
-        source=args.source, to=_resolve(args.to), fps=args.fps, record=args.record,
-        profile=args.profile, realtime=args.realtime, format=args.format,
-        key=read_key(args.key_file), max_frames=args.frames, status=sys.stderr.isatty(),
+        source=args.source,
+        to=_resolve(args.to),
+        fps=args.fps,
+        record=args.record,
+        profile=args.profile,
+        realtime=args.realtime,
+        format=args.format,
+        key=read_key(args.key_file),
+        max_frames=args.frames,
+        status=sys.stderr.isatty(),
+        link_baud=args.link_baud,
+        key_interval=args.key_interval,
     )
     daemon = SenderDaemon(config)
-    previous = {sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         stats = daemon.run()
     finally:
@@ -55,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(sig, handler)
     if not config.status:
         s = stats.as_dict()
-        print(f"inkface send: {s['frames_sent']} frames in {s['datagrams']} datagrams, "
-              f"{s['tracked']}/{s['source_frames']} source frames tracked, {s['dropped']} dropped",
-              file=sys.stderr)
+        print(
+            f"inkface send: {s['frames_sent']} frames in {s['datagrams']} datagrams, "
+            f"{s['tracked']}/{s['source_frames']} source frames tracked, {s['dropped']} dropped",
+            file=sys.stderr,
+        )
     return 0

@@ -51,6 +51,13 @@ class SenderConfig:
     """Wire payload: the ten parameters ("ours") or MPEG-4 FAP frames ("fap")."""
     key: bytes | None = None
     """Pre-shared key: authenticate every datagram (truncated HMAC). Default none."""
+    key_interval: int | None = None
+    """Frames between key datagrams (absolute codes; a loss costs at most this many
+    frames). Default 30 (``sender._wire.key_interval``)."""
+    link_baud: float | None = None
+    """Rate control for a serial link of this many bits/s of UDP payload: keep each
+    frame's delay on it under 80 ms by coarsening small changes while it is busy
+    (``sender._wire.RateControl``). Default none: every frame exact."""
     queue_frames: int = 4
     """Capture -> tracker queue bound (frames); the oldest is dropped when full."""
     max_frames: int | None = None
@@ -62,7 +69,7 @@ class SenderConfig:
 @dataclass(slots=True)
 class SenderStats:
     source_frames: int = 0
-    dropped: int = 0          # frames dropped because tracking fell behind
+    dropped: int = 0  # frames dropped because tracking fell behind
     tracked: int = 0
     frames_sent: int = 0
     datagrams: int = 0
@@ -71,10 +78,15 @@ class SenderStats:
 
     def as_dict(self) -> dict[str, Any]:
         elapsed = max(time.monotonic() - self.started, 1e-9)
-        return {"source_frames": self.source_frames, "dropped": self.dropped,
-                "tracked": self.tracked, "frames_sent": self.frames_sent,
-                "datagrams": self.datagrams, "payload_bytes": self.payload_bytes,
-                "payload_bits_per_s": round(8 * self.payload_bytes / elapsed, 1)}
+        return {
+            "source_frames": self.source_frames,
+            "dropped": self.dropped,
+            "tracked": self.tracked,
+            "frames_sent": self.frames_sent,
+            "datagrams": self.datagrams,
+            "payload_bytes": self.payload_bytes,
+            "payload_bits_per_s": round(8 * self.payload_bytes / elapsed, 1),
+        }
 
 
 class SenderPipeline:
@@ -85,12 +97,22 @@ class SenderPipeline:
     (``time.time()`` for one-host latency). Returns the datagrams to send now.
     """
 
-    def __init__(self, source_fps: float, fps: int = 30, fmt: str = "ours",
-                 key: bytes | None = None, clock: Callable[[], float] | None = None) -> None:
+    def __init__(
+        self,
+        source_fps: float,
+        fps: int = 30,
+        fmt: str = "ours",
+        key: bytes | None = None,
+        clock: Callable[[], float] | None = None,
+        link_baud: float | None = None,
+        key_interval: int | None = None,
+    ) -> None:
         self.factor = max(1, int(round(source_fps / fps)))
         self.fps = source_fps / self.factor
         self._decimator = wire.make_decimator(self.factor)
-        self._encoder = wire.make_encoder(self.fps, fmt, key, clock=clock)
+        self._encoder = wire.make_encoder(
+            self.fps, fmt, key, clock=clock, link_baud=link_baud, keys=key_interval
+        )
         self.codes: list[npt.NDArray[np.uint8]] = []
         self.tracked: list[bool] = []
 
@@ -130,8 +152,12 @@ _END = object()
 class SenderDaemon:
     """Runs a SenderConfig until the source ends or ``stop()``; see the module docstring."""
 
-    def __init__(self, config: SenderConfig, *,
-                 on_frame: Callable[[int, npt.NDArray[np.uint8], float], None] | None = None) -> None:
+    def __init__(
+        self,
+        config: SenderConfig,
+        *,
+        on_frame: Callable[[int, npt.NDArray[np.uint8], float], None] | None = None,
+    ) -> None:
         from sender.capture import open_source
 
         self.config = config
@@ -143,8 +169,15 @@ class SenderDaemon:
         self._live = spec.strip().isdigit()
         self.source = open_source(spec)
         self.tracker = _make_tracker(config.profile)
-        self.pipeline = SenderPipeline(self.source.fps, config.fps, config.format, config.key,
-                                       clock=time.time)
+        self.pipeline = SenderPipeline(
+            self.source.fps,
+            config.fps,
+            config.format,
+            config.key,
+            clock=time.time,
+            link_baud=config.link_baud,
+            key_interval=config.key_interval,
+        )
         self._frames: deque[Any] = deque()
         self._frames_cv = threading.Condition()
         self._results: deque[Any] = deque()
@@ -283,9 +316,11 @@ class SenderDaemon:
 
         s = self.stats.as_dict()
         elapsed = max(now - self.stats.started, 1e-9)
-        line = (f"\rinkface send: {self.stats.source_frames / elapsed:5.1f} fps | tracking "
-                f"{'ok  ' if self._tracking_ok else 'lost'} | {s['payload_bits_per_s']:7.0f} bit/s | "
-                f"{self.stats.frames_sent} frames sent | {self.stats.dropped} dropped")
+        line = (
+            f"\rinkface send: {self.stats.source_frames / elapsed:5.1f} fps | tracking "
+            f"{'ok  ' if self._tracking_ok else 'lost'} | {s['payload_bits_per_s']:7.0f} bit/s | "
+            f"{self.stats.frames_sent} frames sent | {self.stats.dropped} dropped"
+        )
         sys.stderr.write(line + ("\n" if final else ""))
         sys.stderr.flush()
 
@@ -313,8 +348,13 @@ def _limited(frames: Iterator[Any], limit: int | None) -> Iterator[Any]:
 def _make_tracker(profile: Path | None) -> Any:
     from sender import tracker as tracker_module
 
-    return tracker_module.make_tracker(profile) if hasattr(tracker_module, "make_tracker") else \
-        tracker_module.FaceTracker(tracker_module.TrackerConfig(), profile=_load_profile(profile))
+    return (
+        tracker_module.make_tracker(profile)
+        if hasattr(tracker_module, "make_tracker")
+        else tracker_module.FaceTracker(
+            tracker_module.TrackerConfig(), profile=_load_profile(profile)
+        )
+    )
 
 
 def _load_profile(path: Path | None) -> Any:
@@ -324,4 +364,10 @@ def _load_profile(path: Path | None) -> Any:
 
     if Path(path).exists():
         return profile_module.load_profile(path)
+    logger.warning(
+        "profile %s does not exist: tracking without one (make it with "
+        "'inkface track SOURCE -o REC.ifp --profile %s')",
+        path,
+        path,
+    )
     return None

@@ -23,8 +23,17 @@ import numpy.typing as npt
 
 from sender.landmarks import FaceGeometry, parameters_from_geometry
 
-__all__ = ["SIZE", "FPS", "SECONDS", "Pose", "pose_at", "render_frame", "truth",
-           "write_sample_video", "sample_video_path"]
+__all__ = [
+    "SIZE",
+    "FPS",
+    "SECONDS",
+    "Pose",
+    "pose_at",
+    "render_frame",
+    "truth",
+    "write_sample_video",
+    "sample_video_path",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -50,42 +59,125 @@ _SHIRT = np.array([96, 84, 36], np.float32)
 class Pose:
     """Everything that changes per frame (pixels at scale 1 unless said)."""
 
-    cx: float            # pupil midpoint, image px
+    cx: float  # pupil midpoint, image px
     cy: float
-    roll: float          # rad, counter-clockwise as seen
+    roll: float  # rad, counter-clockwise as seen
     scale: float
     gaze: tuple[float, float]
-    lid_left: float      # upper-to-lower eyelid distance at the pupil, px
+    lid_left: float  # upper-to-lower eyelid distance at the pupil, px
     lid_right: float
-    brow_left: float     # brow centreline height above the pupil, px
+    brow_left: float  # brow centreline height above the pupil, px
     brow_right: float
-    frown: float         # 0..1, inner brow ends pulled down
-    mouth_width: float   # corner to corner, px
-    smile: float         # corner lift, px
-    opening: float       # gap between the lips at the centre, px
+    frown: float  # 0..1, inner brow ends pulled down
+    mouth_width: float  # corner to corner, px
+    smile: float  # corner lift, px
+    opening: float  # gap between the lips at the centre, px
 
 
 # Expression keys: (time s, value); eased between keys with smoothstep.
 _KEYS: dict[str, list[tuple[float, float]]] = {
-    "brow": [(0, 29), (1.5, 29), (1.8, 42), (2.5, 42), (2.8, 29), (5.3, 29), (5.6, 22),
-             (6.4, 22), (6.7, 29), (7.0, 29), (7.3, 40), (7.9, 40), (8.2, 29), (9, 29)],
+    "brow": [
+        (0, 29),
+        (1.5, 29),
+        (1.8, 42),
+        (2.5, 42),
+        (2.8, 29),
+        (5.3, 29),
+        (5.6, 22),
+        (6.4, 22),
+        (6.7, 29),
+        (7.0, 29),
+        (7.3, 40),
+        (7.9, 40),
+        (8.2, 29),
+        (9, 29),
+    ],
     "frown": [(0, 0), (5.3, 0), (5.6, 1), (6.4, 1), (6.7, 0), (9, 0)],
-    "width": [(0, 85), (1.1, 85), (1.4, 104), (2.5, 104), (2.8, 85), (3.0, 85), (3.3, 80),
-              (4.0, 80), (4.3, 90), (4.9, 90), (5.2, 58), (6.2, 58), (6.5, 85), (7.0, 85),
-              (7.3, 100), (7.9, 100), (8.2, 85), (9, 85)],
-    "smile": [(0, 0), (1.1, 0), (1.4, 9), (2.5, 9), (2.8, 0), (7.0, 0), (7.3, 8),
-              (7.9, 8), (8.2, 0), (9, 0)],
-    "open": [(0, 0), (3.0, 0), (3.2, 14), (3.4, 4), (3.6, 16), (3.8, 3), (4.0, 10),
-             (4.3, 44), (4.9, 44), (5.2, 30), (6.2, 30), (6.5, 0), (7.0, 0), (7.3, 14),
-             (7.9, 14), (8.2, 0), (9, 0)],
-    "lid": [(0, 14.0), (1.6, 14.0), (1.8, 19.0), (2.5, 19.0), (2.8, 14.0), (5.3, 14.0),
-            (5.6, 10.0), (6.4, 10.0), (6.7, 14.0), (9, 14.0)],
-    "gaze_x": [(0, 0), (3.0, 0), (3.3, 3.5), (3.9, 3.5), (4.2, 0), (6.6, 0), (6.9, -3.5),
-               (7.4, -3.5), (7.7, 0), (9, 0)],
+    "width": [
+        (0, 85),
+        (1.1, 85),
+        (1.4, 104),
+        (2.5, 104),
+        (2.8, 85),
+        (3.0, 85),
+        (3.3, 80),
+        (4.0, 80),
+        (4.3, 90),
+        (4.9, 90),
+        (5.2, 58),
+        (6.2, 58),
+        (6.5, 85),
+        (7.0, 85),
+        (7.3, 100),
+        (7.9, 100),
+        (8.2, 85),
+        (9, 85),
+    ],
+    "smile": [
+        (0, 0),
+        (1.1, 0),
+        (1.4, 9),
+        (2.5, 9),
+        (2.8, 0),
+        (7.0, 0),
+        (7.3, 8),
+        (7.9, 8),
+        (8.2, 0),
+        (9, 0),
+    ],
+    "open": [
+        (0, 0),
+        (3.0, 0),
+        (3.2, 14),
+        (3.4, 4),
+        (3.6, 16),
+        (3.8, 3),
+        (4.0, 10),
+        (4.3, 44),
+        (4.9, 44),
+        (5.2, 30),
+        (6.2, 30),
+        (6.5, 0),
+        (7.0, 0),
+        (7.3, 14),
+        (7.9, 14),
+        (8.2, 0),
+        (9, 0),
+    ],
+    "lid": [
+        (0, 14.0),
+        (1.6, 14.0),
+        (1.8, 19.0),
+        (2.5, 19.0),
+        (2.8, 14.0),
+        (5.3, 14.0),
+        (5.6, 10.0),
+        (6.4, 10.0),
+        (6.7, 14.0),
+        (9, 14.0),
+    ],
+    "gaze_x": [
+        (0, 0),
+        (3.0, 0),
+        (3.3, 3.5),
+        (3.9, 3.5),
+        (4.2, 0),
+        (6.6, 0),
+        (6.9, -3.5),
+        (7.4, -3.5),
+        (7.7, 0),
+        (9, 0),
+    ],
 }
 # Blinks: (start s, which eyes); a wink of the subject's left eye at 5.0 s.
-_BLINKS: list[tuple[float, str]] = [(0.8, "LR"), (2.9, "LR"), (4.55, "LR"), (5.0, "L"),
-                                    (6.9, "LR"), (8.4, "LR")]
+_BLINKS: list[tuple[float, str]] = [
+    (0.8, "LR"),
+    (2.9, "LR"),
+    (4.55, "LR"),
+    (5.0, "L"),
+    (6.9, "LR"),
+    (8.4, "LR"),
+]
 
 
 def _eased(keys: list[tuple[float, float]], t: float) -> float:
@@ -196,8 +288,10 @@ def _geometry(p: Pose) -> FaceGeometry:
     def lids(px: float, opening: float) -> tuple[Points, Points]:
         s = (px - np.sign(px) * IPD / 2) / _EYE_HW
         bulge = (1 - s**2) ** 0.75
-        return (_to_image(p, np.array([px, -0.6 * opening * bulge - s])),
-                _to_image(p, np.array([px, 0.4 * opening * bulge - s])))
+        return (
+            _to_image(p, np.array([px, -0.6 * opening * bulge - s])),
+            _to_image(p, np.array([px, 0.4 * opening * bulge - s])),
+        )
 
     curves = _mouth_curves(p)
     mid = len(curves["upper_outer"]) // 2
@@ -205,13 +299,16 @@ def _geometry(p: Pose) -> FaceGeometry:
     lower = (curves["lower_outer"][mid - 1] + curves["lower_outer"][mid]) / 2
     half = p.mouth_width / 2
     return FaceGeometry(
-        pupil_left=_to_image(p, pl), pupil_right=_to_image(p, pr),
-        lid_left=lids(float(pl[0]), p.lid_left), lid_right=lids(float(pr[0]), p.lid_right),
+        pupil_left=_to_image(p, pl),
+        pupil_right=_to_image(p, pr),
+        lid_left=lids(float(pl[0]), p.lid_left),
+        lid_right=lids(float(pr[0]), p.lid_right),
         brow_left=_to_image(p, _brow_points(IPD / 2, p.brow_left, p.frown, 1.0)).mean(0),
         brow_right=_to_image(p, _brow_points(-IPD / 2, p.brow_right, p.frown, -1.0)).mean(0),
         corner_left=_to_image(p, np.array([half, _MOUTH_Y - p.smile])),
         corner_right=_to_image(p, np.array([-half, _MOUTH_Y - p.smile])),
-        lip_upper=_to_image(p, upper), lip_lower=_to_image(p, lower),
+        lip_upper=_to_image(p, upper),
+        lip_lower=_to_image(p, lower),
     )
 
 
@@ -299,8 +396,16 @@ class _Painter:
         canvas = _Canvas(self.background.copy())
         face = _to_image(p, _ellipse(_FACE_C, _FACE_AX))
         neck = _to_image(p, np.array([[-48, 120], [48, 120], [54, 260], [-54, 260]]))
-        body = np.array([[p.cx - 250, h + 10], [p.cx - 200, p.cy + 250], [p.cx - 60, p.cy + 220],
-                         [p.cx + 60, p.cy + 220], [p.cx + 200, p.cy + 250], [p.cx + 250, h + 10]])
+        body = np.array(
+            [
+                [p.cx - 250, h + 10],
+                [p.cx - 200, p.cy + 250],
+                [p.cx - 60, p.cy + 220],
+                [p.cx + 60, p.cy + 220],
+                [p.cx + 200, p.cy + 250],
+                [p.cx + 250, h + 10],
+            ]
+        )
         self._shadow(canvas, [face, neck, body])
         ramp = np.clip((np.arange(h, dtype=np.float32) - p.cy) / h, 0, 1)
         shirt = _SHIRT * (0.8 + 0.2 * ramp)[:, None]
@@ -339,14 +444,18 @@ class _Painter:
         nose = _to_image(p, np.array([[-4, 14], [-9, 52], [-14, 62], [-4, 66], [0, 62]]))
         canvas.stroke(nose, tuple((_SKIN * 0.6).tolist()), 3)
         for side in (-1, 1):
-            canvas.fill(_to_image(p, _ellipse((side * 9.0, 64.0), (4.5, 2.5), 16)), _SKIN * 0.35, 0.8)
+            canvas.fill(
+                _to_image(p, _ellipse((side * 9.0, 64.0), (4.5, 2.5), 16)), _SKIN * 0.35, 0.8
+            )
 
     def _hair(self, canvas: _Canvas, p: Pose) -> None:
         a = np.linspace(np.pi * 1.04, np.pi * 1.96, 40)
         crown = np.stack([122 * np.cos(a), 22 + 160 * np.sin(a)], 1)
         x = np.linspace(121, -121, 40)
         side = 40 * np.clip((np.abs(x) - 100) / 21, 0, 1) ** 1.5
-        hairline = np.stack([x, -70 + 0.0026 * x**2 + side - 18 * np.exp(-((x - 20) / 30) ** 2)], 1)
+        hairline = np.stack(
+            [x, -70 + 0.0026 * x**2 + side - 18 * np.exp(-(((x - 20) / 30) ** 2))], 1
+        )
         hair = _to_image(p, np.concatenate([crown, hairline]))
         box = canvas.box(hair)
         u, v = _local(p, box)
@@ -369,9 +478,11 @@ class _Painter:
                 box = canvas.box(outline)
                 eye = canvas.mask(outline, box)
                 canvas.paint(box, eye, (225, 228, 232))
-                for radius, colour, dx, dy, alpha in ((11.5, (40, 70, 95), 0, 0, 1.0),
-                                                      (5.0, (12, 12, 14), 0, 0, 1.0),
-                                                      (1.8, (245, 245, 245), -3, -3, 0.8)):
+                for radius, colour, dx, dy, alpha in (
+                    (11.5, (40, 70, 95), 0, 0, 1.0),
+                    (5.0, (12, 12, 14), 0, 0, 1.0),
+                    (1.8, (245, 245, 245), -3, -3, 0.8),
+                ):
                     disc = _to_image(p, _ellipse((ex + gx + dx, gy + dy), (radius, radius), 32))
                     canvas.paint(box, eye * canvas.mask(disc, box) * alpha, colour)
             upper = _to_image(p, _eye_outline(ex, max(lid, 0.0))[:24])
@@ -400,8 +511,12 @@ def render_frame(index: int, fps: float = FPS, size: tuple[int, int] = SIZE) -> 
     return _Painter(size).frame(pose_at(index / fps), index)
 
 
-def write_sample_video(path: str | os.PathLike[str], seconds: float = SECONDS,
-                       fps: int = FPS, size: tuple[int, int] = SIZE) -> Path:
+def write_sample_video(
+    path: str | os.PathLike[str],
+    seconds: float = SECONDS,
+    fps: int = FPS,
+    size: tuple[int, int] = SIZE,
+) -> Path:
     """Render the sample video to ``path`` (H.264 mp4, yuv420p), atomically."""
     import av
 
@@ -417,8 +532,9 @@ def write_sample_video(path: str | os.PathLike[str], seconds: float = SECONDS,
             stream.pix_fmt = "yuv420p"
             stream.options = {"crf": "18", "preset": "fast", "threads": "1"}
             for index in range(int(round(seconds * fps))):
-                frame = av.VideoFrame.from_ndarray(painter.frame(pose_at(index / fps), index),
-                                                   format="bgr24")
+                frame = av.VideoFrame.from_ndarray(
+                    painter.frame(pose_at(index / fps), index), format="bgr24"
+                )
                 container.mux(stream.encode(frame))
             container.mux(stream.encode(None))
         os.replace(tmp, target)

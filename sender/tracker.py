@@ -27,7 +27,7 @@ This file knows the state machine and the outputs; the parts live in
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Final
 
 import cv2
@@ -38,7 +38,7 @@ from protocol import PARAM_COUNT
 
 from ._track_colour import Gaussian
 from ._track_detect import PUPIL_LEFT_IN_BOX, PUPIL_RIGHT_IN_BOX, Detector, FaceBox
-from ._track_eyes import EyeModel, EyeResult, learn_eye, refine_model, track_eye
+from ._track_eyes import EyeModel, EyeResult, adapt_model, learn_eye, reacquire_eye, refine_model, track_eye
 from ._track_mouth import MouthModel, MouthResult, learn_mouth, learn_skin, skin_fraction, track_mouth
 from ._track_util import FaceAxes, FloatArray
 from .landmarks import FaceGeometry, parameters_from_geometry
@@ -62,12 +62,20 @@ class TrackerConfig:
         pupils re-initialises there.
     learn_frames: tracked frames after (re)initialisation whose eye pictures are averaged
         into the templates.
-    closed_below: template correlation (-1..1) under which an eye counts as closed and
-        its pupil is kept from the previous frame.
+    closed_below: template correlation (-1..1) under which an eye counts as unmatched
+        (closed, or lost) and its pupil is kept from the previous frame.
+    closed_darkness: an eye whose pupil is less dark below its lids than this fraction
+        of the open eye's counts as closed (a lash line is not as dark as a pupil), and
+        its pupil is kept from the previous frame too.
     closed_lid_fraction: an eye whose lid distance falls under this fraction of its open
         reference also counts as closed (``Measurement.eyes_closed``).
+    closed_score_fraction: so does an eye whose template correlation falls under this
+        fraction of its usual (open-eye) correlation.
     eye_search: how far from its previous place a pupil is searched, IPD.
     max_roll: largest head roll accepted, radians.
+    max_scale_step, max_roll_step: largest change of the inter-pupil distance (fraction)
+        and of the roll (radians) from one frame to the next; beyond them the eye that
+        moved more is taken to have slipped and follows the other one instead.
     lost_after: consecutive implausible frames after which the face counts as lost.
     min_skin: smallest fraction of skin-coloured pixels on the cheeks and nose, relative
         to the fraction at initialisation, for the face to count as present.
@@ -76,6 +84,8 @@ class TrackerConfig:
         re-initialises (a template learnt from a bad frame heals itself this way).
     mouth_hold: frames for which a lost mouth is held where it last was on the face
         (while the lips are searched for again) before frames count as untracked.
+    reacquire_after: frames after which an unseen pupil is searched for again with the
+        iris detector (not the template) around where it should be.
     """
 
     detect_width: int = 400
@@ -84,14 +94,19 @@ class TrackerConfig:
     verify_every: int = 30
     learn_frames: int = 10
     closed_below: float = 0.55
+    closed_darkness: float = 0.55
     closed_lid_fraction: float = 0.45
+    closed_score_fraction: float = 0.9
     eye_search: float = 0.3
     max_roll: float = 0.8
+    max_scale_step: float = 0.08
+    max_roll_step: float = 0.12
     lost_after: int = 4
     min_skin: float = 0.4
     colour_adapt: float = 0.02
     max_unmatched: int = 60
     mouth_hold: int = 5
+    reacquire_after: int = 5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -170,6 +185,7 @@ class Measurement:
     state: "searching" (no face), "learning" (just initialised), "tracking".
     mouth_polygon: (n, 2) the lip polygon in frame pixels, for drawing; None when not tracked.
     scores: (left eye, right eye, mouth area in IPD^2) diagnostics.
+    diagnostics: more numbers for debugging and benchmarks (names may change).
     """
 
     tracked: bool
@@ -180,6 +196,7 @@ class Measurement:
     state: str
     mouth_polygon: FloatArray | None = None
     scores: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    diagnostics: dict[str, float] = field(default_factory=dict)
 
 
 _SEARCHING, _LEARNING, _TRACKING = "searching", "learning", "tracking"
@@ -217,6 +234,8 @@ class _Face:
     learnt: int = 0
     bad: int = 0
     unmatched: int = 0
+    lost_left: int = 0  # consecutive frames the pupil was not seen
+    lost_right: int = 0
     verify_fail: int = 0
 
 
@@ -317,9 +336,33 @@ class FaceTracker:
         cfg = self.config
         predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
         axes_pred = FaceAxes(predicted.origin, predicted.across, predicted.down, face.scale)
-        right = track_eye(frame, face.pupil_right, axes_pred, face.eye_right, cfg.closed_below, cfg.eye_search)
-        left = track_eye(frame, face.pupil_left, axes_pred, face.eye_left, cfg.closed_below, cfg.eye_search)
+        right = track_eye(frame, face.pupil_right, axes_pred, face.eye_right, cfg.closed_below, cfg.eye_search,
+                          cfg.closed_darkness)
+        left = track_eye(frame, face.pupil_left, axes_pred, face.eye_left, cfg.closed_below, cfg.eye_search,
+                         cfg.closed_darkness)
         pupil_right, pupil_left = right.pupil, left.pupil
+        if left.found and right.found:
+            # Both matched, but the pair must still look like the same face: the
+            # inter-pupil distance changes slowly and the head does not roll 10 degrees
+            # in a frame. If not, the eye that moved more is the one that slipped (onto a
+            # lash line, an eyebrow, a glasses rim): it counts as not found.
+            pair = FaceAxes.from_pupils(right.pupil, left.pupil)
+            if abs(pair.scale / face.scale - 1.0) > cfg.max_scale_step \
+                    or abs(pair.angle - predicted.angle) > cfg.max_roll_step:
+                if np.hypot(*(left.pupil - face.pupil_left)) > np.hypot(*(right.pupil - face.pupil_right)):
+                    left = replace(left, found=False)
+                else:
+                    right = replace(right, found=False)
+        face.lost_left = 0 if left.found else face.lost_left + 1
+        face.lost_right = 0 if right.found else face.lost_right + 1
+        if max(face.lost_left, face.lost_right) >= cfg.reacquire_after:
+            found_left, found_right = self._reacquire(frame, axes_pred, left, right)
+            if found_left is not None:
+                left = replace(left, pupil=found_left, found=True)
+                face.lost_left = 0
+            if found_right is not None:
+                right = replace(right, pupil=found_right, found=True)
+                face.lost_right = 0
         # A closed (unmatched) eye moves with the open one.
         if right.found and not left.found:
             pupil_left = face.pupil_left + (right.pupil - face.pupil_right)
@@ -333,7 +376,9 @@ class FaceTracker:
                      and abs(axes.angle - predicted.angle) <= 0.3)
         mouth: MouthResult | None = None
         if plausible:
-            adapt = cfg.colour_adapt if face.learnt >= 2 else 0.0
+            # Colour models follow the light every 4th frame (they change slowly; fitting
+            # them is the costliest step of a frame).
+            adapt = 4 * cfg.colour_adapt if face.learnt >= 2 and face.learnt % 4 == 0 else 0.0
             mouth = track_mouth(frame, axes, face.mouth, adapt)
             if mouth is not None and not (0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8):
                 mouth = None
@@ -367,8 +412,7 @@ class FaceTracker:
         for model, result in ((face.eye_left, left), (face.eye_right, right)):
             if learning:
                 refine_model(model, frame, result, axes, 0.0)
-            if result.found and result.opening > 0.5 * model.open_ref:
-                model.open_ref += (0.1 if learning else 0.01) * (result.opening - model.open_ref)
+            adapt_model(model, result, 0.2 if learning else 0.02)
         face.learnt += 1
         if cfg.verify_every and face.learnt % cfg.verify_every == 0:
             if not self._verify(frame, axes):
@@ -396,12 +440,47 @@ class FaceTracker:
         params = raw if self.profile is None else self.profile.normalise(raw)
         if params is not raw:
             params.setflags(write=False)
-        closed = (
-            not left.found or left.opening < self.config.closed_lid_fraction * face.eye_left.open_ref,
-            not right.found or right.opening < self.config.closed_lid_fraction * face.eye_right.open_ref,
-        )
+        closed = (self._closed(left, face.eye_left), self._closed(right, face.eye_right))
+        diagnostics = {
+            "darkness_left": left.darkness, "darkness_right": right.darkness,
+            "opening_left": left.opening, "opening_right": right.opening,
+            "open_ref_left": face.eye_left.open_ref, "open_ref_right": face.eye_right.open_ref,
+            "brow_score_left": left.brow_score, "brow_score_right": right.brow_score,
+            "score_ref_left": face.eye_left.score_ref, "score_ref_right": face.eye_right.score_ref,
+        }
         return Measurement(True, params, raw, features, closed, self.state, mouth.polygon,
-                           (left.score, right.score, mouth.area))
+                           (left.score, right.score, mouth.area), diagnostics)
+
+    def _reacquire(self, frame: npt.NDArray[np.uint8], axes: FaceAxes, left: EyeResult, right: EyeResult
+                   ) -> tuple[FloatArray | None, FloatArray | None]:
+        """Search again, with the iris detector, for pupils unseen for a while (a long
+        blink, a glance far off): where the other (seen) pupil says they should be, else
+        where they were. A find must keep the inter-pupil distance."""
+        face = self._face
+        assert face is not None
+        cfg = self.config
+        offset = face.pupil_left - face.pupil_right
+        found_left = found_right = None
+        if face.lost_left >= cfg.reacquire_after:
+            expected = right.pupil + offset if right.found else face.pupil_left
+            found_left = reacquire_eye(frame, expected, axes, face.eye_left)
+        if face.lost_right >= cfg.reacquire_after:
+            expected = left.pupil - offset if left.found else face.pupil_right
+            found_right = reacquire_eye(frame, expected, axes, face.eye_right)
+        new_left = found_left if found_left is not None else left.pupil
+        new_right = found_right if found_right is not None else right.pupil
+        if found_left is not None or found_right is not None:
+            scale = float(np.hypot(*(new_left - new_right)))
+            if abs(scale / face.scale - 1.0) > 0.15:
+                return None, None
+        return found_left, found_right
+
+    def _closed(self, result: EyeResult, model: EyeModel) -> bool:
+        """Blink: no pupil seen, the picture of the open eye matches clearly worse than
+        usual, or the lids are much closer than usual."""
+        cfg = self.config
+        return (not result.found or result.score < cfg.closed_score_fraction * model.score_ref
+                or result.opening < cfg.closed_lid_fraction * model.open_ref)
 
     def _lose(self) -> None:
         if self._face is not None:

@@ -3,11 +3,16 @@
 // The texture's filter decides the sampling: NEAREST for the 1:1 head copy, LINEAR
 // (CLAMP_TO_EDGE) for the canvas -> output transform.
 uniform sampler2D image;
+uniform vec2 source_size;
+uniform bool clip;  // drop pixels whose centre maps outside the source rectangle
 
-in vec2 uv;
+in vec2 source;
 
 out vec4 colour;
 
 void main() {
-    colour = texture(image, uv);
+    if (clip && (any(lessThan(source, vec2(0.0))) || any(greaterThanEqual(source, source_size)))) {
+        discard;
+    }
+    colour = texture(image, source / source_size);
 }

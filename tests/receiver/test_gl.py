@@ -266,3 +266,35 @@ def test_matches_reference_on_bundled_art(gl_context: Any) -> None:
         frame = r.render(params, 1)
     mean, worst = _diff(frame, render_reference(artset, params, head_index=1))
     assert (mean <= MEAN_BOUND).all() and worst <= MAX_BOUND, (names[0], mean, worst)
+
+
+@pytest.mark.parametrize("offset", [-0.001, -0.0003, 0.0003, 0.001])
+def test_canvas_outline_follows_the_reference_rule(
+    gl_context: Any, tiny_artset: ArtSet, offset: float
+) -> None:
+    """A pixel centre 0.001 px outside/inside the canvas edge: in or out as in the reference.
+
+    (The rasteriser alone snaps edges to its sub-pixel grid and takes the outside ones in.)
+    """
+    import dataclasses
+
+    from receiver.artset import Head
+    from receiver.reference import FIT
+
+    opaque = tiny_artset.heads[0].image.copy()
+    opaque[..., :3] = (20, 120, 40)
+    opaque[..., 3] = 255
+    artset = dataclasses.replace(tiny_artset, heads=(Head("opaque", opaque),))
+    width, height = 640, 480
+    scale = FIT * min(width / artset.meta.canvas[0], height / artset.meta.canvas[1])
+    mid_x = artset.layout.pupil_midpoint[0]
+    edge = 100.5 - offset  # where the canvas's left edge lands on the output, pixels
+    params = NEUTRAL.copy()
+    params[0] = artset.layout.neutral_pupil[0] + (edge + scale * mid_x - width / 2) / width
+    with gl.Renderer(gl_context, artset) as r:
+        frame = r.render(params, 0)
+    reference = render_reference(artset, params)
+    inside = offset > 0  # the edge lands left of the pixel centre 100.5
+    assert (tuple(reference[240, 100, :3]) == (20, 120, 40)) == inside
+    mean, worst = _diff(frame, reference)
+    assert worst <= MAX_BOUND, (offset, worst)

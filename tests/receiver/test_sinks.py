@@ -369,6 +369,7 @@ def test_closed_window_raises_sink_closed() -> None:
             sink.write(_frames(1, (64, 48))[0])
     finally:
         sink.close()
+    assert not sink._thread.is_alive()  # type: ignore[attr-defined]
 
 
 @needs_display

@@ -35,7 +35,14 @@ def test_thirdparty_set_validates(matt: Path) -> None:
     artset = load_artset(matt)
     assert artset.meta.canvas == (795, 908)
     assert len(artset.heads) == 1
-    assert [d.name for d in artset.mouths.drawings] == ["A_closed", "B_teeth", "C_open", "D_wide", "E_round", "F_pucker"]
+    assert [d.name for d in artset.mouths.drawings] == [
+        "A_closed",
+        "B_teeth",
+        "C_open",
+        "D_wide",
+        "E_round",
+        "F_pucker",
+    ]
     assert len(artset.eyes.drawings) == 3
     # the mask cut a hole over the mouth region; the filled mouths are opaque on skin
     head = artset.heads[0].image

@@ -10,11 +10,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from syshelpers import truth_recording
 
 from protocol import write_recording
 from receiver.synthetic import make_tiny_artset
 from sender import sample_video
-from syshelpers import truth_recording
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,6 @@ def truth_recording(seconds: float = 3.0, fps: float = 30.0) -> Recording:
     return Recording.from_parameters(fps, params, metadata={"source": "sample truth"})
 
 
-
 def run_receiver(daemon: object, *, during: object = None) -> dict[str, object]:
     """Run a ReceiverDaemon here (its GL context is this thread's) while ``during()`` runs
     in a thread; returns the daemon's final stats."""

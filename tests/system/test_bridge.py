@@ -7,6 +7,7 @@ python-osc's own server (VMC).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
@@ -343,7 +344,13 @@ def test_receiver_renders_real_openseeface_packets_through_the_bridge(
         config = BridgeConfig(source="osf", listen=("127.0.0.1", 0), to=("127.0.0.1", port))
         bridge, thread, result = start_bridge(config)
         replay(packets, bridge.address)
-        time.sleep(0.5)
+        # Wait (on a loaded machine the receiver may lag) until it has decoded the stream.
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and receiver.poll() is None:
+            with contextlib.suppress(OSError, ValueError):
+                if json.loads(stats.read_text())["frames_decoded"] >= 60:
+                    break
+            time.sleep(0.1)
         receiver.send_signal(signal.SIGTERM)
         _, err = receiver.communicate(timeout=30)
         bridge.stop()
@@ -356,7 +363,8 @@ def test_receiver_renders_real_openseeface_packets_through_the_bridge(
             receiver.wait()
     assert receiver.returncode == 0, err
     counters = json.loads(stats.read_text())
-    assert counters["frames_decoded"] >= 60 and counters["malformed"] == 0 and counters["lost"] == 0
+    assert counters["frames_decoded"] >= 60, counters
+    assert counters["malformed"] == 0 and counters["lost"] == 0, counters
     assert counters["rendered"] > 30
     assert result["frames_in"] == 60
     images = sorted(frames_dir.glob("*.png"))

@@ -15,6 +15,7 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
+from syshelpers import run_receiver, truth_recording
 
 from protocol import read_recording
 from receiver import cli
@@ -22,17 +23,28 @@ from receiver.daemon import ReceiverConfig, ReceiverDaemon
 from receiver.sinks import NullSink
 from sender.cmd_play import play_udp
 
-from syshelpers import run_receiver, truth_recording
-
-STATS_KEYS = {"datagrams", "frames_decoded", "malformed", "foreign", "lost", "duplicates", "late",
-              "rendered", "render_ms_p50", "render_ms_p95", "latency_ms_p50", "latency_ms_p95"}
+STATS_KEYS = {
+    "datagrams",
+    "frames_decoded",
+    "malformed",
+    "foreign",
+    "lost",
+    "duplicates",
+    "late",
+    "rendered",
+    "render_ms_p50",
+    "render_ms_p95",
+    "latency_ms_p50",
+    "latency_ms_p95",
+}
 INKFACE = [sys.executable, "-m", "receiver.cli"]
 
 
 def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
     size = renderer.size  # type: ignore[attr-defined]
-    config = ReceiverConfig(artset="unused", sink="null", listen=("127.0.0.1", 0), size=size,
-                            **kwargs)  # type: ignore[arg-type]
+    config = ReceiverConfig(
+        artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, **kwargs
+    )  # type: ignore[arg-type]
     return ReceiverDaemon(config, renderer=renderer, sink=NullSink(size, 30.0))
 
 
@@ -41,15 +53,33 @@ def _frames(path: Path) -> list[np.ndarray]:
         return [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
 
 
-def test_play_stdout_pipes_into_receive_stdin(tmp_path: Path, truth_ifp: Path, artset_path: Path,
-                                              system_cache: Path) -> None:
+def test_play_stdout_pipes_into_receive_stdin(
+    tmp_path: Path, truth_ifp: Path, artset_path: Path, system_cache: Path
+) -> None:
     out, stats = tmp_path / "out.mp4", tmp_path / "stats.json"
-    play = subprocess.Popen([*INKFACE, "play", str(truth_ifp), "--stdout", "--speed", "0"],
-                            stdout=subprocess.PIPE)
+    play = subprocess.Popen(
+        [*INKFACE, "play", str(truth_ifp), "--stdout", "--speed", "0"], stdout=subprocess.PIPE
+    )
     receive = subprocess.run(
-        [*INKFACE, "receive", "--stdin", "--artset", str(artset_path), "--sink", str(out),
-         "--size", "160x120", "--stats-json", str(stats)],
-        stdin=play.stdout, capture_output=True, text=True, timeout=120, check=False)
+        [
+            *INKFACE,
+            "receive",
+            "--stdin",
+            "--artset",
+            str(artset_path),
+            "--sink",
+            str(out),
+            "--size",
+            "160x120",
+            "--stats-json",
+            str(stats),
+        ],
+        stdin=play.stdout,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert play.stdout is not None
     play.stdout.close()
     assert play.wait(timeout=30) == 0
@@ -59,15 +89,30 @@ def test_play_stdout_pipes_into_receive_stdin(tmp_path: Path, truth_ifp: Path, a
     moving = [np.abs(frames[i].astype(int) - frames[0].astype(int)).mean() for i in range(1, 90)]
     assert max(moving) > 1.0  # the face changes (blinks, brows, mouth)
     figures = json.loads(stats.read_text())
-    assert STATS_KEYS <= set(figures)
+    assert set(figures) >= STATS_KEYS
     assert figures["frames_decoded"] == 90 and figures["rendered"] == 90
 
 
-def test_receive_renders_a_recording_path(tmp_path: Path, truth_ifp: Path, artset_path: Path,
-                                          system_cache: Path) -> None:
+def test_receive_renders_a_recording_path(
+    tmp_path: Path, truth_ifp: Path, artset_path: Path, system_cache: Path
+) -> None:
     stats = tmp_path / "s.json"
-    code = cli.main(["receive", str(truth_ifp), "--artset", str(artset_path), "--sink", "null",
-                     "--size", "96x72", "--frames", "45", "--stats-json", str(stats)])
+    code = cli.main(
+        [
+            "receive",
+            str(truth_ifp),
+            "--artset",
+            str(artset_path),
+            "--sink",
+            "null",
+            "--size",
+            "96x72",
+            "--frames",
+            "45",
+            "--stats-json",
+            str(stats),
+        ]
+    )
     assert code == 0
     figures = json.loads(stats.read_text())
     assert figures["rendered"] == 45
@@ -86,11 +131,12 @@ def test_udp_loopback_play_to_receive(renderer_factory: object, tmp_path: Path) 
     assert stats["rendered"] >= 55  # ~2 s at 30 fps
     assert stats["latency_ms_p50"] is not None and stats["latency_ms_p50"] < 50  # loopback
     on_disk = json.loads(stats_path.read_text())
-    assert STATS_KEYS <= set(on_disk)
+    assert set(on_disk) >= STATS_KEYS
 
 
-def test_send_tracks_a_video_and_streams_it(renderer_factory: object, short_video: Path,
-                                            tmp_path: Path) -> None:
+def test_send_tracks_a_video_and_streams_it(
+    renderer_factory: object, short_video: Path, tmp_path: Path
+) -> None:
     from sender.daemon import SenderConfig, SenderDaemon
 
     daemon = _daemon(renderer_factory(), idle_exit_s=0.6)  # type: ignore[operator]
@@ -133,8 +179,19 @@ def test_send_cli_stops_cleanly_on_sigterm(short_video: Path, tmp_path: Path) ->
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     record = tmp_path / "r.ifp"
-    proc = subprocess.Popen([*INKFACE, "send", str(short_video), "--to", f"127.0.0.1:{sink.getsockname()[1]}",
-                             "--record", str(record)], stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            *INKFACE,
+            "send",
+            str(short_video),
+            "--to",
+            f"127.0.0.1:{sink.getsockname()[1]}",
+            "--record",
+            str(record),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     sink.settimeout(20)
     sink.recv(100)  # streaming has begun
     time.sleep(0.3)
@@ -168,7 +225,9 @@ def test_peer_allow_list_refuses_other_senders(renderer_factory: object) -> None
     daemon = _daemon(renderer_factory(), peers=(("127.0.0.9", None),), duration_s=1.5)  # type: ignore[operator]
     address = daemon.address
     assert address is not None
-    stats = run_receiver(daemon, during=lambda: play_udp(truth_recording(seconds=0.5), address, speed=0))
+    stats = run_receiver(
+        daemon, during=lambda: play_udp(truth_recording(seconds=0.5), address, speed=0)
+    )
     assert stats["frames_decoded"] == 0 and stats["foreign"] == stats["datagrams"] > 0
 
 
@@ -182,7 +241,9 @@ def _capture_datagrams(recording: object, key: bytes | None) -> list[bytes]:
     return out + encoder.flush(time.time())
 
 
-def test_key_file_authenticates_and_refuses_replays(renderer_factory: object, tmp_path: Path) -> None:
+def test_key_file_authenticates_and_refuses_replays(
+    renderer_factory: object, tmp_path: Path
+) -> None:
     key = b"0123456789abcdef0123456789abcdef"
     daemon = _daemon(renderer_factory(), key=key, duration_s=2.0)  # type: ignore[operator]
     address = daemon.address
@@ -210,17 +271,41 @@ def test_key_file_authenticates_and_refuses_replays(renderer_factory: object, tm
 
 
 def test_command_line_errors_are_one_line(artset_path: Path, truth_ifp: Path) -> None:
-    both = subprocess.run([*INKFACE, "receive", str(truth_ifp), "--stdin", "--artset", str(artset_path),
-                           "--sink", "null"], capture_output=True, text=True, timeout=60, check=False)
+    both = subprocess.run(
+        [
+            *INKFACE,
+            "receive",
+            str(truth_ifp),
+            "--stdin",
+            "--artset",
+            str(artset_path),
+            "--sink",
+            "null",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert both.returncode == 2 and "exactly one input" in both.stderr
-    missing = subprocess.run([*INKFACE, "play", "/nonexistent.ifp", "--to", "127.0.0.1:9"],
-                             capture_output=True, text=True, timeout=60, check=False)
+    missing = subprocess.run(
+        [*INKFACE, "play", "/nonexistent.ifp", "--to", "127.0.0.1:9"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert missing.returncode == 2 and missing.stderr.startswith("inkface: error:")
     assert "Traceback" not in missing.stderr
     env = dict(os.environ)
-    bad_art = subprocess.run([*INKFACE, "receive", str(truth_ifp), "--artset", "no-such-set",
-                              "--sink", "null"], capture_output=True, text=True, timeout=60, check=False,
-                             env=env)
+    bad_art = subprocess.run(
+        [*INKFACE, "receive", str(truth_ifp), "--artset", "no-such-set", "--sink", "null"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        env=env,
+    )
     assert bad_art.returncode == 2 and "Traceback" not in bad_art.stderr
 
 
@@ -243,3 +328,37 @@ def test_play_speed(truth_ifp: Path, speed: float) -> None:
     elapsed = time.monotonic() - start
     assert count == 90
     assert elapsed < 0.5 if speed == 0 else 1.3 < elapsed < 2.5
+
+
+def test_fap_format_over_udp(renderer_factory: object) -> None:
+    recording = truth_recording(seconds=1.0)
+    daemon = _daemon(renderer_factory(), idle_exit_s=0.5)  # type: ignore[operator]
+    address = daemon.address
+    assert address is not None
+    stats = run_receiver(daemon, during=lambda: play_udp(recording, address, speed=0, fmt="fap"))
+    assert stats["frames_decoded"] == 30 and stats["malformed"] == 0
+
+
+def test_receive_takes_openseeface_packets_directly(
+    renderer_factory: object, shared_data: Path
+) -> None:
+    import struct
+
+    data = (shared_data / "reference_osf" / "packets_d18.bin").read_bytes()
+    packets, index = [], 0
+    while index < len(data):
+        (length,) = struct.unpack_from("<I", data, index)
+        packets.append(data[index + 4 : index + 4 + length])
+        index += 4 + length
+    daemon = _daemon(renderer_factory(), input_format="osf", idle_exit_s=0.5)  # type: ignore[operator]
+    address = daemon.address
+    assert address is not None
+
+    def replay() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            for packet in packets:
+                sock.sendto(packet, address)
+                time.sleep(1 / 30)
+
+    stats = run_receiver(daemon, during=replay)
+    assert stats["frames_decoded"] == len(packets) and stats["malformed"] == 0

@@ -21,12 +21,15 @@ FPS = 30.0
 
 def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
     size = renderer.size  # type: ignore[attr-defined]
-    config = ReceiverConfig(artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, fps=FPS,
-                            **kwargs)  # type: ignore[arg-type]
+    config = ReceiverConfig(
+        artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, fps=FPS, **kwargs
+    )  # type: ignore[arg-type]
     return ReceiverDaemon(config, renderer=renderer, sink=NullSink(size, FPS))
 
 
-def _record(daemon: ReceiverDaemon) -> tuple[list[tuple[float, str, float]], list[tuple[float, int]]]:
+def _record(
+    daemon: ReceiverDaemon,
+) -> tuple[list[tuple[float, str, float]], list[tuple[float, int]]]:
     """(render time, state, media time) per rendered frame; (arrival, clock) per decoded frame."""
     renders: list[tuple[float, str, float]] = []
     decoded: list[tuple[float, int]] = []
@@ -49,13 +52,16 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
     address = daemon.address
     assert address is not None
     clean = LinkConfig(baud=1e6, seed=3)
-    impaired = LinkConfig(baud=1e6, loss=0.2, reorder=0.1, reorder_s=0.04, duplicate=0.1,
-                          jitter_s=0.05, seed=3)
+    impaired = LinkConfig(
+        baud=1e6, loss=0.2, reorder=0.1, reorder_s=0.04, duplicate=0.1, jitter_s=0.05, seed=3
+    )
     relay = LinkRelay(address, clean).start()
     phases: dict[str, float] = {}
 
     def drive() -> None:
-        sender = threading.Thread(target=play_udp, args=(truth_recording(seconds=5.0), relay.address))
+        sender = threading.Thread(
+            target=play_udp, args=(truth_recording(seconds=5.0), relay.address)
+        )
         sender.start()
         time.sleep(1.0)
         phases["impaired"] = time.monotonic()
@@ -83,12 +89,13 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
     assert shown, "nothing rendered after the loss ended"
     on_time = [r for r in shown if r[2] >= first_clock / FPS - 1e-6 and r[1] == "live"]
     assert on_time and on_time[0][0] - first_time <= 1.0 / FPS + 0.02
-    recovery_frames = (first_clock / FPS) - (t_clean - decoded[0][0] + decoded[0][1] / FPS)
-    print(f"impairment: {link.lost} lost, {link.duplicated} duplicated, {link.reordered} reordered;"
-          f" rendered {len(during) / (t_clean - t_imp):.1f} fps under impairment; first decode after the"
-          f" loss {first_time - t_clean:.3f} s after it ended; on screen {on_time[0][0] - first_time:.3f} s"
-          f" later; stats {stats}")
-    del recovery_frames
+    rate = len(during) / (t_clean - t_imp)
+    print(
+        f"impairment: {link.lost} lost, {link.duplicated} duplicated, {link.reordered} reordered;"
+        f" rendered {rate:.1f} fps under impairment; first decode after the loss"
+        f" {first_time - t_clean:.3f} s after it ended; on screen"
+        f" {on_time[0][0] - first_time:.3f} s later; stats {stats}"
+    )
 
 
 _SENDER = """
@@ -96,7 +103,8 @@ import os, socket, sys, time
 import numpy as np
 from sender._wire import make_encoder
 from syshelpers import truth_recording
-target, seconds, junk_on = (sys.argv[1], int(sys.argv[2])), float(sys.argv[3]), sys.argv[4] == "junk"
+target, seconds = (sys.argv[1], int(sys.argv[2])), float(sys.argv[3])
+junk_on = sys.argv[4] == "junk"
 rec = truth_recording(seconds=seconds)
 encoder = make_encoder(30.0, "ours", None, clock=time.time)
 sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -129,10 +137,16 @@ def _render_rate(renderer: object, junk: bool) -> tuple[float, dict[str, object]
     renders, _ = _record(daemon)
     address = daemon.address
     assert address is not None
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parent),
-                                                        os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.Popen([sys.executable, "-c", _SENDER, *map(str, address), "2.0",
-                             "junk" if junk else "clean"], stdout=subprocess.PIPE, text=True, env=env)
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]),
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SENDER, *map(str, address), "2.0", "junk" if junk else "clean"],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     stats = run_receiver(daemon, during=lambda: proc.wait(timeout=60))
     sent = int(proc.communicate(timeout=20)[0])
     times = [r[0] for r in renders if r[1] != "neutral"]  # from the first frame on
@@ -144,10 +158,13 @@ def test_junk_flood_does_not_stall_rendering(renderer_factory: object) -> None:
     renderer = renderer_factory()  # type: ignore[operator]
     base, base_stats, _ = _render_rate(renderer, junk=False)
     flooded, stats, sent = _render_rate(renderer, junk=True)
-    print(f"flood: {sent} junk datagrams sent, {stats['datagrams']} read, {stats['malformed']} malformed;"
-          f" render {base:.1f} fps -> {flooded:.1f} fps; frames decoded {base_stats['frames_decoded']} ->"
-          f" {stats['frames_decoded']}; longest input slice {stats['input_ms_max']} ms"
-          f" ({stats['input_cpu_ms_max']} ms CPU)")
+    print(
+        f"flood: {sent} junk datagrams sent, {stats['datagrams']} read,"
+        f" {stats['malformed']} malformed; render {base:.1f} fps -> {flooded:.1f} fps;"
+        f" frames decoded {base_stats['frames_decoded']} ->"
+        f" {stats['frames_decoded']}; longest input slice {stats['input_ms_max']} ms"
+        f" ({stats['input_cpu_ms_max']} ms CPU)"
+    )
     assert sent > 10_000
     assert stats["malformed"] > 5000  # type: ignore[operator]
     assert flooded >= 0.9 * base

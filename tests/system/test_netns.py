@@ -46,10 +46,14 @@ def two_hosts() -> Iterator[tuple[str, str, str, str]]:
             made.append(ns)
         steps = [
             ("link", "add", va, "type", "veth", "peer", "name", vb),
-            ("link", "set", va, "netns", a), ("link", "set", vb, "netns", b),
-            ("-n", a, "addr", "add", f"{addr_a}/24", "dev", va), ("-n", b, "addr", "add", f"{addr_b}/24", "dev", vb),
-            ("-n", a, "link", "set", va, "up"), ("-n", b, "link", "set", vb, "up"),
-            ("-n", a, "link", "set", "lo", "up"), ("-n", b, "link", "set", "lo", "up"),
+            ("link", "set", va, "netns", a),
+            ("link", "set", vb, "netns", b),
+            ("-n", a, "addr", "add", f"{addr_a}/24", "dev", va),
+            ("-n", b, "addr", "add", f"{addr_b}/24", "dev", vb),
+            ("-n", a, "link", "set", va, "up"),
+            ("-n", b, "link", "set", vb, "up"),
+            ("-n", a, "link", "set", "lo", "up"),
+            ("-n", b, "link", "set", "lo", "up"),
         ]
         for step in steps:
             result = _ip(*step)
@@ -66,23 +70,50 @@ def _inkface(ns: str, *args: str) -> list[str]:
     return ["ip", "netns", "exec", ns, sys.executable, "-m", "receiver.cli", *args]
 
 
-def test_sender_and_receiver_in_two_namespaces(two_hosts: tuple[str, str, str, str], short_video: Path,
-                                               artset_path: Path, tmp_path: Path,
-                                               system_cache: Path) -> None:
+def test_sender_and_receiver_in_two_namespaces(
+    two_hosts: tuple[str, str, str, str],
+    short_video: Path,
+    artset_path: Path,
+    tmp_path: Path,
+    system_cache: Path,
+) -> None:
     a, b, addr_a, addr_b = two_hosts
     stats, out = tmp_path / "stats.json", tmp_path / "cartoon.mp4"
     receiver = subprocess.Popen(
-        _inkface(b, "receive", "--listen", f"{addr_b}:5005", "--artset", str(artset_path), "--sink", str(out),
-                 "--size", "160x120", "--duration", "30", "--idle-exit", "0.5", "--stats-json",
-                 str(stats)),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _inkface(
+            b,
+            "receive",
+            "--listen",
+            f"{addr_b}:5005",
+            "--artset",
+            str(artset_path),
+            "--sink",
+            str(out),
+            "--size",
+            "160x120",
+            "--duration",
+            "30",
+            "--idle-exit",
+            "0.5",
+            "--stats-json",
+            str(stats),
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 30
         while not stats.exists() and time.monotonic() < deadline and receiver.poll() is None:
             time.sleep(0.1)
         assert stats.exists(), receiver.stderr.read() if receiver.stderr else ""
-        sender = subprocess.run(_inkface(a, "send", str(short_video), "--to", f"{addr_b}:5005"),
-                                capture_output=True, text=True, timeout=60, check=False)
+        sender = subprocess.run(
+            _inkface(a, "send", str(short_video), "--to", f"{addr_b}:5005"),
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
         assert sender.returncode == 0, sender.stderr
         _, err = receiver.communicate(timeout=30)
     finally:

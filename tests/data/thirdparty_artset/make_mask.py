@@ -16,7 +16,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
 from receiver.artsets.draw import Layout, cut_holes
 
 HERE = Path(__file__).resolve().parent
@@ -25,8 +24,12 @@ HERE = Path(__file__).resolve().parent
 def main() -> None:
     manifest = tomllib.loads((HERE / "artset.toml").read_text(encoding="utf-8"))
     width, height = manifest["meta"]["canvas"]
-    layout = Layout(canvas=(width, height), eyes=tuple(manifest["layout"]["eyes"]),
-                    mouth=tuple(manifest["layout"]["mouth"]), feather=14.0)
+    layout = Layout(
+        canvas=(width, height),
+        eyes=tuple(manifest["layout"]["eyes"]),
+        mouth=tuple(manifest["layout"]["mouth"]),
+        feather=14.0,
+    )
     opaque = np.full((height, width, 4), 255, np.uint8)
     mask = cut_holes(opaque, layout)[..., 3]
     ok, png = cv2.imencode(".png", mask, [cv2.IMWRITE_PNG_COMPRESSION, 9])

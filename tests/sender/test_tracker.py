@@ -1,0 +1,123 @@
+"""sender.tracker on real video: accuracy against the reference, blinks, losing and
+finding the face again, determinism, profiles."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trackhelpers
+
+from protocol import PARAMETERS
+from sender.capture import open_source
+from sender.profile import calibrate
+from sender.tracker import FEATURE_COLUMNS, FaceTracker, TrackerConfig
+
+LOW = np.array([p.low for p in PARAMETERS])
+HIGH = np.array([p.high for p in PARAMETERS])
+
+
+@pytest.fixture(scope="module")
+def track_frames(shared_data: Path) -> list[np.ndarray]:
+    return trackhelpers.read_frames(trackhelpers.clip_path(shared_data), 40)
+
+
+@pytest.fixture(scope="module")
+def track_measurements(track_frames: list[np.ndarray]) -> list:
+    tracker = FaceTracker(TrackerConfig())
+    return [tracker.update(frame) for frame in track_frames]
+
+
+def test_tracks_a_real_clip_within_error_bounds(shared_data: Path, track_measurements: list) -> None:
+    reference = trackhelpers.reference_landmarks(shared_data)
+    assert all(m.tracked for m in track_measurements)
+    pupil, corner = [], []
+    for i, m in enumerate(track_measurements):
+        p = reference[i]
+        ipd = np.hypot(*(p[67] - p[66]))
+        f = m.features
+        pupil += [np.hypot(*(f.pupil_right - p[66])) / ipd, np.hypot(*(f.pupil_left - p[67])) / ipd]
+        corner += [np.hypot(*(f.mouth_right - p[58])) / ipd, np.hypot(*(f.mouth_left - p[62])) / ipd]
+    assert np.median(pupil) < 0.05
+    assert np.percentile(pupil, 90) < 0.08
+    assert np.median(corner) < 0.12
+
+
+def test_parameters_and_features_are_sane(track_measurements: list) -> None:
+    for m in track_measurements:
+        assert m.parameters.shape == (10,) and np.isfinite(m.parameters).all()
+        np.testing.assert_array_equal(m.parameters, m.raw_parameters)  # no profile: raw
+        assert (m.parameters >= LOW - 0.05).all() and (m.parameters <= HIGH + 0.05).all()
+        f = m.features
+        assert f.pupil_left[0] > f.pupil_right[0]  # the subject's left is the viewer's right
+        assert f.mouth_left[0] > f.mouth_right[0]
+        assert f.brow_left[1] < f.eyelid_left_top[1] <= f.eyelid_left_bottom[1]
+        assert f.lip_upper[1] < f.lip_lower[1]
+        assert f.pupil_left[1] < f.lip_upper[1]
+        assert len(f.row()) == len(FEATURE_COLUMNS) - 2
+    assert track_measurements[0].state == "learning" and track_measurements[-1].state == "tracking"
+
+
+def test_is_deterministic(track_frames: list[np.ndarray], track_measurements: list) -> None:
+    tracker = FaceTracker()
+    again = [tracker.update(frame) for frame in track_frames[:15]]
+    for a, b in zip(again, track_measurements, strict=False):
+        np.testing.assert_array_equal(a.raw_parameters, b.raw_parameters)
+
+
+def test_no_face_is_not_tracked(tmp_path: Path) -> None:
+    tracker = FaceTracker()
+    with open_source(trackhelpers.no_face_video(tmp_path)) as source:
+        measurements = [tracker.update(frame) for frame in source]
+    assert measurements and not any(m.tracked for m in measurements)
+    m = measurements[-1]
+    assert m.state == "searching" and m.features is None and np.isnan(m.parameters).all()
+
+
+def test_reinitialises_after_the_face_is_lost(track_frames: list[np.ndarray]) -> None:
+    black = np.zeros_like(track_frames[0])
+    noise = np.random.default_rng(0).integers(0, 255, size=track_frames[0].shape, dtype=np.uint8)
+    sequence = track_frames[:12] + [black] * 6 + [noise] * 4 + track_frames[12:32]
+    tracker = FaceTracker()
+    tracked = [tracker.update(frame).tracked for frame in sequence]
+    assert all(tracked[:12])
+    assert not any(tracked[12:22])
+    back = tracked[22:].index(True)
+    assert back < 15  # tracked again within 15 frames of the face coming back
+    assert all(tracked[22 + back :])
+
+
+def test_blink_is_seen(shared_data: Path) -> None:
+    path = shared_data / "video" / "liveportrait_d0.mp4"
+    if not path.is_file():
+        pytest.skip("clip missing")
+    tracker = FaceTracker()
+    with open_source(path) as source:
+        closed = [any(tracker.update(frame).eyes_closed) for frame in source]
+    # tests/data/blinks.json: both eyes closed in frames 64-68, open before.
+    assert any(closed[62:71])
+    assert sum(closed[10:60]) <= 2
+
+
+def test_profile_normalises_and_keeps_raw(track_frames: list[np.ndarray], track_measurements: list) -> None:
+    raw = np.array([m.raw_parameters for m in track_measurements])
+    profile = calibrate(raw, None)
+    tracker = FaceTracker(profile=profile)
+    for frame, plain in zip(track_frames[:10], track_measurements, strict=False):
+        m = tracker.update(frame)
+        np.testing.assert_allclose(m.raw_parameters, plain.raw_parameters)
+        np.testing.assert_allclose(m.parameters, profile.normalise(m.raw_parameters))
+
+
+def test_rejects_frames_that_are_not_images() -> None:
+    with pytest.raises(ValueError, match="BGR uint8"):
+        FaceTracker().update(np.zeros((4, 4, 3), np.float32))
+
+
+def test_config_is_frozen_and_checked() -> None:
+    config = TrackerConfig()
+    with pytest.raises(AttributeError):
+        config.detect_every = 3  # type: ignore[misc]
+    with pytest.raises(ValueError):
+        TrackerConfig(detect_every=0)

@@ -71,6 +71,7 @@ from ._fap_recording import (
     recording_calibration,
     recording_from_fap,
 )
+from ._files import FileError, check_output, read_input, write_atomic
 from ._osf import OSF_PORT, OSF_RECORD_SIZE, OsfRecord, decode_osf, encode_osf
 from ._params import (
     EYES_SLICE,
@@ -128,6 +129,10 @@ __all__ = [
     "quantise",
     # errors
     "InkfaceError",
+    "FileError",
+    "check_output",
+    "read_input",
+    "write_atomic",
     "ProtocolError",
     # datagrams
     "AUTH_TAG_BYTES",

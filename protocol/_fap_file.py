@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Final
 
 import numpy as np
@@ -18,6 +16,7 @@ import numpy.typing as npt
 
 from ._errors import ProtocolError
 from ._fap import FAP_COUNT
+from ._files import read_input, write_atomic
 
 __all__ = ["FapSequence", "format_fap", "parse_fap", "read_fap", "write_fap"]
 
@@ -282,7 +281,7 @@ def format_fap(sequence: FapSequence) -> str:
 
 def read_fap(path: str | os.PathLike[str]) -> FapSequence:
     """Read a ``.fap`` file; ProtocolError (prefixed with the path) when it is malformed."""
-    data = Path(path).read_bytes()
+    data = read_input(path, "FAP file")
     try:
         return parse_fap(data)
     except ProtocolError as error:
@@ -291,18 +290,4 @@ def read_fap(path: str | os.PathLike[str]) -> FapSequence:
 
 def write_fap(path: str | os.PathLike[str], sequence: FapSequence) -> None:
     """Write ``sequence`` to ``path`` atomically (temporary file in the same folder, rename)."""
-    target = Path(path)
-    text = format_fap(sequence).encode("utf-8")
-    handle, temporary = tempfile.mkstemp(
-        dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_atomic(path, format_fap(sequence).encode("utf-8"), "FAP file")

@@ -49,28 +49,90 @@ class ParameterSpec:
 # so a value means the same for every user and every camera distance. Heights are
 # measured along the face's own vertical axis (perpendicular to the inter-pupil line).
 PARAMETERS: Final[tuple[ParameterSpec, ...]] = (
-    ParameterSpec(0, "pupil_x", "frame width", 0.0, 1.0, 0.5,
-                  "x of the midpoint between the pupils, 0 = left edge, 1 = right edge of the frame"),
-    ParameterSpec(1, "pupil_y", "frame height", 0.0, 1.0, 0.45,
-                  "y of the midpoint between the pupils, 0 = top edge, 1 = bottom edge"),
-    ParameterSpec(2, "angle", "rad", -0.7854, 0.7854, 0.0,
-                  "angle of the line from the subject's right pupil to their left pupil, "
-                  "counter-clockwise positive as the viewer sees it (head roll)"),
-    ParameterSpec(3, "eyelid_left", "IPD", 0.0, 0.32, 0.11,
-                  "distance from upper to lower eyelid of the subject's left eye"),
-    ParameterSpec(4, "eyelid_right", "IPD", 0.0, 0.32, 0.11,
-                  "distance from upper to lower eyelid of the subject's right eye"),
-    ParameterSpec(5, "brow_left", "IPD", 0.0, 0.8, 0.28,
-                  "height of the subject's left eyebrow above the left pupil"),
-    ParameterSpec(6, "brow_right", "IPD", 0.0, 0.8, 0.28,
-                  "height of the subject's right eyebrow above the right pupil"),
-    ParameterSpec(7, "mouth_width", "IPD", 0.0, 1.6, 0.82,
-                  "distance between the mouth corners"),
-    ParameterSpec(8, "lip_upper", "IPD", -0.3, 0.5, 0.10,
-                  "height of the upper lip's outer edge above the mouth centre "
-                  "(the midpoint of the corners); positive = up"),
-    ParameterSpec(9, "lip_lower", "IPD", -0.3, 1.0, 0.15,
-                  "depth of the lower lip's outer edge below the mouth centre; positive = down"),
+    ParameterSpec(
+        0,
+        "pupil_x",
+        "frame width",
+        0.0,
+        1.0,
+        0.5,
+        "x of the midpoint between the pupils, 0 = left edge, 1 = right edge of the frame",
+    ),
+    ParameterSpec(
+        1,
+        "pupil_y",
+        "frame height",
+        0.0,
+        1.0,
+        0.45,
+        "y of the midpoint between the pupils, 0 = top edge, 1 = bottom edge",
+    ),
+    ParameterSpec(
+        2,
+        "angle",
+        "rad",
+        -0.7854,
+        0.7854,
+        0.0,
+        "angle of the line from the subject's right pupil to their left pupil, "
+        "counter-clockwise positive as the viewer sees it (head roll)",
+    ),
+    ParameterSpec(
+        3,
+        "eyelid_left",
+        "IPD",
+        0.0,
+        0.32,
+        0.11,
+        "distance from upper to lower eyelid of the subject's left eye",
+    ),
+    ParameterSpec(
+        4,
+        "eyelid_right",
+        "IPD",
+        0.0,
+        0.32,
+        0.11,
+        "distance from upper to lower eyelid of the subject's right eye",
+    ),
+    ParameterSpec(
+        5,
+        "brow_left",
+        "IPD",
+        0.0,
+        0.8,
+        0.28,
+        "height of the subject's left eyebrow above the left pupil",
+    ),
+    ParameterSpec(
+        6,
+        "brow_right",
+        "IPD",
+        0.0,
+        0.8,
+        0.28,
+        "height of the subject's right eyebrow above the right pupil",
+    ),
+    ParameterSpec(7, "mouth_width", "IPD", 0.0, 1.6, 0.82, "distance between the mouth corners"),
+    ParameterSpec(
+        8,
+        "lip_upper",
+        "IPD",
+        -0.3,
+        0.5,
+        0.10,
+        "height of the upper lip's outer edge above the mouth centre "
+        "(the midpoint of the corners); positive = up",
+    ),
+    ParameterSpec(
+        9,
+        "lip_lower",
+        "IPD",
+        -0.3,
+        1.0,
+        0.15,
+        "depth of the lower lip's outer edge below the mouth centre; positive = down",
+    ),
 )
 
 PARAM_COUNT: Final = len(PARAMETERS)
@@ -88,7 +150,9 @@ def param_index(name: str) -> int:
     for spec in PARAMETERS:
         if spec.name == name:
             return spec.index
-    raise ProtocolError(f"unknown parameter {name!r}; known: {', '.join(p.name for p in PARAMETERS)}")
+    raise ProtocolError(
+        f"unknown parameter {name!r}; known: {', '.join(p.name for p in PARAMETERS)}"
+    )
 
 
 def quantisation_step() -> npt.NDArray[np.float64]:
@@ -105,7 +169,9 @@ def quantise(values: npt.ArrayLike) -> npt.NDArray[np.uint8]:
     """
     array = np.asarray(values, dtype=np.float64)
     if array.shape[-1:] != (PARAM_COUNT,):
-        raise ProtocolError(f"parameter vector has shape {array.shape}, the last axis must be {PARAM_COUNT}")
+        raise ProtocolError(
+            f"parameter vector has shape {array.shape}, the last axis must be {PARAM_COUNT}"
+        )
     if np.isnan(array).any():
         raise ProtocolError("parameter vector holds NaN; mark the frame as not tracked instead")
     scaled = (array - _LOW) / (_HIGH - _LOW) * 255.0
@@ -117,5 +183,7 @@ def dequantise(codes: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Codes (..., 10) uint8 -> physical values (..., 10) float64 (the inverse of quantise)."""
     array = np.asarray(codes)
     if array.shape[-1:] != (PARAM_COUNT,):
-        raise ProtocolError(f"code vector has shape {array.shape}, the last axis must be {PARAM_COUNT}")
+        raise ProtocolError(
+            f"code vector has shape {array.shape}, the last axis must be {PARAM_COUNT}"
+        )
     return _LOW + array.astype(np.float64) / 255.0 * (_HIGH - _LOW)

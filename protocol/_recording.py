@@ -8,15 +8,14 @@ write_recording are the only functions in protocol/ that touch the file system.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
 from ._errors import ProtocolError
+from ._files import read_input, write_atomic
 from ._ifp import (
     IFP_MAGIC,
     IFP_VERSION,
@@ -192,7 +191,7 @@ def read_recording(path: str | os.PathLike[str]) -> Recording:
 
     A truncated file gives every whole frame and ``truncated=True``.
     """
-    data = Path(path).read_bytes()
+    data = read_input(path, "recording")
     try:
         return recording_from_bytes(data)
     except ProtocolError as error:
@@ -201,16 +200,4 @@ def read_recording(path: str | os.PathLike[str]) -> Recording:
 
 def write_recording(path: str | os.PathLike[str], recording: Recording) -> None:
     """Write ``recording`` to ``path`` atomically (temporary file in the same folder + rename)."""
-    target = Path(path)
-    data = recording_bytes(recording)
-    fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(temp, 0o644)
-        os.replace(temp, target)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
+    write_atomic(path, recording_bytes(recording), "recording")

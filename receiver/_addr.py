@@ -32,6 +32,7 @@ def read_key(path: Path | None) -> bytes | None:
     """The pre-shared key in a key file (``protocol._auth.load_key`` rules)."""
     if path is None:
         return None
+    from protocol import read_input
     from protocol._auth import load_key
 
-    return load_key(Path(path).read_bytes())
+    return load_key(read_input(path, "key file"))

@@ -224,6 +224,11 @@ def resolve_artset(name_or_path: str | os.PathLike[str]) -> Path:
     if path.is_dir() and (path / MANIFEST).is_file():
         return path / MANIFEST
     if path.is_file():
+        if path.suffix.lower() != ".toml":
+            raise ArtSetError(
+                f"{path} is not an art set: give its folder or its {MANIFEST}, "
+                "or an installed set's name"
+            )
         return path
     text = os.fspath(name_or_path)
     if os.sep not in text and "/" not in text:

@@ -33,18 +33,21 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from protocol import InkfaceError, check_output
+
 from .artset import ArtSet, Part, load_artset
 from .images import write_png
 from .reference import compose_canvas, render_part
 from .warp import WarpTables
 
-__all__ = ["configure", "run", "contact_sheet", "inbetween_grid"]
+__all__ = ["configure", "run", "contact_sheet", "inbetween_grid", "parse_grid"]
 
 Image = npt.NDArray[np.float32]  # (H, W, 3) float32 RGB in [0, 1]
 
 BACKGROUND = (0.96, 0.96, 0.95)
 INK = (0.12, 0.12, 0.14)
 GAP = 12
+MAX_GRID = 16  # in-betweens per side; 16x16 already takes a while with method exact
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +66,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--grid",
         default="6x4",
         metavar="COLSxROWS",
-        help="in-between samples across each part's PCA plane (default 6x4)",
+        help="in-between samples across each part's PCA plane, 1..16 each (default 6x4)",
     )
     parser.add_argument(
         "--method",
@@ -77,17 +80,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        cols, rows = (int(v) for v in args.grid.lower().split("x"))
-        if cols < 1 or rows < 1:
-            raise ValueError
-    except ValueError:
-        raise SystemExit(
-            f"inkface artset preview: error: --grid must be COLSxROWS, e.g. 6x4, got {args.grid!r}"
-        ) from None
+    cols, rows = parse_grid(args.grid)
+    check_output(args.output, "contact sheet")  # before the slow part, not after
     artset = load_artset(args.artset)
     sheet = contact_sheet(artset, grid=(cols, rows), method=args.method, inbetween_lines=args.lines)
-    write_png(args.output, sheet)
+    write_png(args.output, sheet, what="contact sheet")
     height, width = sheet.shape[:2]
     print(
         f"{args.output}: {width}x{height} contact sheet of {artset.name!r} "
@@ -99,6 +96,17 @@ def run(args: argparse.Namespace) -> int:
 
 
 # -- the sheet ---------------------------------------------------------------------------
+
+
+def parse_grid(text: str) -> tuple[int, int]:
+    """``"6x4"`` -> (6, 4); InkfaceError unless COLSxROWS with each side 1..MAX_GRID."""
+    try:
+        cols, rows = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InkfaceError(f"--grid {text!r} is not COLSxROWS (e.g. 6x4)") from None
+    if not (1 <= cols <= MAX_GRID and 1 <= rows <= MAX_GRID):
+        raise InkfaceError(f"--grid {text!r} is out of range: each side must be 1..{MAX_GRID}")
+    return cols, rows
 
 
 def contact_sheet(

@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol import NEUTRAL, PARAMETERS
+from protocol import NEUTRAL, PARAMETERS, InkfaceError
 
-from .artset import ArtSet, installed_artsets, load_artset
+from .artset import ArtSet
+from .bench_render import add_common_options, pick_artset
 from .reference import render_reference
-from .synthetic import make_tiny_artset
+from .sinks import parse_size
 from .warp import WarpTables, approximation_errors
 
 _LOW = np.array([p.low for p in PARAMETERS])
@@ -35,23 +36,26 @@ _HIGH = np.array([p.high for p in PARAMETERS])
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_common_options(parser)
     parser.add_argument(
-        "--artset", help="art-set name or folder (default: the first installed, else generated)"
-    )
-    parser.add_argument("--size", default="640x480", help="output size WxH (default 640x480)")
-    parser.add_argument(
-        "--frames", type=int, default=10, help="reference frames to time (default 10)"
+        "--frames", type=int, default=10, metavar="N", help="reference frames to time (default 10)"
     )
     parser.add_argument(
-        "--queries", type=int, default=2000, help="mapping queries to time (default 2000)"
+        "--queries",
+        type=int,
+        default=2000,
+        metavar="N",
+        help="mapping queries to time (default 2000)",
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    size = _parse_size(args.size)
+    size = parse_size(args.size)
+    for option, value in (("--frames", args.frames), ("--queries", args.queries)):
+        if value < 1:
+            raise InkfaceError(f"{option} is {value}, it must be at least 1")
     with tempfile.TemporaryDirectory(prefix="inkface-bench-") as temp:
-        artset, source = _pick(args.artset, Path(temp))
+        artset, source = pick_artset(args.artset, Path(temp))
         result = measure(artset, size, frames=args.frames, queries=args.queries)
     result = {**result, "artset": artset.name, "artset_source": source}
     if args.json:
@@ -118,24 +122,3 @@ def _triples(triangles: np.ndarray, count: int) -> np.ndarray:
     if len(triangles):
         return triangles
     return np.array([[d, (d + 1) % count, (d + 2) % count] for d in range(count)])
-
-
-def _pick(name: str | None, temp: Path) -> tuple[ArtSet, str]:
-    if name:
-        return load_artset(name), "given"
-    installed = installed_artsets()
-    if installed:
-        return load_artset(installed[0]), "installed"
-    return load_artset(make_tiny_artset(temp / "tiny")), "generated"
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    from protocol import InkfaceError
-
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InkfaceError(f"--size {text!r}: expected WxH, e.g. 640x480") from None
-    if width <= 0 or height <= 0:
-        raise InkfaceError(f"--size {text!r}: both sides must be > 0")
-    return width, height

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, PARAMETERS
+from protocol import NEUTRAL, PARAMETERS, InkfaceError
 
 from .artset import ArtSet, installed_artsets, load_artset
 from .sinks import parse_size
@@ -41,21 +41,36 @@ _LOW = np.array([p.low for p in PARAMETERS])
 _HIGH = np.array([p.high for p in PARAMETERS])
 
 
-def configure(parser: argparse.ArgumentParser) -> None:
+MIN_FRAMES = 200  # fewer gives an unstable median
+
+
+def add_common_options(parser: argparse.ArgumentParser) -> None:
+    """``--json``, ``--artset`` and ``--size``: the options every receiver bench takes."""
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
-        "--artset", help="art-set name or folder (default: the first installed, else generated)"
+        "--artset",
+        metavar="NAME",
+        help="art-set name or folder (default: the first installed, else generated)",
     )
     parser.add_argument(
-        "--size", default="640x480", metavar="WxH", help="output size (default 640x480)"
+        "--size", default="640x480", metavar="WxH", help="output size, pixels (default 640x480)"
     )
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_common_options(parser)
     parser.add_argument(
-        "--frames", type=int, default=300, help="GL frames to time (default 300, at least 200)"
+        "--frames",
+        type=int,
+        default=300,
+        metavar="N",
+        help=f"GL frames to time (default 300, at least {MIN_FRAMES})",
     )
     parser.add_argument(
         "--reference-frames",
         type=int,
         default=8,
+        metavar="N",
         help="reference frames to time and compare (default 8)",
     )
 
@@ -80,17 +95,16 @@ def walk(frames: int, seed: int = 0) -> npt.NDArray[np.float64]:
 
 
 def pick_artset(name: str | None, scratch: Path) -> tuple[ArtSet, str]:
-    """(art set, where it came from): ``name``, else the first installed, else generated."""
+    """(art set, where it came from): ``name`` ("given"), else the first installed set
+    ("installed"), else one generated in ``scratch`` ("generated")."""
     if name:
         return load_artset(name), "given"
     installed = installed_artsets()
     if installed:
-        return load_artset(installed[0]), "bundled"
+        return load_artset(installed[0]), "installed"
     from .synthetic import make_tiny_artset
 
-    return load_artset(
-        make_tiny_artset(scratch / "tiny")
-    ), "generated (no bundled art set installed)"
+    return load_artset(make_tiny_artset(scratch / "tiny")), "generated"
 
 
 def measure(
@@ -161,12 +175,14 @@ def measure(
 
 def run(args: argparse.Namespace) -> int:
     size = parse_size(args.size)
-    frames = max(200, int(args.frames))
+    if args.frames < MIN_FRAMES:
+        raise InkfaceError(f"--frames is {args.frames}, it must be at least {MIN_FRAMES}")
+    if args.reference_frames < 1:
+        raise InkfaceError(f"--reference-frames is {args.reference_frames}, it must be at least 1")
+    frames = int(args.frames)
     with tempfile.TemporaryDirectory(prefix="inkface-bench-") as scratch:
         artset, source = pick_artset(args.artset, Path(scratch))
-        result = measure(
-            artset, size, frames=frames, reference_frames=max(1, args.reference_frames)
-        )
+        result = measure(artset, size, frames=frames, reference_frames=args.reference_frames)
     result = {**result, "artset": artset.name, "artset_source": source}
     if args.json:
         print(json.dumps(result))

@@ -12,7 +12,7 @@ import importlib
 import logging
 import sys
 from collections.abc import Sequence
-from typing import Protocol, cast
+from typing import NoReturn, Protocol, cast
 
 from protocol import InkfaceError, __version__
 
@@ -27,7 +27,10 @@ class CommandModule(Protocol):
 
 # name -> (module, one-line help). Keep alphabetical.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "artset": ("receiver.cmd_artset", "art-set tools: validate, list, ..."),
+    "artset": (
+        "receiver.cmd_artset",
+        "art-set tools: validate, list, preview, build one from a video",
+    ),
     "bridge": ("sender.cmd_bridge", "relay OpenSeeFace / VMC / our stream over UDP, converting"),
     "demo": ("receiver.cmd_demo", "the whole system on a built-in sample, as a video"),
     "fap": ("sender.cmd_fap", "MPEG-4 .fap files: import into / export from .ifp recordings"),
@@ -35,17 +38,26 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "receive": ("receiver.cmd_receive", "render a received parameter stream"),
     "render": ("receiver.cmd_render", "render a recording offline: video, PNGs, pipe, window"),
     "send": ("sender.cmd_send", "track a face (video, webcam) and stream it over UDP"),
-    "track": ("sender.cmd_track", "track a face in a video, image folder or webcam into an .ifp recording"),
+    "track": (
+        "sender.cmd_track",
+        "track a face in a video, image folder or webcam into an .ifp recording",
+    ),
     "train": ("sender.cmd_train", "per-user training: pick the user's frame for each drawing"),
 }
 
 # `inkface bench NAME`: name -> (module, one-line help).
 BENCHES: dict[str, tuple[str, str]] = {
-    "bandwidth": ("sender.bench_bandwidth", "bits per second of a real tracked stream at 30/15/10 fps"),
+    "bandwidth": (
+        "sender.bench_bandwidth",
+        "bits per second of a real tracked stream at 30/15/10 fps",
+    ),
     "link": ("receiver.bench_link", "a tracked stream through an emulated slow link"),
     "morph": ("receiver.bench_morph", "fast-path warp error, mapping and reference-frame cost"),
     "render": ("receiver.bench_render", "GL ms per 640x480 frame vs the numpy reference"),
-    "tracker": ("sender.bench_tracker", "face tracker accuracy vs reference landmarks, blink labels and speed"),
+    "tracker": (
+        "sender.bench_tracker",
+        "face tracker accuracy vs reference landmarks, blink labels and speed",
+    ),
 }
 
 
@@ -53,9 +65,15 @@ def _load(module_name: str) -> CommandModule:
     return cast(CommandModule, importlib.import_module(module_name))
 
 
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line, ``inkface: error: ...``, exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"inkface: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
 
 def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="inkface",
         description="Performance-driven hand-drawn animation over an 80-bit stream.",
     )
@@ -73,7 +91,9 @@ def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     return parser
 
 
-def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser], argv: Sequence[str]) -> None:
+def _add_bench(
+    sub: argparse._SubParsersAction[argparse.ArgumentParser], argv: Sequence[str]
+) -> None:
     bench = sub.add_parser("bench", help="benchmarks that print their figures as JSON")
     bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")
     rest = list(argv)[list(argv).index("bench") + 1 :] if "bench" in argv else []
@@ -94,7 +114,9 @@ def _chosen(argv: Sequence[str], table: dict[str, tuple[str, str]]) -> str | Non
 
 def _configure_logging(verbosity: int) -> None:
     level = logging.WARNING - 10 * min(verbosity, 2)
-    logging.basicConfig(level=level, format="inkface: %(levelname)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=level, format="inkface: %(levelname)s: %(message)s", stream=sys.stderr
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,7 +135,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"inkface: error: {error}", file=sys.stderr)
         return 2
     except OSError as error:
-        print(f"inkface: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "), file=sys.stderr)
+        print(
+            f"inkface: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "),
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         print("inkface: interrupted", file=sys.stderr)

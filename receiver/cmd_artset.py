@@ -18,11 +18,14 @@ from typing import cast
 from protocol import InkfaceError
 
 from . import artset as artsets
-from .cli import CommandModule
+from .cli import CommandModule, Parser
 
 # action -> (module or "module:object", one-line help). Keep alphabetical.
 ACTIONS: dict[str, tuple[str, str]] = {
-    "from-video": ("sender.artset_from_video", "build an art set from a video of your face (photoreal)"),
+    "from-video": (
+        "sender.artset_from_video",
+        "build an art set from a video of your face (photoreal)",
+    ),
     "list": (
         "receiver.cmd_artset:ListAction",
         "print the installed art sets, one per line, name first",
@@ -53,7 +56,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     target, help_text = ACTIONS[args.action]
     action = _load(target)
-    parser = argparse.ArgumentParser(prog=f"inkface artset {args.action}", description=help_text)
+    parser = Parser(prog=f"inkface artset {args.action}", description=help_text)
     action.configure(parser)
     sub_args = parser.parse_args(args.arguments)
     sub_args.verbose = getattr(args, "verbose", 0)

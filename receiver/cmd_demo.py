@@ -147,15 +147,18 @@ def run_demo(
     fps: int = 30,
 ) -> dict[str, Any]:
     """Run sender and receiver on loopback; write the side-by-side video; return the stats."""
+    from protocol import check_output
     from receiver.daemon import ReceiverConfig, ReceiverDaemon, make_renderer
     from receiver.sinks import NullSink
     from sender.daemon import SenderConfig, SenderDaemon, resolve_source
 
     started = time.monotonic()
+    out = Path(out)
+    if out.parent == Path("out"):
+        out.parent.mkdir(exist_ok=True)  # the default place; any other folder must exist
+    check_output(out, "demo video")  # before minutes of work, not after
     spec = resolve_source(source or "sample")
     artset_name = artset or _default_artset()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     renderer = make_renderer(artset_name, SIZE, training)
     receiver = ReceiverDaemon(
         ReceiverConfig(

@@ -119,7 +119,11 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    from protocol import check_output
     from receiver.sinks import parse_size
+
+    if args.stats_json is not None:
+        check_output(args.stats_json, "stats file")
 
     peers = tuple((socket.gethostbyname(host), port) for host, port in args.peer)
     config = ReceiverConfig(

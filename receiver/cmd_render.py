@@ -130,13 +130,7 @@ def parse_background(text: str) -> tuple[int, ...] | npt.NDArray[np.uint8]:
 
 def read_any_recording(path: str | os.PathLike[str]) -> Recording:
     """An ``.ifp`` recording, or a ``.fap`` file converted by ``protocol.read_fap_recording``."""
-    target = Path(path)
-    if not target.is_file():
-        raise RenderError(
-            f"recording {target} does not exist"
-            if not target.exists()
-            else f"recording {target} is not a file"
-        )
+    target = Path(path)  # a missing file or a folder: protocol.FileError from the reader
     if target.suffix.lower() == ".fap":
         try:
             from protocol import read_fap_recording

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+
+from protocol import write_atomic
 
 __all__ = ["ImageError", "read_png", "write_png", "png_size"]
 
@@ -54,41 +54,44 @@ def read_png(path: str | os.PathLike[str]) -> npt.NDArray[np.uint8]:
     return np.ascontiguousarray(rgba, dtype=np.uint8)
 
 
-def encode_png(rgba: npt.ArrayLike) -> bytes:
-    """(H, W, 4) or (H, W, 3) uint8 -> PNG bytes (8-bit RGBA/RGB, no filter, zlib level 6).
+def encode_png(rgba: npt.ArrayLike, compress_level: int = 6) -> bytes:
+    """(H, W, 4) RGBA or (H, W, 3) RGB uint8 -> PNG bytes (8 bits per channel).
 
-    Deterministic: the same array always gives the same bytes.
+    Every row uses filter 2 ("Up": the difference with the row above, mod 256), then
+    zlib at ``compress_level``. Deterministic: the same array always gives the same bytes.
+    The project's one PNG encoder (sinks, contact sheets, generated art sets).
     """
     image = np.ascontiguousarray(rgba, dtype=np.uint8)
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise ValueError(f"image has shape {image.shape}, expected (H, W, 3) or (H, W, 4)")
     height, width, channels = image.shape
-    colour_type = 6 if channels == 4 else 2
-    rows = np.zeros((height, 1 + width * channels), dtype=np.uint8)
-    rows[:, 1:] = image.reshape(height, width * channels)
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, colour_type, 0, 0, 0)
+    rows = image.reshape(height, width * channels)
+    filtered = np.empty((height, width * channels + 1), dtype=np.uint8)
+    filtered[:, 0] = 2
+    filtered[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:], dtype=np.uint8, casting="unsafe")
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 6 if channels == 4 else 2, 0, 0, 0)
     return b"".join(
         [
             _SIGNATURE,
             _chunk(b"IHDR", ihdr),
-            _chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)),
+            _chunk(b"IDAT", zlib.compress(filtered.tobytes(), compress_level)),
             _chunk(b"IEND", b""),
         ]
     )
 
 
-def write_png(path: str | os.PathLike[str], rgba: npt.ArrayLike) -> None:
-    """Write (H, W, 4|3) uint8 to ``path`` as PNG, atomically (temp file + rename)."""
-    data = encode_png(rgba)
-    target = Path(path)
-    fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(temp, target)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
+def write_png(
+    path: str | os.PathLike[str],
+    rgba: npt.ArrayLike,
+    what: str = "PNG image",
+    compress_level: int = 6,
+) -> None:
+    """Write (H, W, 4|3) uint8 RGB(A) to ``path`` as PNG, atomically (temp file + rename).
+
+    protocol.FileError naming ``what`` and the path when it can't be written.
+    """
+    write_atomic(path, encode_png(rgba, compress_level), what, durable=False)
 
 
 def _chunk(kind: bytes, payload: bytes) -> bytes:

@@ -40,10 +40,8 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import struct
 import sys
 import tempfile
-import zlib
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
@@ -53,6 +51,8 @@ import numpy as np
 import numpy.typing as npt
 
 from protocol import InkfaceError
+
+from .images import encode_png
 
 __all__ = [
     "FolderSink",
@@ -85,7 +85,7 @@ def parse_size(text: str) -> tuple[int, int]:
     """``"640x480"`` -> ``(640, 480)``; SinkError for anything else."""
     parts = text.lower().split("x")
     if len(parts) != 2 or not all(p.isdigit() for p in parts):
-        raise SinkError(f"size {text!r} is not WIDTHxHEIGHT (e.g. 640x480)")
+        raise SinkError(f"size {text!r} is not WIDTHxHEIGHT: expected WxH, e.g. 640x480")
     width, height = int(parts[0]), int(parts[1])
     if not (16 <= width <= 8192 and 16 <= height <= 8192):
         raise SinkError(f"size {text!r} is out of range: each side must be 16..8192 pixels")
@@ -290,7 +290,12 @@ class VideoSink(Sink):
         if self.path.is_dir():
             raise SinkError(f"cannot write video {self.path}: it is a folder")
         parent = _check_parent(self.path, "video")
-        fd, temp_name = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent)
+        try:
+            fd, temp_name = tempfile.mkstemp(
+                prefix=f".{self.path.name}.", suffix=".tmp", dir=parent
+            )
+        except OSError as error:
+            raise SinkError(f"cannot write video {self.path}: {error.strerror or error}") from None
         os.close(fd)
         self._temp = Path(temp_name)
         rate = Fraction(self.fps).limit_denominator(1001)
@@ -372,7 +377,14 @@ class FolderSink(Sink):
                     f"({', '.join(sorted(others)[:3])}{', ...' if len(others) > 3 else ''})"
                 )
         parent = _check_parent(self.path, "PNG sequence")
-        self._temp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent))
+        try:
+            self._temp = Path(
+                tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent)
+            )
+        except OSError as error:
+            raise SinkError(
+                f"cannot write PNG sequence {self.path}: {error.strerror or error}"
+            ) from None
 
     def _write(self, rgb: Frame) -> None:
         data = encode_png(rgb, self.compress_level)
@@ -404,38 +416,6 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
-
-
-def _png_chunk(kind: bytes, body: bytes) -> bytes:
-    return (
-        struct.pack(">I", len(body))
-        + kind
-        + body
-        + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
-    )
-
-
-def encode_png(image: npt.ArrayLike, compress_level: int = 6) -> bytes:
-    """An (H, W, 3) RGB or (H, W, 4) RGBA uint8 array as PNG bytes (deterministic)."""
-    array = np.ascontiguousarray(image, dtype=np.uint8)
-    if array.ndim != 3 or array.shape[2] not in (3, 4):
-        raise ValueError(f"PNG image must be (H, W, 3|4) uint8, got {array.shape}")
-    height, width, channels = array.shape
-    rows = array.reshape(height, width * channels)
-    # Filter type 2 ("Up") for every row: the difference with the row above, mod 256.
-    filtered = np.empty((height, width * channels + 1), dtype=np.uint8)
-    filtered[:, 0] = 2
-    filtered[0, 1:] = rows[0]
-    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:], dtype=np.uint8, casting="unsafe")
-    header = struct.pack(">IIBBBBB", width, height, 8, 6 if channels == 4 else 2, 0, 0, 0)
-    return b"".join(
-        [
-            b"\x89PNG\r\n\x1a\n",
-            _png_chunk(b"IHDR", header),
-            _png_chunk(b"IDAT", zlib.compress(filtered.tobytes(), compress_level)),
-            _png_chunk(b"IEND", b""),
-        ]
-    )
 
 
 def open_sink(

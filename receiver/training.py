@@ -29,7 +29,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -38,7 +37,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError
+from protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError, write_atomic
 
 from .artset import ArtSet, Part
 from .mapping import PartMapping
@@ -128,18 +127,8 @@ def save_training(path: str | os.PathLike[str], profile: TrainingProfile) -> Non
             for p in profile.picks
         ],
     }
-    target = Path(path)
-    handle, temp = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or "."
-    )
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            json.dump(document, out, indent=1)
-            out.write("\n")
-        os.replace(temp, target)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
+    text = json.dumps(document, indent=1) + "\n"
+    write_atomic(path, text.encode("utf-8"), "training profile")
 
 
 def load_training(path: str | os.PathLike[str]) -> TrainingProfile:

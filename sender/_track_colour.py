@@ -51,7 +51,9 @@ class Gaussian:
         """Move this model a fraction ``rate`` of the way toward ``other``."""
         if other is None or rate <= 0.0:
             return self
-        return Gaussian((1 - rate) * self.mean + rate * other.mean, (1 - rate) * self.cov + rate * other.cov)
+        return Gaussian(
+            (1 - rate) * self.mean + rate * other.mean, (1 - rate) * self.cov + rate * other.cov
+        )
 
     def chroma_distance2(self, pixels: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
         """Squared Mahalanobis distance over channels 1 and 2 only (Cr, Cb of YCrCb: the

@@ -53,7 +53,11 @@ class Detector:
         """Faces in a grey frame, largest first (or nearest to ``near`` first)."""
         height, width = grey.shape[:2]
         scale = min(1.0, self._detect_width / max(width, height))
-        small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else grey
+        small = (
+            cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+            if scale < 1
+            else grey
+        )
         small = cv2.equalizeHist(small)
         min_size = max(20, int(self._min_face * scale))
         boxes = self._face.detectMultiScale(small, 1.12, 4, minSize=(min_size, min_size))
@@ -77,25 +81,45 @@ class Detector:
             return []
         region = grey[y0:y1, x0:x1]
         scale = min(1.0, 96.0 / box.w)
-        small = cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else region
+        small = (
+            cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+            if scale < 1
+            else region
+        )
         small = cv2.equalizeHist(small)
         size = int(0.6 * box.w * scale)
-        boxes = self._face.detectMultiScale(small, 1.1, 3, minSize=(size, size), maxSize=(int(1.6 * size / 0.6),) * 2)
-        return [FaceBox(x0 + b[0] / scale, y0 + b[1] / scale, b[2] / scale, b[3] / scale) for b in boxes]
+        boxes = self._face.detectMultiScale(
+            small, 1.1, 3, minSize=(size, size), maxSize=(int(1.6 * size / 0.6),) * 2
+        )
+        return [
+            FaceBox(x0 + b[0] / scale, y0 + b[1] / scale, b[2] / scale, b[3] / scale) for b in boxes
+        ]
 
     def eyes(self, grey: Image, box: FaceBox) -> tuple[FloatArray, FloatArray] | None:
         """Centres of the (subject's right, subject's left) eyes in the face's upper half,
         or None unless exactly one plausible eye is found on each side."""
         x0, y0 = int(max(box.x, 0)), int(max(box.y + 0.15 * box.h, 0))
-        x1, y1 = int(min(box.x + box.w, grey.shape[1])), int(min(box.y + 0.6 * box.h, grey.shape[0]))
+        x1, y1 = (
+            int(min(box.x + box.w, grey.shape[1])),
+            int(min(box.y + 0.6 * box.h, grey.shape[0])),
+        )
         if x1 - x0 < 20 or y1 - y0 < 10:
             return None
         region = grey[y0:y1, x0:x1]
         scale = min(1.0, 120.0 / box.w)
-        small = cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else region
+        small = (
+            cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+            if scale < 1
+            else region
+        )
         size = max(8, int(0.12 * box.w * scale))
-        found = self._eyes.detectMultiScale(small, 1.1, 3, minSize=(size, size), maxSize=(3 * size, 3 * size))
-        centres = [np.array([x0 + (b[0] + b[2] / 2) / scale, y0 + (b[1] + b[3] / 2) / scale]) for b in found]
+        found = self._eyes.detectMultiScale(
+            small, 1.1, 3, minSize=(size, size), maxSize=(3 * size, 3 * size)
+        )
+        centres = [
+            np.array([x0 + (b[0] + b[2] / 2) / scale, y0 + (b[1] + b[3] / 2) / scale])
+            for b in found
+        ]
         mid = box.x + box.w / 2
         right = [c for c in centres if c[0] < mid]
         left = [c for c in centres if c[0] >= mid]

@@ -21,7 +21,8 @@ file knows one eye; the tracker owns two of them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -59,6 +60,28 @@ class EyeModel:
     iris_ref: float  # iris detector response on the open eye (adapted)
     score_ref: float = 0.9  # template correlation of the open eye (adapted)
     samples: int = 1  # frames averaged into the template
+    # (score, iris response, opening) of recent frames with the pupil seen: their medians
+    # are this eye's usual look, against which a blink is judged.
+    history: deque[tuple[float, float, float]] = field(
+        default_factory=lambda: deque(maxlen=HISTORY)
+    )
+
+    def openness(self, result: EyeResult) -> float:
+        """How open the eye looks now compared with usual (about 1 when open, well under
+        for a blink): template score, iris response and lid distance, each relative to
+        its recent median (the score counts twice: it is the most reliable cue)."""
+        if len(self.history) >= 10:
+            score, iris, opening = np.median(np.asarray(self.history), axis=0)
+        else:
+            score, iris, opening = self.score_ref, self.iris_ref, self.open_ref
+        return float(
+            (
+                SCORE_WEIGHT * result.score / max(score, 0.05)
+                + result.iris / max(iris, 1.0)
+                + result.opening / max(opening, 0.01)
+            )
+            / (SCORE_WEIGHT + 2.0)
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,7 +142,12 @@ def _iris_at(channel: F32, point: FloatArray, radius: float) -> float:
     x, y = int(round(point[0])), int(round(point[1]))
     margin = int(round(2.0 * radius)) + 2
     h, w = channel.shape
-    x0, y0, x1, y1 = max(x - margin, 0), max(y - margin, 0), min(x + margin + 1, w), min(y + margin + 1, h)
+    x0, y0, x1, y1 = (
+        max(x - margin, 0),
+        max(y - margin, 0),
+        min(x + margin + 1, w),
+        min(y + margin + 1, h),
+    )
     if x1 - x0 < 3 or y1 - y0 < 3:
         return 0.0
     local = iris_score(np.ascontiguousarray(channel[y0:y1, x0:x1]), radius)
@@ -127,8 +155,9 @@ def _iris_at(channel: F32, point: FloatArray, radius: float) -> float:
     return float(local[max(cy - 1, 0) : cy + 2, max(cx - 1, 0) : cx + 2].max())
 
 
-def find_iris(channel: F32, patch: Patch, radius: float, reach: float,
-              near: FloatArray | None = None) -> tuple[FloatArray, float] | None:
+def find_iris(
+    channel: F32, patch: Patch, radius: float, reach: float, near: FloatArray | None = None
+) -> tuple[FloatArray, float] | None:
     """Iris search: the iris centre (patch px) within ``reach`` IPD of ``near`` (default
     the anchor) and its ``iris_score`` response (grey levels)."""
     response = iris_score(channel, radius)
@@ -145,7 +174,10 @@ def find_iris(channel: F32, patch: Patch, radius: float, reach: float,
     return np.array([x, y]), value
 
 
-TEMPLATE_SPAN = (1.7, 1.2)  # template half width, half height, in iris radii
+TEMPLATE_SPAN = (1.7, 1.2)
+SCORE_WEIGHT = 2.0  # weight of the template score among the openness cues
+HISTORY = 20  # frames of an eye's recent look that "usual" is the median of
+HISTORY_OPENNESS = 0.65  # frames that look less open than this do not enter the history
 
 
 def _template_half(radius: float) -> tuple[int, int]:
@@ -160,7 +192,9 @@ def _cut_template(channel: F32, centre: FloatArray, radius: float) -> F32 | None
     return channel[y - ty : y + ty + 1, x - tx : x + tx + 1].copy()
 
 
-def _column_profile(channel: F32, x: float, top: float, bottom: float, half_width: int) -> tuple[F32, int]:
+def _column_profile(
+    channel: F32, x: float, top: float, bottom: float, half_width: int
+) -> tuple[F32, int]:
     h, w = channel.shape
     x0 = int(np.clip(round(x) - half_width, 0, w - 1))
     x1 = int(np.clip(round(x) + half_width + 1, x0 + 1, w))
@@ -191,7 +225,9 @@ def _learn_brow(channel: F32, pupil: FloatArray) -> tuple[F32, float] | None:
     return section, (pupil[1] - (row + r0)) / PX
 
 
-def measure_lids(channel: F32, pupil: FloatArray, dark_ref: float | None = None) -> tuple[float, float, float]:
+def measure_lids(
+    channel: F32, pupil: FloatArray, dark_ref: float | None = None
+) -> tuple[float, float, float]:
     """(top_v, bottom_v, depth): patch rows of the upper and lower lid on the vertical
     through ``pupil``, and how much darker than the lids the darkest sample at the pupil
     is (grey levels; small for a closed eye, whose lash line is not as dark as a pupil).
@@ -234,7 +270,9 @@ def measure_lids(channel: F32, pupil: FloatArray, dark_ref: float | None = None)
     return crossing(-1, skin_up) + r0, crossing(1, skin_down) + r0, depth
 
 
-def learn_eye(frame: Image, centre: FloatArray, axes: FaceAxes, reach: float = 0.22) -> tuple[EyeModel, FloatArray] | None:
+def learn_eye(
+    frame: Image, centre: FloatArray, axes: FaceAxes, reach: float = 0.22
+) -> tuple[EyeModel, FloatArray] | None:
     """Find the iris near ``centre`` (frame px), trying each iris size, and learn the
     eye's template and brow cross-section there. Returns (model, pupil in frame px)."""
     patch = eye_patch(frame, centre, axes)
@@ -256,9 +294,15 @@ def learn_eye(frame: Image, centre: FloatArray, axes: FaceAxes, reach: float = 0
         return None
     top, bottom, depth = measure_lids(channel, pupil)
     opening = (bottom - top) / PX
-    model = EyeModel(template=template, radius=radius, brow_section=brow[0], brow_offset=brow[1],
-                     open_ref=float(np.clip(opening, 0.07, 0.13)), dark_ref=max(depth, 16.0),
-                     iris_ref=max(contrast, 10.0))
+    model = EyeModel(
+        template=template,
+        radius=radius,
+        brow_section=brow[0],
+        brow_offset=brow[1],
+        open_ref=float(np.clip(opening, 0.07, 0.13)),
+        dark_ref=max(depth, 16.0),
+        iris_ref=max(contrast, 10.0),
+    )
     return model, patch.frame_points(pupil)
 
 
@@ -284,8 +328,15 @@ def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[
     return np.array([best[0] + tx, best[1] + ty]), best[2]
 
 
-def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeModel,
-              closed_below: float, search: float, closed_darkness: float = 0.55) -> EyeResult:
+def track_eye(
+    frame: Image,
+    predicted: FloatArray,
+    axes: FaceAxes,
+    model: EyeModel,
+    closed_below: float,
+    search: float,
+    closed_darkness: float = 0.55,
+) -> EyeResult:
     """Track one eye in ``frame`` from its predicted pupil (frame px)."""
     patch = eye_patch(frame, predicted, axes)
     channel = prepare(patch)
@@ -322,7 +373,9 @@ def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeMod
     section = model.brow_section
     brow_offset, brow_score = model.brow_offset, 0.0
     if len(profile) > len(section):
-        ncc = cv2.matchTemplate(profile.reshape(1, -1), section.reshape(1, -1), cv2.TM_CCOEFF_NORMED).ravel()
+        ncc = cv2.matchTemplate(
+            profile.reshape(1, -1), section.reshape(1, -1), cv2.TM_CCOEFF_NORMED
+        ).ravel()
         centres = np.arange(len(ncc)) + _BROW_HALF + b0  # patch row of each candidate brow centre
         offsets = (pupil[1] - centres) / PX
         allowed = np.abs(offsets - model.brow_offset) <= 0.22
@@ -331,18 +384,34 @@ def track_eye(frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeMod
             brow_score = float(ncc[k])
             row = parabolic_peak(ncc, k) + _BROW_HALF + b0
             brow_offset = (pupil[1] - row) / PX
-    points = patch.frame_points(np.array([
-        pupil,
-        [pupil[0], top],
-        [pupil[0], bottom],
-        [pupil[0], pupil[1] - brow_offset * PX],
-    ]))
-    return EyeResult(points[0], found, score, darkness, iris_now, points[1], points[2], opening, points[3],
-                     brow_score, brow_offset)
+    points = patch.frame_points(
+        np.array(
+            [
+                pupil,
+                [pupil[0], top],
+                [pupil[0], bottom],
+                [pupil[0], pupil[1] - brow_offset * PX],
+            ]
+        )
+    )
+    return EyeResult(
+        points[0],
+        found,
+        score,
+        darkness,
+        iris_now,
+        points[1],
+        points[2],
+        opening,
+        points[3],
+        brow_score,
+        brow_offset,
+    )
 
 
-def reacquire_eye(frame: Image, expected: FloatArray, axes: FaceAxes, model: EyeModel,
-                  reach: float = 0.3) -> FloatArray | None:
+def reacquire_eye(
+    frame: Image, expected: FloatArray, axes: FaceAxes, model: EyeModel, reach: float = 0.3
+) -> FloatArray | None:
     """Look for a lost pupil with the iris detector around where it should be (frame px);
     the pupil (frame px) if an iris about as clear as this eye's open iris is there."""
     patch = eye_patch(frame, expected, axes)
@@ -357,15 +426,25 @@ def adapt_model(model: EyeModel, result: EyeResult, rate: float) -> None:
     """Follow slow changes of the open eye (lighting, camera distance): the open lid
     distance, the pupil's darkness and the usual match scores, from frames where the eye
     is clearly open."""
-    if result.found and result.darkness > 0.75 and result.opening > 0.5 * model.open_ref \
-            and result.score > 0.9 * model.score_ref:
+    if (
+        result.found
+        and result.darkness > 0.75
+        and result.opening > 0.5 * model.open_ref
+        and result.score > 0.9 * model.score_ref
+    ):
         model.open_ref += rate * (result.opening - model.open_ref)
         model.dark_ref += rate * (result.darkness * model.dark_ref - model.dark_ref)
         model.score_ref += rate * (result.score - model.score_ref)
         model.iris_ref += rate * (result.iris - model.iris_ref)
+    if result.found and model.openness(result) >= HISTORY_OPENNESS:
+        # A glance aside changes the eye's look for a while and becomes usual; a blink
+        # is too short, and a long closure too unlike the open eye, to do that.
+        model.history.append((result.score, result.iris, result.opening))
 
 
-def refine_model(model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxes, rate: float) -> None:
+def refine_model(
+    model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxes, rate: float
+) -> None:
     """Average this frame's eye picture into the template (used while learning)."""
     if not result.found:
         return

@@ -20,7 +20,8 @@ file knows the mouth and the skin; it knows nothing about eyes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -46,6 +47,9 @@ _JUNCTION_ZONE = (-0.2, 0.2, 0.85, 1.5)
 # Skin on the cheeks, for "is the face still there" (face frame, IPD).
 _CHEEKS = ((-0.62, -0.3, 0.35, 0.75), (0.3, 0.62, 0.35, 0.75))
 _MIN_BLOB = 0.004  # IPD^2
+# Lip and skin colours closer than this (pooled standard deviations) are no model at all;
+# a grey picture still has the lips' darkness (about 0.8 on a grey photograph).
+_MIN_SEPARATION = 0.5
 _TOP_MARGIN = 0.1  # how far above its resting place the upper lip may rise, IPD
 _LINE_FADE = 0.5  # the line between the lips ends where it is this much shallower than mid-mouth
 _LINE_REACH = 0.1  # how far beyond the lip colour a corner may be followed, IPD
@@ -61,6 +65,7 @@ class MouthModel:
     centre: FloatArray  # last mouth centre, face frame (IPD units)
     blob: npt.NDArray[np.uint8] | None  # last frame's filled lip blob (patch pixels)
     top: float  # highest the upper lip may go, face frame y (IPD): the nose is above
+    areas: deque[float] = field(default_factory=lambda: deque(maxlen=60))  # recent blob areas
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,8 +132,9 @@ def _prior(model: MouthModel, shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
     return region
 
 
-def _segment(model: MouthModel, features: npt.NDArray[np.float32], region: npt.NDArray[np.uint8]
-             ) -> npt.NDArray[np.uint8]:
+def _segment(
+    model: MouthModel, features: npt.NDArray[np.float32], region: npt.NDArray[np.uint8]
+) -> npt.NDArray[np.uint8]:
     """Lip pixels: discriminant score above an Otsu threshold found inside ``region``
     (kept between the two classes' means), then opened and closed."""
     score = cv2.GaussianBlur(model.classifier.score(features), (3, 3), 0)
@@ -144,7 +150,9 @@ def _segment(model: MouthModel, features: npt.NDArray[np.float32], region: npt.N
     return cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE)
 
 
-def _select_blob(mask: npt.NDArray[np.uint8], patch: Patch, expected: FloatArray) -> npt.NDArray[np.uint8] | None:
+def _select_blob(
+    mask: npt.NDArray[np.uint8], patch: Patch, expected: FloatArray
+) -> npt.NDArray[np.uint8] | None:
     """The largest 4-connected blob near where the mouth is expected, plus a second lip
     below or above it (a wide-open mouth splits into two), holes filled."""
     count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=4)
@@ -179,7 +187,9 @@ def _select_blob(mask: npt.NDArray[np.uint8], patch: Patch, expected: FloatArray
 # -- the polygon ---------------------------------------------------------------------------
 
 
-def _ray_exit(mask: npt.NDArray[np.uint8], start: FloatArray, directions: FloatArray, reach: float) -> FloatArray:
+def _ray_exit(
+    mask: npt.NDArray[np.uint8], start: FloatArray, directions: FloatArray, reach: float
+) -> FloatArray:
     """For each direction, the farthest mask pixel along the ray from ``start`` (patch px)."""
     steps = np.arange(0.0, reach, 1.0)
     pts = start[None, None, :] + steps[None, :, None] * directions[:, None, :]
@@ -187,7 +197,9 @@ def _ray_exit(mask: npt.NDArray[np.uint8], start: FloatArray, directions: FloatA
     xi = np.clip(np.round(pts[..., 0]).astype(int), 0, w - 1)
     yi = np.clip(np.round(pts[..., 1]).astype(int), 0, h - 1)
     inside = mask[yi, xi] > 0
-    inside &= (pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1)
+    inside &= (
+        (pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1)
+    )
     last = np.where(inside.any(axis=1), inside.shape[1] - 1 - np.argmax(inside[:, ::-1], axis=1), 0)
     return np.asarray(start[None, :] + steps[last][:, None] * directions)
 
@@ -216,7 +228,9 @@ def _valley_depth(light: npt.NDArray[np.float32], x: int, y: int, half: int = 3)
     return float(light[y, x] - 0.5 * (light[y - half, x] + light[y + half, x]))
 
 
-def _extend_corner(light: npt.NDArray[np.float32], corner: FloatArray, outward: int, reference: float) -> FloatArray:
+def _extend_corner(
+    light: npt.NDArray[np.float32], corner: FloatArray, outward: int, reference: float
+) -> FloatArray:
     """Follow the dark line between the lips outward from a blob corner to where it
     fades: the lip colour thins out before the lips meet, the line does not."""
     h, w = light.shape
@@ -235,7 +249,9 @@ def _extend_corner(light: npt.NDArray[np.float32], corner: FloatArray, outward: 
     return best
 
 
-def _measure(filled: npt.NDArray[np.uint8], light: npt.NDArray[np.float32] | None = None) -> _Shape | None:
+def _measure(
+    filled: npt.NDArray[np.uint8], light: npt.NDArray[np.float32] | None = None
+) -> _Shape | None:
     """The radial-spanning polygon and the mouth points of a filled blob (patch px);
     with ``light`` (the patch's lightness) the corners follow the line between the lips."""
     moments = cv2.moments(filled, binaryImage=True)
@@ -287,8 +303,9 @@ def _ring(blob: npt.NDArray[np.uint8]) -> npt.NDArray[np.bool_]:
     return (outer > 0) & (inner == 0)
 
 
-def _fit_models(features: npt.NDArray[np.float32], blob: npt.NDArray[np.uint8]
-                ) -> tuple[Gaussian | None, Gaussian | None]:
+def _fit_models(
+    features: npt.NDArray[np.float32], blob: npt.NDArray[np.uint8]
+) -> tuple[Gaussian | None, Gaussian | None]:
     """Lip model from the blob's eroded inside, skin from a ring around it."""
     inner = cv2.erode(blob, _OPEN, iterations=1)
     return Gaussian.fit(features[inner > 0]), Gaussian.fit(features[_ring(blob)])
@@ -307,16 +324,23 @@ def _junction_row(features: npt.NDArray[np.float32], patch: Patch, skin: Gaussia
     if rows.stop - rows.start < 12 or cols.stop - cols.start < 4:
         return None
     middle = features[rows, cols]
-    profile = cv2.GaussianBlur(middle[:, :, 0].mean(axis=1).astype(np.float32).reshape(-1, 1), (1, 0), 1.0).ravel()
+    profile = cv2.GaussianBlur(
+        middle[:, :, 0].mean(axis=1).astype(np.float32).reshape(-1, 1), (1, 0), 1.0
+    ).ravel()
     sd = np.sqrt(np.diag(skin.cov))
-    redness = ((middle[:, :, 1] - skin.mean[1]) / sd[1] + (middle[:, :, 3] - skin.mean[3]) / sd[3]).mean(axis=1)
+    redness = (
+        (middle[:, :, 1] - skin.mean[1]) / sd[1] + (middle[:, :, 3] - skin.mean[3]) / sd[3]
+    ).mean(axis=1)
     k = 4
     valley = profile[k:-k] - 0.5 * (profile[: -2 * k] + profile[2 * k :])
     deepest = float(valley.min())
     if deepest >= 0.0:
         return None
-    minima = [i for i in range(1, len(valley) - 1)
-              if valley[i] <= valley[i - 1] and valley[i] <= valley[i + 1] and valley[i] <= 0.4 * deepest]
+    minima = [
+        i
+        for i in range(1, len(valley) - 1)
+        if valley[i] <= valley[i - 1] and valley[i] <= valley[i + 1] and valley[i] <= 0.4 * deepest
+    ]
     band = max(2, int(0.06 * PX))
 
     def red_around(i: int) -> float:
@@ -333,7 +357,9 @@ def learn_mouth(frame: Image, axes: FaceAxes) -> MouthModel | None:
     """Learn lip and skin colours from the mouth of a face whose pupils are known."""
     patch = mouth_patch(frame, axes)
     features = lip_features(patch.image)
-    skin = Gaussian.fit(np.concatenate([features[_zone(patch, *z)].reshape(-1, 4) for z in _PERIORAL]))
+    skin = Gaussian.fit(
+        np.concatenate([features[_zone(patch, *z)].reshape(-1, 4) for z in _PERIORAL])
+    )
     if skin is None:
         return None
     row = _junction_row(features, patch, skin)
@@ -348,11 +374,13 @@ def learn_mouth(frame: Image, axes: FaceAxes) -> MouthModel | None:
         return None
     centre = np.array([0.0, (row - patch.anchor[1]) / PX])
     region = np.zeros(features.shape[:2], np.uint8)
-    region[max(int(row - 0.16 * PX), 0) : int(row + 0.2 * PX), _zone(patch, -0.5, 0.5, 0.0, 1.0)[1]] = 1
+    region[
+        max(int(row - 0.16 * PX), 0) : int(row + 0.2 * PX), _zone(patch, -0.5, 0.5, 0.0, 1.0)[1]
+    ] = 1
     model = MouthModel(lip, skin, LinearClassifier.between(lip, skin), centre, None, -1.0)
     blob = _select_blob(_segment(model, features, region), patch, centre)
     shape = _measure(blob) if blob is not None else None
-    if shape is None or model.classifier.separation < 1.0:
+    if shape is None or model.classifier.separation < _MIN_SEPARATION:
         return None
     model.top = (shape.upper[1] - patch.anchor[1]) / PX - _TOP_MARGIN
     model.centre = (shape.centre - patch.anchor) / PX
@@ -360,12 +388,17 @@ def learn_mouth(frame: Image, axes: FaceAxes) -> MouthModel | None:
     return model
 
 
-def _reacquire_region(model: MouthModel, features: npt.NDArray[np.float32], patch: Patch) -> npt.NDArray[np.uint8]:
+def _reacquire_region(
+    model: MouthModel, features: npt.NDArray[np.float32], patch: Patch
+) -> npt.NDArray[np.uint8]:
     """Where to look for lost lips: a band around the line between the lips."""
     region = np.zeros(features.shape[:2], np.uint8)
     row = _junction_row(features, patch, model.skin)
     if row is not None:
-        region[max(int(row - 0.16 * PX), 0) : int(row + 0.25 * PX), _zone(patch, -0.55, 0.55, 0.0, 1.0)[1]] = 1
+        region[
+            max(int(row - 0.16 * PX), 0) : int(row + 0.25 * PX),
+            _zone(patch, -0.55, 0.55, 0.0, 1.0)[1],
+        ] = 1
         model.centre = np.array([0.0, (row - patch.anchor[1]) / PX])
     top = int(round((model.top - Y_RANGE[0]) * PX))
     region[: max(top, 0)] = 0
@@ -380,14 +413,20 @@ def _plausible(shape: _Shape, blob: npt.NDArray[np.uint8]) -> bool:
     return not touches and 0.2 <= width <= 1.3 and height <= 1.0 and shape.area <= 0.6
 
 
-def track_mouth(frame: Image, axes: FaceAxes, model: MouthModel, adapt: float) -> MouthResult | None:
+def track_mouth(
+    frame: Image, axes: FaceAxes, model: MouthModel, adapt: float
+) -> MouthResult | None:
     """Find the mouth of the face with these axes; adapts the colour models by ``adapt``
     (0: not in this frame).
     None when no plausible mouth is found (the next frame then searches afresh around
     the line between the lips)."""
     patch = mouth_patch(frame, axes)
     features = lip_features(patch.image)
-    region = _prior(model, features.shape) if model.blob is not None else _reacquire_region(model, features, patch)
+    region = (
+        _prior(model, features.shape)
+        if model.blob is not None
+        else _reacquire_region(model, features, patch)
+    )
     mask = _segment(model, features, region)
     blob = _select_blob(mask, patch, model.centre)
     light = cv2.GaussianBlur(features[:, :, 0], (3, 3), 0)
@@ -398,9 +437,21 @@ def track_mouth(frame: Image, axes: FaceAxes, model: MouthModel, adapt: float) -
     points = patch.frame_points(np.array([shape.left, shape.right, shape.upper, shape.lower]))
     width = float(np.hypot(*(shape.left - shape.right))) / PX
     centre = (shape.centre - patch.anchor) / PX
-    result = MouthResult(points[0], points[1], points[2], points[3], patch.frame_points(shape.polygon),
-                         centre, shape.area, width)
-    if adapt > 0.0:
+    result = MouthResult(
+        points[0],
+        points[1],
+        points[2],
+        points[3],
+        patch.frame_points(shape.polygon),
+        centre,
+        shape.area,
+        width,
+    )
+    usual = float(np.median(model.areas)) if len(model.areas) >= 10 else shape.area
+    model.areas.append(shape.area)
+    if adapt > 0.0 and shape.area <= 1.5 * usual:
+        # Follow the light only on an ordinary-looking mouth: a blob that has grown onto
+        # the chin must not teach the lip model that chin is lip.
         lip, skin = _fit_models(features, blob)
         if lip is not None and skin is not None:
             model.lip = model.lip.blend(lip, adapt)

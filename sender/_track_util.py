@@ -74,13 +74,20 @@ class FaceAxes:
         return float(np.arctan2(-self.across[1], self.across[0]))
 
 
-def sample_strip(image: npt.NDArray[np.float32], start: FloatArray, direction: FloatArray,
-                 lateral: FloatArray, length: int, width: int, step: float) -> npt.NDArray[np.float32]:
+def sample_strip(
+    image: npt.NDArray[np.float32],
+    start: FloatArray,
+    direction: FloatArray,
+    lateral: FloatArray,
+    length: int,
+    width: int,
+    step: float,
+) -> npt.NDArray[np.float32]:
     """Bilinear samples along a strip: ``length`` samples from ``start`` in ``direction``
     (``step`` pixels apart), averaged over ``width`` samples across it (``lateral``, one
     pixel apart, centred). Coordinates are in ``image`` pixels. Returns (length,)."""
     t = np.arange(length, dtype=np.float32) * np.float32(step)
-    u = (np.arange(width, dtype=np.float32) - (width - 1) / 2.0)
+    u = np.arange(width, dtype=np.float32) - (width - 1) / 2.0
     xs = (start[0] + t[:, None] * direction[0] + u[None, :] * lateral[0]).astype(np.float32)
     ys = (start[1] + t[:, None] * direction[1] + u[None, :] * lateral[1]).astype(np.float32)
     values = cv2.remap(image, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
@@ -90,15 +97,20 @@ def sample_strip(image: npt.NDArray[np.float32], start: FloatArray, direction: F
 def parabolic_peak(values: npt.NDArray[np.floating], index: int) -> float:
     """Sub-sample position of the maximum at ``index`` of a 1-D array (parabola fit)."""
     if 0 < index < len(values) - 1:
-        left, centre, right = float(values[index - 1]), float(values[index]), float(values[index + 1])
+        left, centre, right = (
+            float(values[index - 1]),
+            float(values[index]),
+            float(values[index + 1]),
+        )
         denominator = left - 2.0 * centre + right
         if denominator < 0.0:
             return index + float(np.clip(0.5 * (left - right) / denominator, -0.5, 0.5))
     return float(index)
 
 
-def peak_2d(response: npt.NDArray[np.floating], mask: npt.NDArray[np.bool_] | None = None
-            ) -> tuple[float, float, float] | None:
+def peak_2d(
+    response: npt.NDArray[np.floating], mask: npt.NDArray[np.bool_] | None = None
+) -> tuple[float, float, float] | None:
     """(x, y, value) of the maximum of ``response`` (where ``mask``), sub-pixel; None if
     the mask is empty."""
     if mask is not None:
@@ -136,17 +148,30 @@ class Patch:
         return np.asarray(p @ np.linalg.inv(self.to_frame[:, :2]).T)
 
 
-def cut_patch(frame: Image, centre: FloatArray, axes: FaceAxes, px: float,
-              x_range: tuple[float, float], y_range: tuple[float, float]) -> Patch:
+def cut_patch(
+    frame: Image,
+    centre: FloatArray,
+    axes: FaceAxes,
+    px: float,
+    x_range: tuple[float, float],
+    y_range: tuple[float, float],
+) -> Patch:
     """Cut the face-frame rectangle x_range x y_range (IPD units, relative to ``centre``)
     out of ``frame`` at ``px`` pixels per IPD (bilinear; outside the frame is replicated)."""
     width = int(round((x_range[1] - x_range[0]) * px)) + 1
     height = int(round((y_range[1] - y_range[0]) * px)) + 1
     anchor = np.array([-x_range[0] * px, -y_range[0] * px])
     a = axes.scale / px
-    linear = np.array([[a * axes.across[0], a * axes.down[0]], [a * axes.across[1], a * axes.down[1]]])
+    linear = np.array(
+        [[a * axes.across[0], a * axes.down[0]], [a * axes.across[1], a * axes.down[1]]]
+    )
     shift = centre - linear @ anchor
     to_frame = np.hstack([linear, shift[:, None]])
-    image = cv2.warpAffine(frame, to_frame, (width, height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                           borderMode=cv2.BORDER_REPLICATE)
+    image = cv2.warpAffine(
+        frame,
+        to_frame,
+        (width, height),
+        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
     return Patch(image, to_frame, anchor, px)

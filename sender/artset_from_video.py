@@ -34,6 +34,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,10 +44,13 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError
+from protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError, write_atomic
+from receiver.images import write_png
 
 from .capture import open_source
 from .tracker import FaceTracker, Features
+
+MAX_DRAWINGS = 32  # per part; more only slows the renderer
 
 __all__ = ["FromVideoError", "build_from_video", "configure", "run"]
 
@@ -52,7 +58,6 @@ IPD = 128.0  # canvas pixels between the pupils
 CANVAS = (448, 512)  # width, height
 PUPILS = (224.0, 200.0)  # canvas position of the pupil midpoint
 FEATHER = 0.12  # IPD, the holes' feather
-PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 9]
 
 Frame = npt.NDArray[np.uint8]
 
@@ -171,6 +176,8 @@ def build_from_video(
     Returns a summary: name, frames, tracked, head, eyes, mouths (the frame indices).
     """
     output = Path(output)
+    _check_counts(mouths=mouths, eyes=eyes, max_frames=max_frames)
+    _check_output(output)  # before the slow tracking, not after
     samples, total = _track(video, max_frames)
     if len(samples) < 3:
         raise FromVideoError(
@@ -203,9 +210,35 @@ def build_from_video(
     wanted = {head.index, *(s.index for s in eye_picks), *(s.index for s in mouth_picks)}
     frames = _grab(video, wanted)
 
-    eyes_region, mouth_region = _regions(head)
-    output.mkdir(parents=True, exist_ok=True)
     set_name = name or output.resolve().name
+    staging = Path(tempfile.mkdtemp(prefix=f".{output.name}.", suffix=".tmp", dir=output.parent))
+    try:
+        _write_set(staging, set_name, video, frames, head, (eye_picks, mouth_picks))
+        _install(staging, output)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return {
+        "name": set_name,
+        "frames": total,
+        "tracked": len(samples),
+        "head": head.index,
+        "eyes": [s.index for s in eye_picks],
+        "mouths": [s.index for s in mouth_picks],
+    }
+
+
+def _write_set(
+    folder: Path,
+    set_name: str,
+    video: str | Path,
+    frames: dict[int, Frame],
+    head: _Sample,
+    picks: tuple[list[_Sample], list[_Sample]],
+) -> None:
+    """Write the head, the part drawings and artset.toml into ``folder``."""
+    eye_picks, mouth_picks = picks
+    eyes_region, mouth_region = _regions(head)
     toml = [
         f"# Made by `inkface artset from-video` from {Path(video).name} "
         "(frame numbers: 0-based decode order).",
@@ -225,7 +258,7 @@ def build_from_video(
         f"mouth = [{', '.join(map(str, mouth_region))}]",
     ]
     head_image = _head(_align(frames[head.index], head.features), eyes_region, mouth_region)
-    _write_png(output / "head.png", head_image)
+    write_png(folder / "head.png", head_image, compress_level=9)
     toml += ["", "[[heads]]", 'name = "head"', 'image = "head.png"', f"# frame {head.index}"]
     for part, picks, region, slice_, lines_of in (
         ("eyes", eye_picks, eyes_region, EYES_SLICE, _eye_lines),
@@ -237,7 +270,7 @@ def build_from_video(
             crop = aligned[y : y + h, x : x + w]
             rgba = np.dstack([crop, np.full(crop.shape[:2], 255, np.uint8)])
             drawing = f"{part}_{sample.index:05d}"
-            _write_png(output / f"{drawing}.png", rgba)
+            write_png(folder / f"{drawing}.png", rgba, compress_level=9)
             transform = _similarity(sample.features)
             lines = [
                 (_apply(transform, p) - (x, y), _apply(transform, q) - (x, y))
@@ -254,15 +287,41 @@ def build_from_video(
             ]
             toml += [f"  [[{p[0]:.2f}, {p[1]:.2f}], [{q[0]:.2f}, {q[1]:.2f}]]," for p, q in lines]
             toml.append("]")
-    (output / "artset.toml").write_text("\n".join(toml) + "\n", encoding="utf-8")
-    return {
-        "name": set_name,
-        "frames": total,
-        "tracked": len(samples),
-        "head": head.index,
-        "eyes": [s.index for s in eye_picks],
-        "mouths": [s.index for s in mouth_picks],
-    }
+    text = "\n".join(toml) + "\n"
+    write_atomic(folder / "artset.toml", text.encode("utf-8"), "manifest", durable=False)
+
+
+def _check_counts(*, mouths: int, eyes: int, max_frames: int | None) -> None:
+    for option, value in (("--mouths", mouths), ("--eyes", eyes)):
+        if not 1 <= value <= MAX_DRAWINGS:
+            raise FromVideoError(f"{option} is {value}, it must be 1..{MAX_DRAWINGS}")
+    if max_frames is not None and max_frames < 3:
+        raise FromVideoError(f"--max-frames is {max_frames}, it must be at least 3")
+
+
+def _check_output(output: Path) -> None:
+    """FromVideoError unless ``output`` can become the new set (see ``_install``)."""
+    parent = output.parent
+    if not parent.is_dir():
+        raise FromVideoError(f"cannot write art set {output}: folder {parent} does not exist")
+    if output.exists() and not output.is_dir():
+        raise FromVideoError(f"cannot write art set {output}: it is a file, not a folder")
+    if output.is_dir() and any(output.iterdir()) and not (output / "artset.toml").is_file():
+        raise FromVideoError(
+            f"cannot write art set {output}: the folder holds files and is not an art set"
+        )
+
+
+def _install(staging: Path, output: Path) -> None:
+    """Replace ``output`` (absent, empty, or an earlier art set) by ``staging`` at once."""
+    os.chmod(staging, 0o755)  # mkdtemp makes it private
+    old: Path | None = None
+    if output.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{output.name}.", suffix=".old", dir=output.parent))
+        os.replace(output, old / "set")
+    os.replace(staging, output)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _track(video: str | Path, max_frames: int | None) -> tuple[list[_Sample], int]:
@@ -467,13 +526,6 @@ def _mouth_lines(f: Features) -> list[tuple[npt.NDArray[np.float64], npt.NDArray
     up = np.asarray(f.lip_upper, np.float64)
     low = np.asarray(f.lip_lower, np.float64)
     return [(a, up), (up, b), (b, low), (low, a)]
-
-
-def _write_png(path: Path, rgba: npt.NDArray[np.uint8]) -> None:
-    ok, data = cv2.imencode(".png", cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGRA), PNG_PARAMS)
-    if not ok:
-        raise FromVideoError(f"{path}: PNG encoding failed")
-    path.write_bytes(data.tobytes())
 
 
 def _quote(text: str) -> str:

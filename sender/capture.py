@@ -28,7 +28,9 @@ __all__ = ["IMAGE_SUFFIXES", "Source", "SourceError", "open_source"]
 
 Frame = npt.NDArray[np.uint8]
 
-IMAGE_SUFFIXES = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".webp"})
+IMAGE_SUFFIXES = frozenset(
+    {".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".webp"}
+)
 DEFAULT_FPS = 30.0
 
 
@@ -202,8 +204,10 @@ def open_source(spec: str | int | os.PathLike[str], *, fps: float | None = None)
     if not path.exists():
         raise SourceError(f"source not found: {path}")
     if path.is_dir():
-        images = sorted((p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()),
-                        key=_natural_key)
+        images = sorted(
+            (p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()),
+            key=_natural_key,
+        )
         if not images:
             raise SourceError(f"no images ({', '.join(sorted(IMAGE_SUFFIXES))}) in folder {path}")
         return _ImageListSource(images, f"image folder {path}", fps or DEFAULT_FPS)

@@ -24,12 +24,10 @@ import argparse
 import json
 import logging
 import math
-import os
 import select
 import signal
 import socket
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -47,7 +45,9 @@ from protocol import (
     InkfaceError,
     SenderConfig,
     SenderSession,
+    check_output,
     vmc_bundles,
+    write_atomic,
 )
 from sender.bridges import OsfInput, OursInput, VmcInput
 
@@ -109,6 +109,8 @@ class BridgeConfig:
             raise BridgeError(f"bridge {self.source} --format {self.format} would relay to itself")
         if not 0.5 <= self.fps <= 240:
             raise BridgeError(f"--fps is {self.fps}, it must be 0.5..240")
+        if not self.idle > 0:
+            raise BridgeError(f"--idle is {self.idle}, it must be positive")
         if self.hold <= 0 or self.idle < self.hold:
             raise BridgeError(f"--hold {self.hold} must be > 0 and at most --idle {self.idle}")
         unknown = set(self.vmc_shapes) - {"vrm", "arkit"}
@@ -120,6 +122,8 @@ class BridgeConfig:
             raise BridgeError(f"--frames is {self.frames}, it must be at least 1")
         if self.duration is not None and self.duration <= 0:
             raise BridgeError(f"--duration is {self.duration}, it must be positive")
+        if self.stats_json is not None:
+            check_output(self.stats_json, "stats")
 
 
 class _Input(Protocol):
@@ -281,7 +285,12 @@ class BridgeDaemon:
                 f"cannot listen on {_show(config.listen)}: {error.strerror or error}"
             ) from None
         self._rx.setblocking(False)
-        self._tx = socket.socket(_family(config.to[0]), socket.SOCK_DGRAM)
+        try:
+            self._to = _resolve(config.to)
+        except BridgeError:
+            self._rx.close()
+            raise
+        self._tx = socket.socket(_family(self._to[0]), socket.SOCK_DGRAM)
         self.address: tuple[str, int] = self._rx.getsockname()[:2]
 
     def stop(self) -> None:
@@ -352,7 +361,7 @@ class BridgeDaemon:
     def _send(self, datagrams: list[bytes]) -> None:
         for datagram in datagrams:
             try:
-                self._tx.sendto(datagram, self.config.to)
+                self._tx.sendto(datagram, self._to)
             except OSError as error:
                 self.send_errors += 1
                 logger.debug("send error: %s", error)
@@ -360,18 +369,18 @@ class BridgeDaemon:
     def _write_stats(self) -> None:
         path = self.config.stats_json
         assert path is not None
-        _write_atomic(path, json.dumps(self.counters(), indent=1, sort_keys=True) + "\n")
+        text = json.dumps(self.counters(), indent=1, sort_keys=True) + "\n"
+        write_atomic(path, text.encode("utf-8"), "stats", durable=False)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+def _resolve(address: tuple[str, int]) -> tuple[str, int]:
+    """``--to`` as a numeric address, looked up once (not per datagram); BridgeError if not."""
+    host, port = address
     try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        os.replace(temp, path)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
+        found = socket.getaddrinfo(host, port, _family(host), socket.SOCK_DGRAM)
+    except OSError as error:
+        raise BridgeError(f"cannot send to {_show(address)}: {error.strerror or error}") from None
+    return str(found[0][4][0]), int(found[0][4][1])
 
 
 def _family(host: str) -> socket.AddressFamily:
@@ -438,7 +447,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         f"vmc 127.0.0.1:{VMC_PORT}; required for ours)",
     )
     parser.add_argument(
-        "--to", type=parse_address, required=True, metavar="HOST:PORT", help="where to send"
+        "--to",
+        type=parse_address,
+        required=True,
+        metavar="HOST:PORT",
+        help="UDP address to send to (a name is looked up once, at start)",
     )
     parser.add_argument(
         "--format",
@@ -446,23 +459,36 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="output: our 80-bit stream or VMC (default: ours; vmc for ours)",
     )
     parser.add_argument(
-        "--fps", type=float, default=30.0, help="our stream's frame rate (default 30)"
+        "--fps",
+        type=float,
+        default=30.0,
+        metavar="HZ",
+        help="our stream's frame rate, 0.5..240 (default 30)",
     )
     parser.add_argument(
-        "--hold", type=float, default=0.5, help="seconds an input frame stays fresh (default 0.5)"
+        "--hold",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="seconds an input frame stays fresh (default 0.5)",
     )
     parser.add_argument(
         "--idle",
         type=float,
         default=2.0,
+        metavar="S",
         help="seconds without input before our stream goes quiet (default 2)",
     )
     parser.add_argument(
-        "--face-id", type=int, help="OpenSeeFace face id to follow (default: the first seen)"
+        "--face-id",
+        type=int,
+        metavar="ID",
+        help="OpenSeeFace face id to follow (default: the first seen)",
     )
     parser.add_argument(
         "--vmc-shapes",
         default="vrm,arkit",
+        metavar="SETS",
         help="VMC name sets: vrm, arkit or vrm,arkit (default both)",
     )
     parser.add_argument(
@@ -471,8 +497,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--vmc-head", action="store_true", help="also send the Head bone rotation (roll)"
     )
-    parser.add_argument("--frames", type=int, help="stop after N frames sent")
-    parser.add_argument("--duration", type=float, help="stop after S seconds")
+    parser.add_argument("--frames", type=int, metavar="N", help="stop after N frames sent")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     parser.add_argument(
         "--stats-json",
         type=Path,
@@ -492,7 +518,7 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         format=args.format or DEFAULT_FORMAT[args.source],
         fps=args.fps,
         hold=args.hold,
-        idle=max(args.idle, args.hold),
+        idle=max(args.idle, args.hold) if args.idle > 0 else args.idle,
         face_id=args.face_id,
         vmc_shapes=tuple(s.strip() for s in args.vmc_shapes.split(",") if s.strip()),
         vmc_emotions=args.vmc_emotions,

@@ -40,8 +40,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         description="Convert an MPEG-4 .fap file (Xface, Greta, VREng) into an .ifp recording; "
         "FAPs the ten parameters do not use are kept in its metadata for a later export.",
     )
-    imp.add_argument("fap", type=Path, metavar="FILE.fap")
-    imp.add_argument("-o", "--output", type=Path, required=True, metavar="REC.ifp")
+    imp.add_argument("fap", type=Path, metavar="FILE.fap", help="the .fap file to read")
+    imp.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="REC.ifp",
+        help="the recording to write (replaced if it exists)",
+    )
     _profile_option(
         imp,
         "FAP units from this profile's neutral face; the parameters are then "
@@ -56,8 +63,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         description="Convert an .ifp recording into an MPEG-4 .fap file (version 2.1, 68-entry "
         "masks, LF line ends); a frame without a face gets an empty mask.",
     )
-    exp.add_argument("recording", type=Path, metavar="REC.ifp")
-    exp.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.fap")
+    exp.add_argument("recording", type=Path, metavar="REC.ifp", help="the recording to read")
+    exp.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="FILE.fap",
+        help="the .fap file to write (replaced if it exists)",
+    )
     _profile_option(
         exp,
         "FAP units from this profile's neutral face; the recording is taken "
@@ -65,6 +79,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     exp.add_argument(
         "--name",
+        metavar="NAME",
         help="the name in the .fap header (default: kept from an "
         "import, else the output file's name)",
     )

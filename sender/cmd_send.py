@@ -76,6 +76,10 @@ def _resolve(address: tuple[str, int]) -> tuple[str, int]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.record is not None:
+        from protocol import check_output
+
+        check_output(args.record, "recording")
     config = SenderConfig(
         source=args.source,
         to=_resolve(args.to),

@@ -39,14 +39,30 @@ class TrackError(InkfaceError):
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", help="video file, image folder, image, or webcam index (0, 1, ...)")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="REC.ifp", help="recording to write")
-    parser.add_argument("--measurements", type=Path, metavar="M.csv", help="per-frame pixel features as CSV")
-    parser.add_argument("--overlay", type=Path, metavar="OUT.mp4", help="the video with the tracked features drawn")
-    parser.add_argument("--profile", type=Path, metavar="FILE",
-                        help="calibration profile: used if it exists, else calibrated from this source and saved")
-    parser.add_argument("--max-frames", type=int, default=0, metavar="N", help="stop after N frames (webcams)")
-    parser.add_argument("--fps", type=float, default=None, help="frame rate of an image folder (default 30)")
+    parser.add_argument(
+        "source", help="video file, image folder, image, or webcam index (0, 1, ...)"
+    )
+    parser.add_argument(
+        "-o", "--output", required=True, type=Path, metavar="REC.ifp", help="recording to write"
+    )
+    parser.add_argument(
+        "--measurements", type=Path, metavar="M.csv", help="per-frame pixel features as CSV"
+    )
+    parser.add_argument(
+        "--overlay", type=Path, metavar="OUT.mp4", help="the video with the tracked features drawn"
+    )
+    parser.add_argument(
+        "--profile",
+        type=Path,
+        metavar="FILE",
+        help="calibration profile: used if it exists, else calibrated from this source and saved",
+    )
+    parser.add_argument(
+        "--max-frames", type=int, default=0, metavar="N", help="stop after N frames (webcams)"
+    )
+    parser.add_argument(
+        "--fps", type=float, default=None, help="frame rate of an image folder (default 30)"
+    )
 
 
 def format_row(index: int, m: Measurement) -> list[str]:
@@ -86,8 +102,12 @@ def _check_output_folder(path: Path | None, what: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    for path, what in ((args.output, "recording"), (args.measurements, "measurements"),
-                       (args.overlay, "overlay"), (args.profile, "profile")):
+    for path, what in (
+        (args.output, "recording"),
+        (args.measurements, "measurements"),
+        (args.overlay, "overlay"),
+        (args.profile, "profile"),
+    ):
         _check_output_folder(path, what)
     profile: Profile | None = None
     if args.profile is not None and args.profile.exists():
@@ -110,7 +130,9 @@ def run(args: argparse.Namespace) -> int:
                 if args.max_frames and len(measurements) >= args.max_frames:
                     break
         except KeyboardInterrupt:
-            logger.warning("interrupted after %d frames; writing what was tracked", len(measurements))
+            logger.warning(
+                "interrupted after %d frames; writing what was tracked", len(measurements)
+            )
         tracked = np.array([m.tracked for m in measurements], dtype=bool)
         if not tracked.any():
             raise TrackError(f"no face found in {source.description} ({len(measurements)} frames)")
@@ -141,6 +163,8 @@ def run(args: argparse.Namespace) -> int:
         if overlay is not None:
             overlay.abort()
         source.close()
-    print(f"{args.output}: {len(measurements)} frames, {int(tracked.sum())} tracked "
-          f"({100.0 * tracked.mean():.1f}%) at {source.fps:g} fps")
+    print(
+        f"{args.output}: {len(measurements)} frames, {int(tracked.sum())} tracked "
+        f"({100.0 * tracked.mean():.1f}%) at {source.fps:g} fps"
+    )
     return 0

@@ -21,7 +21,9 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from protocol import check_output
 from receiver.artset import ArtSet, Part, load_artset
+from receiver.images import write_png
 from receiver.training import (
     How,
     PartName,
@@ -46,12 +48,20 @@ logger = logging.getLogger(__name__)
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--artset", required=True, help="art set name (inkface artset list) or folder"
+        "--artset",
+        required=True,
+        metavar="NAME",
+        help="art set name (inkface artset list) or folder",
     )
     parser.add_argument(
-        "--video", required=True, help="the user's sample footage (file or image folder)"
+        "--video",
+        required=True,
+        metavar="VIDEO",
+        help="the user's sample footage (video file or image folder)",
     )
-    parser.add_argument("-o", "--output", required=True, help="training profile to write (JSON)")
+    parser.add_argument(
+        "-o", "--output", required=True, metavar="PROFILE.json", help="training profile to write"
+    )
     parser.add_argument(
         "--pick",
         action="append",
@@ -63,9 +73,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--auto", action="store_true", help="propose frames for every drawing not given with --pick"
     )
     parser.add_argument(
-        "--profile", help="calibration profile for the tracker (inkface track --profile)"
+        "--profile",
+        metavar="FILE",
+        help="calibration profile for the tracker (inkface track --profile)",
     )
-    parser.add_argument("--sheet", help="write a contact sheet PNG: each drawing beside its frame")
+    parser.add_argument(
+        "--sheet",
+        metavar="SHEET.png",
+        help="write a contact sheet PNG: each drawing beside its frame",
+    )
     parser.add_argument("--json", action="store_true", help="print the evaluation as JSON")
 
 
@@ -85,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
         raise TrainingError(
             "nothing to train: name frames with --pick PART:DRAWING=FRAME, or use --auto"
         )
+    check_output(args.output, "training profile")  # before the slow tracking, not after
+    if args.sheet:
+        check_output(args.sheet, "contact sheet")
     track = _track(args.video, args.profile)
     profile = _train(artset, track, picks, args.auto, str(args.video))
     save_training(args.output, profile)
@@ -301,7 +320,7 @@ def _write_sheet(
     while len(rows) % columns:
         rows.append(np.full_like(rows[0], 255))
     sheet = np.vstack([np.hstack(rows[i : i + columns]) for i in range(0, len(rows), columns)])
-    _write_png(path, sheet)
+    write_png(path, sheet[..., ::-1], what="contact sheet")  # BGR -> RGB
 
 
 def _over_white(rgba: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
@@ -372,12 +391,3 @@ def _draw_features(
             out, (round(float(point[0])), round(float(point[1]))), radius, colour, -1, cv2.LINE_AA
         )
     return out
-
-
-def _write_png(path: Path, image_bgr: npt.NDArray[np.uint8]) -> None:
-    ok, data = cv2.imencode(".png", image_bgr)
-    if not ok:
-        raise TrainingError(f"{path}: could not encode the contact sheet")
-    temp = path.with_name(f".{path.name}.tmp")
-    temp.write_bytes(data.tobytes())
-    temp.replace(path)

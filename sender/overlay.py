@@ -29,7 +29,13 @@ __all__ = ["OverlayWriter", "draw_measurement"]
 Frame = npt.NDArray[np.uint8]
 
 _GREEN, _ORANGE, _CYAN, _MAGENTA, _RED, _YELLOW = (
-    (60, 220, 60), (0, 140, 255), (255, 220, 0), (220, 60, 220), (40, 40, 230), (0, 230, 255))
+    (60, 220, 60),
+    (0, 140, 255),
+    (255, 220, 0),
+    (220, 60, 220),
+    (40, 40, 230),
+    (0, 230, 255),
+)
 
 
 def _pt(p: npt.ArrayLike, shift: int = 4) -> tuple[int, int]:
@@ -51,21 +57,61 @@ def draw_measurement(frame: Frame, m: Measurement, label: str = "") -> Frame:
         if m.mouth_polygon is not None and len(m.mouth_polygon):
             pts = np.round(m.mouth_polygon * 16).astype(np.int32).reshape(-1, 1, 2)
             cv2.polylines(out, [pts], True, _RED, unit, cv2.LINE_AA, shift=4)
-        eyes = ((f.pupil_left, f.eyelid_left_top, f.eyelid_left_bottom, f.brow_left, m.eyes_closed[0]),
-                (f.pupil_right, f.eyelid_right_top, f.eyelid_right_bottom, f.brow_right, m.eyes_closed[1]))
+        eyes = (
+            (f.pupil_left, f.eyelid_left_top, f.eyelid_left_bottom, f.brow_left, m.eyes_closed[0]),
+            (
+                f.pupil_right,
+                f.eyelid_right_top,
+                f.eyelid_right_bottom,
+                f.brow_right,
+                m.eyes_closed[1],
+            ),
+        )
         for pupil, top, bottom, brow, closed in eyes:
             colour = _ORANGE if closed else _GREEN
             arm = ipd * 0.06
-            cv2.line(out, _pt(pupil - [arm, 0]), _pt(pupil + [arm, 0]), colour, unit, cv2.LINE_AA, shift=4)
-            cv2.line(out, _pt(pupil - [0, arm]), _pt(pupil + [0, arm]), colour, unit, cv2.LINE_AA, shift=4)
+            cv2.line(
+                out,
+                _pt(pupil - [arm, 0]),
+                _pt(pupil + [arm, 0]),
+                colour,
+                unit,
+                cv2.LINE_AA,
+                shift=4,
+            )
+            cv2.line(
+                out,
+                _pt(pupil - [0, arm]),
+                _pt(pupil + [0, arm]),
+                colour,
+                unit,
+                cv2.LINE_AA,
+                shift=4,
+            )
             for lid in (top, bottom):
                 cv2.line(out, _pt(lid - tick), _pt(lid + tick), _CYAN, unit, cv2.LINE_AA, shift=4)
-            cv2.line(out, _pt(brow - 1.6 * tick), _pt(brow + 1.6 * tick), _MAGENTA, unit + 1, cv2.LINE_AA, shift=4)
+            cv2.line(
+                out,
+                _pt(brow - 1.6 * tick),
+                _pt(brow + 1.6 * tick),
+                _MAGENTA,
+                unit + 1,
+                cv2.LINE_AA,
+                shift=4,
+            )
         for p in (f.mouth_left, f.mouth_right, f.lip_upper, f.lip_lower):
             cv2.circle(out, _pt(p), 16 * (unit + 1), _YELLOW, -1, cv2.LINE_AA, shift=4)
     text = f"{label} {m.state}".strip()
-    cv2.putText(out, text, (4, 4 + 10 * unit), cv2.FONT_HERSHEY_SIMPLEX, 0.35 * unit,
-                _GREEN if m.tracked else _RED, max(1, unit // 2), cv2.LINE_AA)
+    cv2.putText(
+        out,
+        text,
+        (4, 4 + 10 * unit),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.35 * unit,
+        _GREEN if m.tracked else _RED,
+        max(1, unit // 2),
+        cv2.LINE_AA,
+    )
     return out
 
 
@@ -99,7 +145,9 @@ class OverlayWriter:
         else:
             self._container.close()
             self._temp.unlink(missing_ok=True)
-            raise InkfaceError(f"cannot write overlay {self.path}: this FFmpeg has no H.264 encoder")
+            raise InkfaceError(
+                f"cannot write overlay {self.path}: this FFmpeg has no H.264 encoder"
+            )
         self._stream.width, self._stream.height = self._size
         self._stream.pix_fmt = "yuv420p"
         self._stream.options = {"crf": "23", "preset": "veryfast"}

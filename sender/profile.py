@@ -49,6 +49,7 @@ import numpy.typing as npt
 from protocol import NEUTRAL, PARAM_COUNT, PARAMETERS, InkfaceError
 
 __all__ = [
+    "Calibrator",
     "PROFILE_FORMAT",
     "PROFILE_VERSION",
     "TYPICAL_SPAN_DOWN",
@@ -84,7 +85,9 @@ class ProfileError(InkfaceError):
 def _vector(value: object, name: str, where: str) -> FloatArray:
     if not isinstance(value, list) or len(value) != PARAM_COUNT:
         raise ProfileError(f"{where}: field {name!r} must be a list of {PARAM_COUNT} numbers")
-    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+    if not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
+    ):
         raise ProfileError(f"{where}: field {name!r} holds a value that is not a finite number")
     return np.array(value, dtype=np.float64)
 
@@ -104,15 +107,21 @@ class Profile:
         for name in ("neutral", "low", "high"):
             array = np.array(getattr(self, name), dtype=np.float64)
             if array.shape != (PARAM_COUNT,) or not np.isfinite(array).all():
-                raise ProfileError(f"profile {name} must be {PARAM_COUNT} finite numbers, got {array!r}")
+                raise ProfileError(
+                    f"profile {name} must be {PARAM_COUNT} finite numbers, got {array!r}"
+                )
             array.setflags(write=False)
             object.__setattr__(self, name, array)
         if (self.low > self.high).any():
             bad = int(np.argmax(self.low > self.high))
-            raise ProfileError(f"profile low > high for {PARAMETERS[bad].name}: {self.low[bad]} > {self.high[bad]}")
+            raise ProfileError(
+                f"profile low > high for {PARAMETERS[bad].name}: {self.low[bad]} > {self.high[bad]}"
+            )
         up_span = np.maximum(self.high - self.neutral, 0.0)
         down_span = np.maximum(self.neutral - self.low, 0.0)
-        object.__setattr__(self, "_gains", (_gain(TYPICAL_SPAN_DOWN, down_span), _gain(TYPICAL_SPAN_UP, up_span)))
+        object.__setattr__(
+            self, "_gains", (_gain(TYPICAL_SPAN_DOWN, down_span), _gain(TYPICAL_SPAN_UP, up_span))
+        )
 
     @property
     def eye_open(self) -> tuple[float, float]:
@@ -130,6 +139,18 @@ class Profile:
         down, up = self._gains
         gain = np.where(delta >= 0, up[_EXPRESSION], down[_EXPRESSION])
         out[..., _EXPRESSION] = NEUTRAL[_EXPRESSION] + delta * gain
+        return out
+
+    def denormalise(self, values: npt.ArrayLike) -> FloatArray:
+        """The inverse of ``normalise``: normalised parameters (..., 10) -> raw."""
+        norm = np.asarray(values, dtype=np.float64)
+        out = np.empty_like(norm)
+        out[..., 0:2] = norm[..., 0:2] - NEUTRAL[0:2] + self.neutral[0:2]
+        out[..., 2] = norm[..., 2] + self.neutral[2]
+        delta = norm[..., _EXPRESSION] - NEUTRAL[_EXPRESSION]
+        down, up = self._gains
+        gain = np.where(delta >= 0, up[_EXPRESSION], down[_EXPRESSION])
+        out[..., _EXPRESSION] = self.neutral[_EXPRESSION] + delta / gain
         return out
 
     def to_json(self) -> dict[str, object]:
@@ -152,7 +173,9 @@ def _gain(typical: FloatArray, observed: FloatArray) -> FloatArray:
     return gain
 
 
-def calibrate(raw_parameters: npt.ArrayLike, tracked: npt.ArrayLike | None = None, source: str = "") -> Profile:
+def calibrate(
+    raw_parameters: npt.ArrayLike, tracked: npt.ArrayLike | None = None, source: str = ""
+) -> Profile:
     """A profile from raw tracked parameters (N, 10) of a calibration run; rows where
     ``tracked`` is False (or that hold NaN) are ignored. ProfileError with fewer than
     10 usable frames."""
@@ -163,12 +186,44 @@ def calibrate(raw_parameters: npt.ArrayLike, tracked: npt.ArrayLike | None = Non
     values = values[usable]
     if len(values) < MIN_CALIBRATION_FRAMES:
         raise ProfileError(
-            f"cannot calibrate on {len(values)} tracked frames; at least {MIN_CALIBRATION_FRAMES} are needed"
+            f"cannot calibrate on {len(values)} tracked frames; "
+            f"at least {MIN_CALIBRATION_FRAMES} are needed"
         )
     neutral = np.median(values, axis=0)
     low = np.minimum(np.percentile(values, 1, axis=0), neutral)
     high = np.maximum(np.percentile(values, 99, axis=0), neutral)
     return Profile(neutral, low, high, frames=len(values), source=source)
+
+
+class Calibrator:
+    """Live calibration (a webcam): feed raw measurements as they come; ``profile()``
+    once ``frames`` tracked frames have been seen (None before)."""
+
+    def __init__(self, frames: int = 150, source: str = "") -> None:
+        if frames < MIN_CALIBRATION_FRAMES:
+            raise ValueError(f"a calibration needs at least {MIN_CALIBRATION_FRAMES} frames")
+        self.frames = frames
+        self.source = source
+        self._rows: list[FloatArray] = []
+
+    @property
+    def done(self) -> bool:
+        return len(self._rows) >= self.frames
+
+    def add(self, raw: npt.ArrayLike, tracked: bool = True) -> Profile | None:
+        """Add one frame's raw parameters; returns the profile when complete."""
+        values = np.asarray(raw, dtype=np.float64)
+        if (
+            tracked
+            and not self.done
+            and values.shape == (PARAM_COUNT,)
+            and np.isfinite(values).all()
+        ):
+            self._rows.append(values)
+        return self.profile()
+
+    def profile(self) -> Profile | None:
+        return calibrate(np.array(self._rows), None, source=self.source) if self.done else None
 
 
 def load_profile(path: str | os.PathLike[str]) -> Profile:
@@ -185,25 +240,42 @@ def load_profile(path: str | os.PathLike[str]) -> Profile:
     except json.JSONDecodeError as error:
         raise ProfileError(f"{where}: not JSON ({error.msg} at line {error.lineno})") from None
     if not isinstance(data, dict) or data.get("format") != PROFILE_FORMAT:
-        raise ProfileError(f"{where}: not an inkface profile (field 'format' must be {PROFILE_FORMAT!r})")
+        raise ProfileError(
+            f"{where}: not an inkface profile (field 'format' must be {PROFILE_FORMAT!r})"
+        )
     version = data.get("version")
     if version != PROFILE_VERSION:
-        raise ProfileError(f"{where}: profile version {version!r} is not supported (this program reads {PROFILE_VERSION})")
+        raise ProfileError(
+            f"{where}: profile version {version!r} is not supported "
+            f"(this program reads {PROFILE_VERSION})"
+        )
     names = data.get("parameters", [p.name for p in PARAMETERS])
     if names != [p.name for p in PARAMETERS]:
-        raise ProfileError(f"{where}: field 'parameters' lists {names!r}, expected the ten protocol parameters in order")
+        raise ProfileError(
+            f"{where}: field 'parameters' lists {names!r}, "
+            "expected the ten protocol parameters in order"
+        )
     frames = data.get("frames", 0)
     if not isinstance(frames, int) or isinstance(frames, bool) or frames < 0:
-        raise ProfileError(f"{where}: field 'frames' must be a non-negative integer, got {frames!r}")
+        raise ProfileError(
+            f"{where}: field 'frames' must be a non-negative integer, got {frames!r}"
+        )
     source = data.get("source", "")
     if not isinstance(source, str):
         raise ProfileError(f"{where}: field 'source' must be a string")
     try:
-        return Profile(_vector(data.get("neutral"), "neutral", where), _vector(data.get("low"), "low", where),
-                       _vector(data.get("high"), "high", where), frames=frames, source=source)
+        return Profile(
+            _vector(data.get("neutral"), "neutral", where),
+            _vector(data.get("low"), "low", where),
+            _vector(data.get("high"), "high", where),
+            frames=frames,
+            source=source,
+        )
     except ProfileError as error:
         message = str(error)
-        raise ProfileError(message if message.startswith(where) else f"{where}: {message}") from None
+        raise ProfileError(
+            message if message.startswith(where) else f"{where}: {message}"
+        ) from None
 
 
 def save_profile(path: str | os.PathLike[str], profile: Profile) -> None:

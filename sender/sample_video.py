@@ -37,7 +37,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-VERSION = 1
+VERSION = 2
 SIZE = (640, 480)
 FPS = 30
 SECONDS = 9.0
@@ -469,8 +469,6 @@ class _Painter:
             line = _to_image(p, _brow_points(ex, brow, p.frown, float(side), 12))
             canvas.stroke(line[:7], _BROW, int(9 * p.scale))
             canvas.stroke(line[5:], _BROW, int(7 * p.scale))
-            socket_ = _to_image(p, _ellipse((ex, -2.0), (30.0, 17.0), 40))
-            canvas.fill(socket_, _SKIN * 0.82, 0.6)
             crease = _to_image(p, _eye_outline(ex, 15.0 + 0.3 * lid)[2:22] + [0, -6])
             canvas.stroke(crease, tuple((_SKIN * 0.7).tolist()), 2)
             if lid > 0.8:
@@ -486,7 +484,7 @@ class _Painter:
                     disc = _to_image(p, _ellipse((ex + gx + dx, gy + dy), (radius, radius), 32))
                     canvas.paint(box, eye * canvas.mask(disc, box) * alpha, colour)
             upper = _to_image(p, _eye_outline(ex, max(lid, 0.0))[:24])
-            canvas.stroke(upper, (25, 25, 30), 4)
+            canvas.stroke(upper, (25, 25, 30), 3)
         self._mouth(canvas, p)
 
     def _mouth(self, canvas: _Canvas, p: Pose) -> None:

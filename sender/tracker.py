@@ -38,8 +38,23 @@ from protocol import PARAM_COUNT
 
 from ._track_colour import Gaussian
 from ._track_detect import PUPIL_LEFT_IN_BOX, PUPIL_RIGHT_IN_BOX, Detector, FaceBox
-from ._track_eyes import EyeModel, EyeResult, adapt_model, learn_eye, reacquire_eye, refine_model, track_eye
-from ._track_mouth import MouthModel, MouthResult, learn_mouth, learn_skin, skin_fraction, track_mouth
+from ._track_eyes import (
+    EyeModel,
+    EyeResult,
+    adapt_model,
+    learn_eye,
+    reacquire_eye,
+    refine_model,
+    track_eye,
+)
+from ._track_mouth import (
+    MouthModel,
+    MouthResult,
+    learn_mouth,
+    learn_skin,
+    skin_fraction,
+    track_mouth,
+)
 from ._track_util import FaceAxes, FloatArray
 from .landmarks import FaceGeometry, parameters_from_geometry
 from .profile import Profile
@@ -67,10 +82,9 @@ class TrackerConfig:
     closed_darkness: an eye whose pupil is less dark below its lids than this fraction
         of the open eye's counts as closed (a lash line is not as dark as a pupil), and
         its pupil is kept from the previous frame too.
-    closed_lid_fraction: an eye whose lid distance falls under this fraction of its open
-        reference also counts as closed (``Measurement.eyes_closed``).
-    closed_score_fraction: so does an eye whose template correlation falls under this
-        fraction of its usual (open-eye) correlation.
+    closed_openness: an eye that looks less open than this fraction of its usual look
+        (template match, iris response and lid distance against their recent medians)
+        counts as closed in ``Measurement.eyes_closed``.
     eye_search: how far from its previous place a pupil is searched, IPD.
     max_roll: largest head roll accepted, radians.
     max_scale_step, max_roll_step: largest change of the inter-pupil distance (fraction)
@@ -95,15 +109,14 @@ class TrackerConfig:
     learn_frames: int = 10
     closed_below: float = 0.55
     closed_darkness: float = 0.55
-    closed_lid_fraction: float = 0.45
-    closed_score_fraction: float = 0.9
+    closed_openness: float = 0.82
     eye_search: float = 0.3
     max_roll: float = 0.8
     max_scale_step: float = 0.08
     max_roll_step: float = 0.12
     lost_after: int = 4
     min_skin: float = 0.4
-    colour_adapt: float = 0.02
+    colour_adapt: float = 0.005
     max_unmatched: int = 60
     mouth_hold: int = 5
     reacquire_after: int = 5
@@ -118,16 +131,28 @@ class TrackerConfig:
 
 
 FEATURE_COLUMNS: Final = (
-    "frame", "tracked",
-    "pupil_left_x", "pupil_left_y", "pupil_right_x", "pupil_right_y",
-    "eyelid_left_top_y", "eyelid_left_bottom_y", "eyelid_right_top_y", "eyelid_right_bottom_y",
-    "brow_left_y", "brow_right_y",
-    "mouth_left_x", "mouth_left_y", "mouth_right_x", "mouth_right_y",
-    "lip_upper_y", "lip_lower_y",
+    "frame",
+    "tracked",
+    "pupil_left_x",
+    "pupil_left_y",
+    "pupil_right_x",
+    "pupil_right_y",
+    "eyelid_left_top_y",
+    "eyelid_left_bottom_y",
+    "eyelid_right_top_y",
+    "eyelid_right_bottom_y",
+    "brow_left_y",
+    "brow_right_y",
+    "mouth_left_x",
+    "mouth_left_y",
+    "mouth_right_x",
+    "mouth_right_y",
+    "lip_upper_y",
+    "lip_lower_y",
 )
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class Features:
     """Tracked feature points, (x, y) source-frame pixels each. "left"/"right" are the
     subject's own sides (left = the viewer's right in a frontal, unmirrored image)."""
@@ -148,22 +173,32 @@ class Features:
     def row(self) -> list[float]:
         """The values of the CSV columns after ``frame`` and ``tracked``, in order."""
         return [
-            *self.pupil_left, *self.pupil_right,
-            self.eyelid_left_top[1], self.eyelid_left_bottom[1],
-            self.eyelid_right_top[1], self.eyelid_right_bottom[1],
-            self.brow_left[1], self.brow_right[1],
-            *self.mouth_left, *self.mouth_right,
-            self.lip_upper[1], self.lip_lower[1],
+            *self.pupil_left,
+            *self.pupil_right,
+            self.eyelid_left_top[1],
+            self.eyelid_left_bottom[1],
+            self.eyelid_right_top[1],
+            self.eyelid_right_bottom[1],
+            self.brow_left[1],
+            self.brow_right[1],
+            *self.mouth_left,
+            *self.mouth_right,
+            self.lip_upper[1],
+            self.lip_lower[1],
         ]
 
     def geometry(self) -> FaceGeometry:
         return FaceGeometry(
-            pupil_left=self.pupil_left, pupil_right=self.pupil_right,
+            pupil_left=self.pupil_left,
+            pupil_right=self.pupil_right,
             lid_left=(self.eyelid_left_top, self.eyelid_left_bottom),
             lid_right=(self.eyelid_right_top, self.eyelid_right_bottom),
-            brow_left=self.brow_left, brow_right=self.brow_right,
-            corner_left=self.mouth_left, corner_right=self.mouth_right,
-            lip_upper=self.lip_upper, lip_lower=self.lip_lower,
+            brow_left=self.brow_left,
+            brow_right=self.brow_right,
+            corner_left=self.mouth_left,
+            corner_right=self.mouth_right,
+            lip_upper=self.lip_upper,
+            lip_lower=self.lip_lower,
         )
 
 
@@ -171,7 +206,7 @@ _NAN10 = np.full(PARAM_COUNT, np.nan)
 _NAN10.setflags(write=False)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class Measurement:
     """One frame's result.
 
@@ -204,17 +239,37 @@ _SEARCHING, _LEARNING, _TRACKING = "searching", "learning", "tracking"
 
 def _to_local(mouth: MouthResult, axes: FaceAxes) -> MouthResult:
     """The mouth in face-frame coordinates (IPD units from the pupil midpoint)."""
-    points = axes.local(np.array([mouth.corner_left, mouth.corner_right, mouth.lip_upper, mouth.lip_lower]))
-    return MouthResult(points[0], points[1], points[2], points[3], axes.local(mouth.polygon),
-                       mouth.centre, mouth.area, mouth.width)
+    points = axes.local(
+        np.array([mouth.corner_left, mouth.corner_right, mouth.lip_upper, mouth.lip_lower])
+    )
+    return MouthResult(
+        points[0],
+        points[1],
+        points[2],
+        points[3],
+        axes.local(mouth.polygon),
+        mouth.centre,
+        mouth.area,
+        mouth.width,
+    )
 
 
 def _from_local(local: MouthResult, axes: FaceAxes) -> MouthResult:
     def frame(p: FloatArray) -> FloatArray:
-        return np.asarray(axes.origin + axes.scale * (p[..., :1] * axes.across + p[..., 1:] * axes.down))
+        return np.asarray(
+            axes.origin + axes.scale * (p[..., :1] * axes.across + p[..., 1:] * axes.down)
+        )
 
-    return MouthResult(frame(local.corner_left), frame(local.corner_right), frame(local.lip_upper),
-                       frame(local.lip_lower), frame(local.polygon), local.centre, local.area, local.width)
+    return MouthResult(
+        frame(local.corner_left),
+        frame(local.corner_right),
+        frame(local.lip_upper),
+        frame(local.lip_lower),
+        frame(local.polygon),
+        local.centre,
+        local.area,
+        local.width,
+    )
 
 
 @dataclass(slots=True)
@@ -297,7 +352,9 @@ class FaceTracker:
                 return True
         return False
 
-    def _learn(self, frame: npt.NDArray[np.uint8], grey: npt.NDArray[np.uint8], box: FaceBox) -> _Face | None:
+    def _learn(
+        self, frame: npt.NDArray[np.uint8], grey: npt.NDArray[np.uint8], box: FaceBox
+    ) -> _Face | None:
         priors = self._detector.eyes(grey, box)
         candidates = [priors] if priors is not None else []
         candidates.append((box.point(*PUPIL_RIGHT_IN_BOX), box.point(*PUPIL_LEFT_IN_BOX)))
@@ -311,7 +368,10 @@ class FaceTracker:
                 continue
             (model_right, pupil_right), (model_left, pupil_left) = learnt_right, learnt_left
             axes = FaceAxes.from_pupils(pupil_right, pupil_left)
-            if not 0.25 * box.w <= axes.scale <= 0.55 * box.w or abs(axes.angle) > self.config.max_roll:
+            if (
+                not 0.25 * box.w <= axes.scale <= 0.55 * box.w
+                or abs(axes.angle) > self.config.max_roll
+            ):
                 continue
             skin = learn_skin(frame, axes)
             if skin is None:
@@ -325,7 +385,9 @@ class FaceTracker:
             if self.profile is not None:
                 model_left.open_ref = max(self.profile.eye_open[0], 0.05)
                 model_right.open_ref = max(self.profile.eye_open[1], 0.05)
-            return _Face(model_left, model_right, mouth, skin, skin_ref, pupil_left, pupil_right, axes.scale)
+            return _Face(
+                model_left, model_right, mouth, skin, skin_ref, pupil_left, pupil_right, axes.scale
+            )
         return None
 
     # -- tracking ----------------------------------------------------------------------
@@ -336,10 +398,24 @@ class FaceTracker:
         cfg = self.config
         predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
         axes_pred = FaceAxes(predicted.origin, predicted.across, predicted.down, face.scale)
-        right = track_eye(frame, face.pupil_right, axes_pred, face.eye_right, cfg.closed_below, cfg.eye_search,
-                          cfg.closed_darkness)
-        left = track_eye(frame, face.pupil_left, axes_pred, face.eye_left, cfg.closed_below, cfg.eye_search,
-                         cfg.closed_darkness)
+        right = track_eye(
+            frame,
+            face.pupil_right,
+            axes_pred,
+            face.eye_right,
+            cfg.closed_below,
+            cfg.eye_search,
+            cfg.closed_darkness,
+        )
+        left = track_eye(
+            frame,
+            face.pupil_left,
+            axes_pred,
+            face.eye_left,
+            cfg.closed_below,
+            cfg.eye_search,
+            cfg.closed_darkness,
+        )
         pupil_right, pupil_left = right.pupil, left.pupil
         if left.found and right.found:
             # Both matched, but the pair must still look like the same face: the
@@ -347,9 +423,13 @@ class FaceTracker:
             # in a frame. If not, the eye that moved more is the one that slipped (onto a
             # lash line, an eyebrow, a glasses rim): it counts as not found.
             pair = FaceAxes.from_pupils(right.pupil, left.pupil)
-            if abs(pair.scale / face.scale - 1.0) > cfg.max_scale_step \
-                    or abs(pair.angle - predicted.angle) > cfg.max_roll_step:
-                if np.hypot(*(left.pupil - face.pupil_left)) > np.hypot(*(right.pupil - face.pupil_right)):
+            if (
+                abs(pair.scale / face.scale - 1.0) > cfg.max_scale_step
+                or abs(pair.angle - predicted.angle) > cfg.max_roll_step
+            ):
+                if np.hypot(*(left.pupil - face.pupil_left)) > np.hypot(
+                    *(right.pupil - face.pupil_right)
+                ):
                     left = replace(left, found=False)
                 else:
                     right = replace(right, found=False)
@@ -371,27 +451,34 @@ class FaceTracker:
         elif not left.found and not right.found:
             pupil_right, pupil_left = face.pupil_right, face.pupil_left
         axes = FaceAxes.from_pupils(pupil_right, pupil_left)
-        plausible = (0.75 * face.scale <= axes.scale <= 1.33 * face.scale
-                     and abs(axes.angle) <= cfg.max_roll
-                     and abs(axes.angle - predicted.angle) <= 0.3)
+        plausible = (
+            0.75 * face.scale <= axes.scale <= 1.33 * face.scale
+            and abs(axes.angle) <= cfg.max_roll
+            and abs(axes.angle - predicted.angle) <= 0.3
+        )
         mouth: MouthResult | None = None
         if plausible:
             # Colour models follow the light every 4th frame (they change slowly; fitting
             # them is the costliest step of a frame).
             adapt = 4 * cfg.colour_adapt if face.learnt >= 2 and face.learnt % 4 == 0 else 0.0
             mouth = track_mouth(frame, axes, face.mouth, adapt)
-            if mouth is not None and not (0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8):
+            if mouth is not None and not (
+                0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8
+            ):
                 mouth = None
             if mouth is not None:
                 face.mouth_missing = 0
                 face.mouth_local = _to_local(mouth, axes)
             elif face.mouth_local is not None and face.mouth_missing < cfg.mouth_hold:
-                # Lips lost for a moment (a hand, motion blur): hold them where they were on the face.
+                # Lips lost for a moment (a hand, motion blur): hold them where they
+                # were on the face.
                 face.mouth_missing += 1
                 mouth = _from_local(face.mouth_local, axes)
             plausible = mouth is not None
-        present = skin_fraction(frame, axes if plausible else axes_pred, face.skin) \
+        present = (
+            skin_fraction(frame, axes if plausible else axes_pred, face.skin)
             >= cfg.min_skin * face.skin_ref
+        )
         face.unmatched = 0 if (left.found or right.found) else face.unmatched + 1
         if not present:
             face.bad = cfg.lost_after
@@ -414,25 +501,36 @@ class FaceTracker:
                 refine_model(model, frame, result, axes, 0.0)
             adapt_model(model, result, 0.2 if learning else 0.02)
         face.learnt += 1
-        if cfg.verify_every and face.learnt % cfg.verify_every == 0:
-            if not self._verify(frame, axes):
-                return self._untracked()
+        due = cfg.verify_every and face.learnt % cfg.verify_every == 0
+        if due and not self._verify(frame, axes):
+            return self._untracked()
         return self._measurement(frame, axes, left, right, pupil_left, pupil_right, mouth)
 
-    def _measurement(self, frame: npt.NDArray[np.uint8], axes: FaceAxes, left: EyeResult, right: EyeResult,
-                     pupil_left: FloatArray, pupil_right: FloatArray, mouth: MouthResult) -> Measurement:
+    def _measurement(
+        self,
+        frame: npt.NDArray[np.uint8],
+        axes: FaceAxes,
+        left: EyeResult,
+        right: EyeResult,
+        pupil_left: FloatArray,
+        pupil_right: FloatArray,
+        mouth: MouthResult,
+    ) -> Measurement:
         face = self._face
         assert face is not None
         features = Features(
-            pupil_left=pupil_left, pupil_right=pupil_right,
+            pupil_left=pupil_left,
+            pupil_right=pupil_right,
             eyelid_left_top=left.lid_top + (pupil_left - left.pupil),
             eyelid_left_bottom=left.lid_bottom + (pupil_left - left.pupil),
             eyelid_right_top=right.lid_top + (pupil_right - right.pupil),
             eyelid_right_bottom=right.lid_bottom + (pupil_right - right.pupil),
             brow_left=left.brow + (pupil_left - left.pupil),
             brow_right=right.brow + (pupil_right - right.pupil),
-            mouth_left=mouth.corner_left, mouth_right=mouth.corner_right,
-            lip_upper=mouth.lip_upper, lip_lower=mouth.lip_lower,
+            mouth_left=mouth.corner_left,
+            mouth_right=mouth.corner_right,
+            lip_upper=mouth.lip_upper,
+            lip_lower=mouth.lip_lower,
         )
         height, width = frame.shape[:2]
         raw = parameters_from_geometry(features.geometry(), (width, height))
@@ -442,17 +540,36 @@ class FaceTracker:
             params.setflags(write=False)
         closed = (self._closed(left, face.eye_left), self._closed(right, face.eye_right))
         diagnostics = {
-            "darkness_left": left.darkness, "darkness_right": right.darkness,
-            "opening_left": left.opening, "opening_right": right.opening,
-            "open_ref_left": face.eye_left.open_ref, "open_ref_right": face.eye_right.open_ref,
-            "brow_score_left": left.brow_score, "brow_score_right": right.brow_score,
-            "score_ref_left": face.eye_left.score_ref, "score_ref_right": face.eye_right.score_ref,
+            "darkness_left": left.darkness,
+            "darkness_right": right.darkness,
+            "opening_left": left.opening,
+            "opening_right": right.opening,
+            "open_ref_left": face.eye_left.open_ref,
+            "open_ref_right": face.eye_right.open_ref,
+            "brow_score_left": left.brow_score,
+            "brow_score_right": right.brow_score,
+            "score_ref_left": face.eye_left.score_ref,
+            "score_ref_right": face.eye_right.score_ref,
+            "iris_left": left.iris / max(face.eye_left.iris_ref, 1.0),
+            "iris_right": right.iris / max(face.eye_right.iris_ref, 1.0),
+            "openness_left": face.eye_left.openness(left),
+            "openness_right": face.eye_right.openness(right),
         }
-        return Measurement(True, params, raw, features, closed, self.state, mouth.polygon,
-                           (left.score, right.score, mouth.area), diagnostics)
+        return Measurement(
+            True,
+            params,
+            raw,
+            features,
+            closed,
+            self.state,
+            mouth.polygon,
+            (left.score, right.score, mouth.area),
+            diagnostics,
+        )
 
-    def _reacquire(self, frame: npt.NDArray[np.uint8], axes: FaceAxes, left: EyeResult, right: EyeResult
-                   ) -> tuple[FloatArray | None, FloatArray | None]:
+    def _reacquire(
+        self, frame: npt.NDArray[np.uint8], axes: FaceAxes, left: EyeResult, right: EyeResult
+    ) -> tuple[FloatArray | None, FloatArray | None]:
         """Search again, with the iris detector, for pupils unseen for a while (a long
         blink, a glance far off): where the other (seen) pupil says they should be, else
         where they were. A find must keep the inter-pupil distance."""
@@ -476,11 +593,9 @@ class FaceTracker:
         return found_left, found_right
 
     def _closed(self, result: EyeResult, model: EyeModel) -> bool:
-        """Blink: no pupil seen, the picture of the open eye matches clearly worse than
-        usual, or the lids are much closer than usual."""
-        cfg = self.config
-        return (not result.found or result.score < cfg.closed_score_fraction * model.score_ref
-                or result.opening < cfg.closed_lid_fraction * model.open_ref)
+        """Blink: no pupil seen, or the eye looks much less open than it usually does
+        (``EyeModel.openness``: template match, iris, lid distance)."""
+        return not result.found or model.openness(result) < self.config.closed_openness
 
     def _lose(self) -> None:
         if self._face is not None:
@@ -507,9 +622,14 @@ class FaceTracker:
             return True
         face.verify_fail = 0
         best = min(found, key=lambda b: float(np.hypot(*(b.centre - box.centre))))
-        expected_right, expected_left = best.point(*PUPIL_RIGHT_IN_BOX), best.point(*PUPIL_LEFT_IN_BOX)
-        drift = max(float(np.hypot(*(expected_right - face.pupil_right))),
-                    float(np.hypot(*(expected_left - face.pupil_left)))) / max(axes.scale, 1.0)
+        expected_right, expected_left = (
+            best.point(*PUPIL_RIGHT_IN_BOX),
+            best.point(*PUPIL_LEFT_IN_BOX),
+        )
+        drift = max(
+            float(np.hypot(*(expected_right - face.pupil_right))),
+            float(np.hypot(*(expected_left - face.pupil_left))),
+        ) / max(axes.scale, 1.0)
         if drift > 0.6:
             saved = self._face
             self._face = None

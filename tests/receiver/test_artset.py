@@ -291,7 +291,7 @@ def test_crop_past_the_edge_is_transparent_and_size_checked(editable: Path) -> N
 
 
 def artset_module_crop(image: np.ndarray, x: int, y: int, w: int, h: int) -> np.ndarray:
-    from receiver._artset_check import _crop
+    from receiver._artset_images import _crop
 
     return _crop(image, x, y, w, h)
 

@@ -168,6 +168,7 @@ def test_preview_writes_a_contact_sheet(tmp_path: Path, capsys: pytest.CaptureFi
     assert sheet[..., :3].min() < 60
 
 
-def test_preview_refuses_a_bad_grid(tmp_path: Path) -> None:
-    with pytest.raises(SystemExit):
-        main(["artset", "preview", "ink", "-o", str(tmp_path / "x.png"), "--grid", "0x3"])
+def test_preview_refuses_a_bad_grid(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["artset", "preview", "ink", "-o", str(tmp_path / "x.png"), "--grid", "0x3"]) == 2
+    assert "inkface: error: --grid '0x3' is out of range" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()

@@ -65,9 +65,8 @@ def test_bad_sources_fail_with_one_line(tmp_path: Path, make: str) -> None:
     else:
         spec = tmp_path / "broken.png"
         spec.write_bytes(b"\x89PNG broken")
-    with pytest.raises(SourceError) as info:
-        with open_source(spec) as source:
-            list(source)
+    with pytest.raises(SourceError) as info, open_source(spec) as source:
+        list(source)
     message = str(info.value)
     assert "\n" not in message and str(spec.name) in message
     assert isinstance(info.value, InkfaceError)

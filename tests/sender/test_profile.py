@@ -48,10 +48,14 @@ def test_normalise_maps_neutral_to_protocol_neutral_and_scales_by_ranges() -> No
     wide = profile.neutral.copy()
     wide[9] = profile.high[9]
     expected_gain = np.clip(TYPICAL_SPAN_UP[9] / (profile.high[9] - profile.neutral[9]), 0.5, 2.0)
-    assert profile.normalise(wide)[9] == pytest.approx(NEUTRAL[9] + expected_gain * (wide[9] - profile.neutral[9]))
+    assert profile.normalise(wide)[9] == pytest.approx(
+        NEUTRAL[9] + expected_gain * (wide[9] - profile.neutral[9])
+    )
     # Position and roll: offsets only.
     moved = profile.neutral + np.array([0.1, -0.05, 0.2, 0, 0, 0, 0, 0, 0, 0])
-    np.testing.assert_allclose(profile.normalise(moved)[:3], NEUTRAL[:3] + [0.1, -0.05, 0.2], atol=1e-12)
+    np.testing.assert_allclose(
+        profile.normalise(moved)[:3], NEUTRAL[:3] + [0.1, -0.05, 0.2], atol=1e-12
+    )
     # Vectorised, and NaN stays NaN.
     batch = profile.normalise(np.vstack([profile.neutral, np.full(10, np.nan)]))
     assert batch.shape == (2, 10) and np.isnan(batch[1]).all()
@@ -91,11 +95,20 @@ def test_round_trip_is_exact_json_and_atomic(tmp_path: Path) -> None:
         ("not json", "not JSON"),
         ('{"format": "something else"}', "not an inkface profile"),
         ('{"format": "inkface-profile", "version": 99}', "version 99"),
-        ('{"format": "inkface-profile", "version": 1, "neutral": [1, 2], "low": [], "high": []}', "neutral"),
-        ('{"format": "inkface-profile", "version": 1, "neutral": [0,0,0,0,0,0,0,0,0,"x"],'
-         ' "low": [0,0,0,0,0,0,0,0,0,0], "high": [1,1,1,1,1,1,1,1,1,1]}', "not a finite number"),
-        ('{"format": "inkface-profile", "version": 1, "neutral": [0,0,0,0,0,0,0,0,0,0],'
-         ' "low": [1,0,0,0,0,0,0,0,0,0], "high": [0,1,1,1,1,1,1,1,1,1]}', "low > high for pupil_x"),
+        (
+            '{"format": "inkface-profile", "version": 1, "neutral": [1, 2], "low": [], "high": []}',
+            "neutral",
+        ),
+        (
+            '{"format": "inkface-profile", "version": 1, "neutral": [0,0,0,0,0,0,0,0,0,"x"],'
+            ' "low": [0,0,0,0,0,0,0,0,0,0], "high": [1,1,1,1,1,1,1,1,1,1]}',
+            "not a finite number",
+        ),
+        (
+            '{"format": "inkface-profile", "version": 1, "neutral": [0,0,0,0,0,0,0,0,0,0],'
+            ' "low": [1,0,0,0,0,0,0,0,0,0], "high": [0,1,1,1,1,1,1,1,1,1]}',
+            "low > high for pupil_x",
+        ),
     ],
 )
 def test_invalid_files_give_one_line_errors(tmp_path: Path, text: str, match: str) -> None:
@@ -109,3 +122,22 @@ def test_invalid_files_give_one_line_errors(tmp_path: Path, text: str, match: st
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ProfileError, match="not found"):
         load_profile(tmp_path / "absent.json")
+
+
+def test_denormalise_inverts_normalise() -> None:
+    profile = calibrate(_raw(), None)
+    raw = _raw(20, seed=3)
+    np.testing.assert_allclose(profile.denormalise(profile.normalise(raw)), raw, atol=1e-12)
+
+
+def test_live_calibrator() -> None:
+    from sender.profile import Calibrator
+
+    calibrator = Calibrator(frames=12, source="webcam 0")
+    raw = _raw(30)
+    results = [calibrator.add(row, tracked=i % 3 != 0) for i, row in enumerate(raw)]
+    assert results[0] is None and calibrator.done
+    profile = results[-1]
+    assert profile is not None and profile.frames == 12 and profile.source == "webcam 0"
+    with pytest.raises(ValueError):
+        Calibrator(frames=3)

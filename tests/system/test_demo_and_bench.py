@@ -49,12 +49,15 @@ def test_demo_writes_a_side_by_side_video(
     assert code == 0
     stats = json.loads(capsys.readouterr().out)
     assert stats["out"] == str(out) and stats["source_frames"] == 75
-    assert stats["frames_decoded"] == 75 and stats["tracked_fraction"] > 0.8
+    # real time: a frame the tracker can't keep up with is dropped (and counted), not queued
+    assert stats["frames_sent"] + stats["dropped_by_sender"] == 75
+    assert stats["frames_decoded"] == stats["frames_sent"] >= 60
+    assert stats["tracked_fraction"] > 0.8
     with av.open(str(out)) as container:
         stream = container.streams.video[0]
         assert (stream.width, stream.height) == (1280, 480)
         frames = sum(1 for _ in container.decode(video=0))
-    assert frames == stats["video_frames"] >= 70
+    assert frames == stats["video_frames"] >= 60
 
 
 def test_link_bench_delivers_a_stream_through_2400_baud() -> None:

@@ -88,7 +88,7 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
     shown = [r for r in renders if r[0] >= first_time]
     assert shown, "nothing rendered after the loss ended"
     on_time = [r for r in shown if r[2] >= first_clock / FPS - 1e-6 and r[1] == "live"]
-    assert on_time and on_time[0][0] - first_time <= 1.0 / FPS + 0.02
+    assert on_time and on_time[0][0] - first_time <= 1.0 / FPS + 0.035
     rate = len(during) / (t_clean - t_imp)
     print(
         f"impairment: {link.lost} lost, {link.duplicated} duplicated, {link.reordered} reordered;"

@@ -64,3 +64,34 @@ def test_sample_path_is_cached(tmp_path: Path) -> None:
     finally:
         sample_video.write_sample_video = original
     assert first == second and first.is_file() and len(calls) == 1
+
+
+def test_the_tracker_follows_the_sample_face(short_video: Path) -> None:
+    """The demo's premise: the colour tracker reads the sample's own parameters back."""
+    from sender.tracker import FaceTracker, TrackerConfig
+
+    tracker = FaceTracker(TrackerConfig())
+    got, truth = [], []
+    with open_source(str(short_video)) as source:
+        for index, frame in enumerate(source):
+            m = tracker.update(frame)
+            if m.tracked:
+                got.append(m.parameters)
+                truth.append(sample_video.truth(index / sample_video.FPS))
+    assert len(got) >= 0.95 * 75
+    error = np.median(np.abs(np.array(got) - np.array(truth)), axis=0)
+    names = [p.name for p in PARAMETERS]
+    limits = {
+        "pupil_x": 0.01,
+        "pupil_y": 0.02,
+        "angle": 0.03,
+        "eyelid_left": 0.04,
+        "eyelid_right": 0.04,
+        "brow_left": 0.05,
+        "brow_right": 0.05,
+        "mouth_width": 0.08,
+        "lip_upper": 0.06,
+        "lip_lower": 0.06,
+    }
+    for name, limit in limits.items():
+        assert error[names.index(name)] < limit, (name, error[names.index(name)])

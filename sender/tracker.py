@@ -12,14 +12,22 @@ clock, no IO, no threads; it keeps its state between calls. Per frame it tracks
 in small face-aligned patches, and turns the feature points into the ten protocol
 parameters through ``sender.landmarks.parameters_from_geometry``.
 
-Initialisation is automatic: OpenCV Haar cascades find the face and eyes, the dark-disc
-iris detector places the pupils, and the skin and lip colour models, eye templates and
-brow cross-sections are learnt from that face; during the next ``learn_frames`` tracked
-frames the eye templates are averaged. Mistracking is detected (implausible geometry, a
-lost mouth, no skin where the face should be, eyes that stay unmatched, a failed Haar
-re-check) and the tracker goes back to searching by itself; while searching it runs the
-face detector on every ``detect_every``-th frame, so a face that comes back is tracked
-again on the first frame the detector sees it.
+Initialisation is automatic: OpenCV Haar cascades find the face and eyes, the iris
+detector places the pupils, the line between the lips locates the mouth, and the skin
+and lip colour models, eye templates and brow cross-sections are learnt from that face;
+during the next ``learn_frames`` tracked frames the eye templates are averaged. Haar
+runs only then, plus one small-region re-check near the face every ``verify_every``
+frames. Mistracking is detected (a pupil pair whose distance or roll jumps, implausible
+geometry, a lost mouth, no skin where the face should be, eyes that stay unmatched, a
+failed Haar re-check): a slipped pupil follows the other one, a lost pupil is searched
+again with the iris detector, a lost mouth is held for a few frames and searched again
+at the line between the lips, and a lost face sends the tracker back to searching; while
+searching it runs the face detector on every ``detect_every``-th frame, so a face that
+comes back is tracked again on the first frame the detector sees it.
+
+Blinks (``Measurement.eyes_closed``): no pupil seen (the previous pupil is kept, as in the
+paper), or the eye looks much less open than it usually does (template score, iris
+response and lid distance against their medians over the eye's recent open frames).
 
 This file knows the state machine and the outputs; the parts live in
 ``sender/_track_*.py``.

@@ -238,6 +238,8 @@ class RawSink(Sink):
 
 def _check_parent(path: Path, what: str) -> Path:
     parent = path.parent if str(path.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise SinkError(f"cannot write {what} {path}: {parent} is not a folder")
     if not parent.is_dir():
         raise SinkError(f"cannot write {what} {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):

@@ -138,7 +138,11 @@ def load_training(path: str | os.PathLike[str]) -> TrainingProfile:
         document = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise TrainingError(f"{where}: no such training profile") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+    except IsADirectoryError:
+        raise TrainingError(f"{where}: is a folder, not a training profile") from None
+    except UnicodeDecodeError:
+        raise TrainingError(f"{where}: not a readable training profile (not UTF-8 text)") from None
+    except (OSError, json.JSONDecodeError) as error:
         raise TrainingError(f"{where}: not a readable training profile ({error})") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise TrainingError(f'{where}: not an inkface training profile (no "format": "{FORMAT}")')

@@ -38,9 +38,9 @@ Conventions (shared with receiver.reference and receiver.gl):
 from __future__ import annotations
 
 import hashlib
+import io
 import logging
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +48,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+
+from protocol import write_atomic
 
 if TYPE_CHECKING:
     from .artset import Part
@@ -374,17 +376,12 @@ def _read_cache(
 
 
 def _write_cache(folder: Path, tables: WarpTables) -> None:
+    buffer = io.BytesIO()
+    np.savez(buffer, grid=tables.grid, alphas=tables.alphas, offsets=tables.offsets)
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        fd, temp = tempfile.mkstemp(prefix=".warp-", suffix=".tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(handle, grid=tables.grid, alphas=tables.alphas, offsets=tables.offsets)
-            os.replace(temp, _cache_file(folder, tables.key))
-        except BaseException:
-            Path(temp).unlink(missing_ok=True)
-            raise
-    except OSError as error:
+        write_atomic(_cache_file(folder, tables.key), buffer.getvalue(), "warp-table cache")
+    except OSError as error:  # protocol.FileError is one too
         logger.info("can't write warp-table cache in %s: %s", folder, error)
 
 

@@ -1,7 +1,8 @@
-"""The sender's wire side: decimation and the two payload formats, behind one interface.
+"""The sender's wire side: decimation and the payload formats, behind one interface.
 
 This file knows which protocol pieces make a stream (averaging decimator, SenderSession
-for our ten parameters, FAP datagrams for ``--format fap``, the optional authenticator);
+for our ten parameters, FAP datagrams for ``--format fap``, VMC bundles for
+``--output vmc``, the optional authenticator);
 it knows nothing about sockets, threads or video.
 """
 
@@ -36,6 +37,7 @@ __all__ = [
     "Decimator",
     "Encoder",
     "RateControl",
+    "VmcEncoder",
     "make_decimator",
     "make_encoder",
     "frames_per_datagram",
@@ -242,6 +244,35 @@ class _FapEncoder:
         self._seq = (self._seq + 1) % SEQ_MODULUS
         self._batch = []
         return [data]
+
+
+class VmcEncoder:
+    """``--output vmc``: each tracked frame as VMC blendshape bundles (``protocol.vmc_bundles``,
+    each <= 1200 bytes, the last ending with ``/VMC/Ext/Blend/Apply``); an untracked frame
+    sends nothing (the avatar holds its last expression). ``frames_sent`` counts the frames
+    that went out, one Apply each."""
+
+    def __init__(
+        self, shapes: tuple[str, ...] = ("vrm", "arkit"), emotions: bool = False, head: bool = False
+    ) -> None:
+        self.shapes, self.emotions, self.head = shapes, emotions, head
+        self.frames_sent = 0
+        self._last = quantise(NEUTRAL)
+
+    def encode(
+        self, params: FloatArray | None, tracked: bool, now: float
+    ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
+        from protocol import vmc_bundles
+
+        if not tracked or params is None:
+            return self._last.copy(), []
+        self._last = quantise(params)
+        bundles = vmc_bundles(params, shapes=self.shapes, emotions=self.emotions, head=self.head)
+        self.frames_sent += 1
+        return self._last.copy(), bundles
+
+    def flush(self, now: float) -> list[bytes]:
+        return []
 
 
 def make_encoder(

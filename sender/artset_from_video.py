@@ -33,33 +33,37 @@ Steps:
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
 from protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError, write_atomic
 from receiver.images import write_png
 
+from ._from_video_geometry import (
+    CANVAS,
+    IPD,
+    PUPILS,
+    Frame,
+    align,
+    apply,
+    eye_lines,
+    head_cutout,
+    mouth_lines,
+    regions,
+    similarity,
+)
 from .capture import open_source
 from .tracker import FaceTracker, Features
 
 MAX_DRAWINGS = 32  # per part; more only slows the renderer
 
 __all__ = ["FromVideoError", "build_from_video", "configure", "run"]
-
-IPD = 128.0  # canvas pixels between the pupils
-CANVAS = (448, 512)  # width, height
-PUPILS = (224.0, 200.0)  # canvas position of the pupil midpoint
-FEATHER = 0.12  # IPD, the holes' feather
-
-Frame = npt.NDArray[np.uint8]
 
 
 class FromVideoError(InkfaceError):
@@ -198,11 +202,8 @@ def build_from_video(
             raise FromVideoError(f"{option}: frame numbers repeat: {indices}")
         return [by_index[i] for i in indices]
 
-    head = (
-        chosen([head_frame], "--head-frame")[0]
-        if head_frame is not None
-        else _most_neutral(samples)
-    )  # type: ignore[index]
+    given_head = chosen(None if head_frame is None else [head_frame], "--head-frame")
+    head = given_head[0] if given_head else _most_neutral(samples)
     eye_picks = chosen(eye_frames, "--eye-frames") or _spread(samples, head, EYES_SLICE, eyes)
     mouth_picks = chosen(mouth_frames, "--mouth-frames") or _spread(
         samples, head, MOUTH_SLICE, mouths
@@ -234,11 +235,11 @@ def _write_set(
     video: str | Path,
     frames: dict[int, Frame],
     head: _Sample,
-    picks: tuple[list[_Sample], list[_Sample]],
+    chosen: tuple[list[_Sample], list[_Sample]],
 ) -> None:
     """Write the head, the part drawings and artset.toml into ``folder``."""
-    eye_picks, mouth_picks = picks
-    eyes_region, mouth_region = _regions(head)
+    eye_picks, mouth_picks = chosen
+    eyes_region, mouth_region = regions(head.features)
     toml = [
         f"# Made by `inkface artset from-video` from {Path(video).name} "
         "(frame numbers: 0-based decode order).",
@@ -257,23 +258,23 @@ def _write_set(
         f"eyes = [{', '.join(map(str, eyes_region))}]",
         f"mouth = [{', '.join(map(str, mouth_region))}]",
     ]
-    head_image = _head(_align(frames[head.index], head.features), eyes_region, mouth_region)
+    head_image = head_cutout(align(frames[head.index], head.features), eyes_region, mouth_region)
     write_png(folder / "head.png", head_image, compress_level=9)
     toml += ["", "[[heads]]", 'name = "head"', 'image = "head.png"', f"# frame {head.index}"]
     for part, picks, region, slice_, lines_of in (
-        ("eyes", eye_picks, eyes_region, EYES_SLICE, _eye_lines),
-        ("mouths", mouth_picks, mouth_region, MOUTH_SLICE, _mouth_lines),
+        ("eyes", eye_picks, eyes_region, EYES_SLICE, eye_lines),
+        ("mouths", mouth_picks, mouth_region, MOUTH_SLICE, mouth_lines),
     ):
         for sample in picks:
-            aligned = _align(frames[sample.index], sample.features)
+            aligned = align(frames[sample.index], sample.features)
             x, y, w, h = region
             crop = aligned[y : y + h, x : x + w]
             rgba = np.dstack([crop, np.full(crop.shape[:2], 255, np.uint8)])
             drawing = f"{part}_{sample.index:05d}"
             write_png(folder / f"{drawing}.png", rgba, compress_level=9)
-            transform = _similarity(sample.features)
+            transform = similarity(sample.features)
             lines = [
-                (_apply(transform, p) - (x, y), _apply(transform, q) - (x, y))
+                (apply(transform, p) - (x, y), apply(transform, q) - (x, y))
                 for p, q in lines_of(sample.features)
             ]
             training = sample.params[slice_]
@@ -383,8 +384,8 @@ def _plausible(samples: list[_Sample], part: slice) -> list[bool]:
     offsets = []
     for sample in samples:
         f = sample.features
-        matrix = _similarity(f)
-        centre = (_apply(matrix, f.mouth_left) + _apply(matrix, f.mouth_right)) / 2
+        matrix = similarity(f)
+        centre = (apply(matrix, f.mouth_left) + apply(matrix, f.mouth_right)) / 2
         offsets.append((centre - PUPILS) / IPD)
     offset = np.stack(offsets)
     shift = np.hypot(*(offset - np.median(offset, axis=0)).T)
@@ -410,122 +411,6 @@ def _spread(samples: list[_Sample], start: _Sample, part: slice, count: int) -> 
         distance = np.minimum(distance, np.sum((points - points[nxt]) ** 2, axis=1))
         distance[~allowed] = -1.0
     return [samples[i] for i in picked]
-
-
-# -- geometry ----------------------------------------------------------------------------
-
-
-def _similarity(features: Features) -> npt.NDArray[np.float64]:
-    """2x3 matrix: frame pixels -> canvas pixels, pupils onto the canvas pupils.
-
-    The subject's right pupil is on the viewer's left: it goes to (PUPILS - IPD/2, y)."""
-    src_a, src_b = (
-        np.asarray(features.pupil_right, np.float64),
-        np.asarray(features.pupil_left, np.float64),
-    )
-    dst_a = np.array([PUPILS[0] - IPD / 2, PUPILS[1]])
-    dst_b = np.array([PUPILS[0] + IPD / 2, PUPILS[1]])
-    s, d = src_b - src_a, dst_b - dst_a
-    scale = math.hypot(*d) / max(math.hypot(*s), 1e-9)
-    angle = math.atan2(d[1], d[0]) - math.atan2(s[1], s[0])
-    c, si = scale * math.cos(angle), scale * math.sin(angle)
-    rot = np.array([[c, -si], [si, c]])
-    shift = dst_a - rot @ src_a
-    return np.concatenate([rot, shift[:, None]], axis=1)
-
-
-def _apply(matrix: npt.NDArray[np.float64], point: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    p = np.asarray(point, np.float64)
-    return matrix[:, :2] @ p + matrix[:, 2]
-
-
-def _align(frame: Frame, features: Features) -> Frame:
-    """The frame warped into canvas pixels, RGB (pixel centres at +0.5 on both sides)."""
-    matrix = _similarity(features)
-    # cv2 puts pixel centres at integers; our coordinates put them at +0.5
-    shift = (
-        np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]])
-        @ np.vstack([matrix, [0, 0, 1]])
-        @ np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
-    )
-    warped = cv2.warpAffine(
-        frame, shift[:2], CANVAS, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT101
-    )
-    return cv2.cvtColor(warped, cv2.COLOR_BGR2RGB)
-
-
-def _regions(head: _Sample) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int]]:
-    px, py = PUPILS
-    eyes = (int(px - 1.0 * IPD), int(py - 0.62 * IPD), int(2.0 * IPD), int(0.95 * IPD))
-    matrix = _similarity(head.features)
-    corners = (
-        _apply(matrix, head.features.mouth_left) + _apply(matrix, head.features.mouth_right)
-    ) / 2
-    mx, my = float(corners[0]), float(corners[1])
-    top = max(int(my - 0.38 * IPD), eyes[1] + eyes[3] + 4)
-    bottom = min(int(my + 0.85 * IPD), CANVAS[1] - 4)
-    half = int(0.8 * IPD)
-    left = min(max(int(mx) - half, 4), CANVAS[0] - 4 - 2 * half)
-    mouth = (left, top, 2 * half, max(bottom - top, 16))
-    return eyes, mouth
-
-
-def _head(
-    rgb: Frame, eyes: tuple[int, int, int, int], mouth: tuple[int, int, int, int]
-) -> npt.NDArray[np.uint8]:
-    """RGBA: an oval cut-out of the face holding both regions, feathered, with holes."""
-    h, w = rgb.shape[:2]
-    ys, xs = np.mgrid[0:h, 0:w].astype(np.float64) + 0.5
-    cx, cy = PUPILS[0], PUPILS[1] + 0.5 * IPD
-    rx, ry = 1.45 * IPD, 1.95 * IPD
-    feather = FEATHER * IPD
-    scale = 1.0
-    for x, y, rw, rh in (eyes, mouth):
-        for qx, qy in ((x, y), (x + rw, y), (x, y + rh), (x + rw, y + rh)):
-            scale = max(
-                scale, math.hypot((qx - cx) / (rx - feather), (qy - cy) / (ry - feather)) * 1.02
-            )
-    rx, ry = rx * scale, ry * scale
-    radial = np.hypot((xs - cx) / rx, (ys - cy) / ry)
-    alpha = _smoothstep((1.0 - radial) * min(rx, ry) / feather)
-    for x, y, rw, rh in (eyes, mouth):
-        radius = min(rw, rh) * 0.35
-        qx = np.abs(xs - (x + rw / 2)) - (rw / 2 - radius)
-        qy = np.abs(ys - (y + rh / 2)) - (rh / 2 - radius)
-        outside = np.hypot(np.maximum(qx, 0), np.maximum(qy, 0)) + np.minimum(np.maximum(qx, qy), 0)
-        alpha *= 1.0 - _smoothstep((radius - outside) / feather)
-    return np.dstack([rgb, np.floor(alpha * 255.0 + 0.5).astype(np.uint8)])
-
-
-def _smoothstep(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    s = np.clip(x, 0.0, 1.0)
-    return s * s * (3.0 - 2.0 * s)
-
-
-def _eye_lines(f: Features) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]:
-    """Per eye (viewer's left first): short lines through the upper lid, the lower lid, the
-    brow and the pupil, along the face's horizontal axis (frame pixels)."""
-    axis = np.asarray(f.pupil_left, np.float64) - np.asarray(f.pupil_right, np.float64)
-    ipd = max(float(np.hypot(*axis)), 1e-6)
-    axis = axis / ipd
-    lines = []
-    for top, bottom, brow, pupil in (
-        (f.eyelid_right_top, f.eyelid_right_bottom, f.brow_right, f.pupil_right),
-        (f.eyelid_left_top, f.eyelid_left_bottom, f.brow_left, f.pupil_left),
-    ):
-        for point, half in ((top, 0.13), (bottom, 0.13), (brow, 0.18), (pupil, 0.06)):
-            p = np.asarray(point, np.float64)
-            lines.append((p - axis * half * ipd, p + axis * half * ipd))
-    return lines
-
-
-def _mouth_lines(f: Features) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]:
-    """Corner (viewer's left) -> upper lip -> corner -> lower lip -> corner (frame pixels)."""
-    a = np.asarray(f.mouth_right, np.float64)  # the subject's right corner: viewer's left
-    b = np.asarray(f.mouth_left, np.float64)
-    up = np.asarray(f.lip_upper, np.float64)
-    low = np.asarray(f.lip_lower, np.float64)
-    return [(a, up), (up, b), (b, low), (low, a)]
 
 
 def _quote(text: str) -> str:

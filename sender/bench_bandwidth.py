@@ -1,9 +1,11 @@
 """``inkface bench bandwidth``: bits per second of a real tracked stream at 30, 15 and 10 fps.
 
 This file knows how to turn a stream of parameters into datagrams and count them; the
-codec and sessions are protocol's. Until the tracker exists, the stream is derived from
-OpenSeeFace landmarks of real video (../shared/data/reference_osf) with
-sender.landmarks.parameters_from_landmarks; ``--input REC.ifp`` measures a recording.
+codec and sessions are protocol's. By default the stream is what our own tracker
+(sender.tracker.FaceTracker) measures on the real 30 fps clips in ../shared/data/video;
+``--reference`` derives it from OpenSeeFace landmarks of the same clips
+(../shared/data/reference_osf, via sender.landmarks.parameters_from_landmarks) instead,
+and ``--input REC.ifp`` measures a recording.
 """
 
 from __future__ import annotations
@@ -32,7 +34,15 @@ from protocol import (
 
 from .landmarks import parameters_from_landmarks
 
-__all__ = ["RATE_SETTINGS", "Stream", "configure", "measure", "reference_streams", "run"]
+__all__ = [
+    "RATE_SETTINGS",
+    "Stream",
+    "configure",
+    "measure",
+    "reference_streams",
+    "run",
+    "tracked_streams",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -80,6 +90,29 @@ def reference_streams(root: Path | None = None) -> list[Stream]:
                 values[i] = parameters_from_landmarks(data["landmarks"][i], size)
             tracked = detected & ~np.isnan(values).any(axis=1)
             streams.append(Stream(name, float(data["fps"]), values, tracked))
+    return streams
+
+
+def tracked_streams(root: Path | None = None) -> list[Stream]:
+    """The three 30 fps clips as tracked by our own tracker, one stream each."""
+    from .capture import open_source
+    from .tracker import FaceTracker
+
+    folder = (root or _shared_data()) / "video"
+    streams = []
+    for name in REFERENCE_CLIPS:
+        path = folder / f"{name}.mp4"
+        if not path.is_file():
+            raise InkfaceError(
+                f"video {path} not found; give --input REC.ifp or set INKFACE_SHARED_DATA"
+            )
+        tracker = FaceTracker()
+        with open_source(path) as source:
+            measured = [tracker.update(frame) for frame in source]
+            fps = source.fps
+        values = np.array([m.parameters for m in measured], dtype=np.float64)
+        tracked = np.array([m.tracked for m in measured], dtype=np.bool_)
+        streams.append(Stream(name, fps, values, tracked & ~np.isnan(values).any(axis=1)))
     return streams
 
 
@@ -206,7 +239,12 @@ def measure(streams: list[Stream], factors: tuple[int, ...] = (1, 2, 3)) -> dict
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
-        "--input", metavar="REC.ifp", help="measure this recording instead of the reference clips"
+        "--input", metavar="REC.ifp", help="measure this recording instead of the shared clips"
+    )
+    parser.add_argument(
+        "--reference",
+        action="store_true",
+        help="derive the stream from OpenSeeFace's landmarks of the clips, not our tracker",
     )
 
 
@@ -216,14 +254,20 @@ def run(args: argparse.Namespace) -> int:
         source = (
             f"recording {args.input} ({streams[0].fps:g} fps, {len(streams[0].tracked)} frames)"
         )
-    else:
+    elif args.reference:
         streams = reference_streams()
         source = (
             "OpenSeeFace landmarks of real video (shared/data/reference_osf: "
             + ", ".join(REFERENCE_CLIPS)
             + ", 30 fps) -> sender.landmarks.parameters_from_landmarks; "
-            "each clip sent as its own stream, lower rates decimated by averaging "
-            "(until the tracker exists)"
+            "each clip sent as its own stream, lower rates decimated by averaging"
+        )
+    else:
+        streams = tracked_streams()
+        source = (
+            "inkface's tracker on real video (shared/data/video: "
+            + ", ".join(REFERENCE_CLIPS)
+            + ", 30 fps); each clip sent as its own stream, lower rates decimated by averaging"
         )
     result = {"source": source, **measure(streams)}
     if args.json:

@@ -1,4 +1,11 @@
-"""``inkface send SOURCE --to HOST:PORT``: track a face and stream its parameters over UDP."""
+"""``inkface send SOURCE --to HOST:PORT``: track a face and stream its parameters over UDP.
+
+``--output ours`` (default) sends our stream, its payload chosen by ``--format ours|fap``
+(with ``--key-file``, ``--key-interval``, ``--link-baud``); ``--output vmc`` sends each
+tracked frame as VMC blendshape bundles to a VSeeFace/Warudo/VNyan VMC receiver (``--to
+HOST`` means port 39539), shaped by ``--vmc-shapes``, ``--vmc-emotions``, ``--vmc-head``.
+Options of one output given with the other are refused (``sender.daemon.SendError``).
+"""
 
 from __future__ import annotations
 
@@ -8,8 +15,9 @@ import socket
 import sys
 from pathlib import Path
 
-from receiver._addr import host_port, read_key
-from sender.daemon import SenderConfig, SenderDaemon
+from protocol import VMC_PORT
+from receiver._addr import peer, read_key
+from sender.daemon import SenderConfig, SenderDaemon, SendError
 
 __all__ = ["configure", "run"]
 
@@ -23,9 +31,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--to",
         required=True,
-        type=host_port,
+        type=peer,
         metavar="HOST:PORT",
-        help="the receiver's UDP address",
+        help=f"the receiver's UDP address (--output vmc: HOST alone means port {VMC_PORT})",
+    )
+    parser.add_argument(
+        "--output",
+        choices=("ours", "vmc"),
+        default="ours",
+        help="our 80-bit stream (default) or VMC blendshapes for a VMC avatar app",
     )
     parser.add_argument(
         "--fps",
@@ -48,7 +62,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--format",
         choices=("ours", "fap"),
         default="ours",
-        help="payload: the ten parameters (ours) or MPEG-4 FAP frames",
+        help="--output ours payload: the ten parameters (ours) or MPEG-4 FAP frames",
     )
     parser.add_argument(
         "--key-file", type=Path, metavar="FILE", help="pre-shared key: authenticate every datagram"
@@ -66,6 +80,28 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="rate control for a slow link of B bit/s of UDP payload (e.g. 2400)",
     )
     parser.add_argument("--frames", type=int, metavar="N", help="stop after N source frames")
+    parser.add_argument(
+        "--vmc-shapes",
+        default="vrm,arkit",
+        metavar="SETS",
+        help="--output vmc name sets: vrm, arkit or vrm,arkit (default both)",
+    )
+    parser.add_argument(
+        "--vmc-emotions", action="store_true", help="--output vmc: also send VRM Joy/Sorrow/Angry"
+    )
+    parser.add_argument(
+        "--vmc-head", action="store_true", help="--output vmc: also send the Head bone (roll)"
+    )
+
+
+def _destination(address: tuple[str, int | None], output: str) -> tuple[str, int]:
+    """``--to`` with its port: HOST alone is the VMC port for ``--output vmc``."""
+    host, port = address
+    if port is None:
+        if output != "vmc":
+            raise SendError(f"--to {host}: --output {output} needs HOST:PORT")
+        port = VMC_PORT
+    return _resolve((host, port))
 
 
 def _resolve(address: tuple[str, int]) -> tuple[str, int]:
@@ -82,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         check_output(args.record, "recording")
     config = SenderConfig(
         source=args.source,
-        to=_resolve(args.to),
+        to=_destination(args.to, args.output),
         fps=args.fps,
         record=args.record,
         profile=args.profile,
@@ -93,6 +129,10 @@ def run(args: argparse.Namespace) -> int:
         status=sys.stderr.isatty(),
         link_baud=args.link_baud,
         key_interval=args.key_interval,
+        output=args.output,
+        vmc_shapes=tuple(s.strip() for s in args.vmc_shapes.split(",") if s.strip()),
+        vmc_emotions=args.vmc_emotions,
+        vmc_head=args.vmc_head,
     )
     daemon = SenderDaemon(config)
     previous = {
@@ -105,8 +145,9 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(sig, handler)
     if not config.status:
         s = stats.as_dict()
+        what = "VMC frames" if config.output == "vmc" else "frames"
         print(
-            f"inkface send: {s['frames_sent']} frames in {s['datagrams']} datagrams, "
+            f"inkface send: {s['frames_sent']} {what} in {s['datagrams']} datagrams, "
             f"{s['tracked']}/{s['source_frames']} source frames tracked, {s['dropped']} dropped",
             file=sys.stderr,
         )

@@ -22,13 +22,25 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from protocol import InkfaceError
 from sender import _wire as wire
 
-__all__ = ["SenderConfig", "SenderPipeline", "SenderDaemon", "SenderStats", "resolve_source"]
+__all__ = [
+    "SendError",
+    "SenderConfig",
+    "SenderPipeline",
+    "SenderDaemon",
+    "SenderStats",
+    "resolve_source",
+]
 
 logger = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
+
+
+class SendError(InkfaceError):
+    """A sender that cannot run as asked (a combination of options that means nothing)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +76,21 @@ class SenderConfig:
     """Stop after this many source frames. Default: the whole source."""
     status: bool = False
     """Print a status line (fps, tracking, bit/s, frames) to standard error."""
+    output: Literal["ours", "vmc"] = "ours"
+    """What goes to ``to``: our stream (in ``format``) or VMC blendshape bundles (OSC, for
+    VSeeFace/Warudo/VNyan; ``sender._wire.VmcEncoder``: tracked frames only, no key, no
+    rate control). Default ours."""
+    vmc_shapes: tuple[str, ...] = ("vrm", "arkit")
+    """``output="vmc"``: name sets sent, VRM presets and/or the 52 ARKit blendshapes."""
+    vmc_emotions: bool = False
+    """``output="vmc"``: also send VRM Joy/Sorrow/Angry. Default no."""
+    vmc_head: bool = False
+    """``output="vmc"``: also send the Head bone's rotation (roll). Default no."""
+
+    def __post_init__(self) -> None:
+        problems = _config_problems(self)
+        if problems:
+            raise SendError("; ".join(problems))
 
 
 @dataclass(slots=True)
@@ -95,6 +122,8 @@ class SenderPipeline:
     ``feed(params, tracked, capture_time)``: params (10,) physical (ignored when not
     tracked), capture_time in seconds on the clock the receiver compares with
     (``time.time()`` for one-host latency). Returns the datagrams to send now.
+    ``vmc``: a ``sender._wire.VmcEncoder`` that makes VMC bundles instead of our stream
+    (``--output vmc``), after the same decimation.
     """
 
     def __init__(
@@ -106,15 +135,23 @@ class SenderPipeline:
         clock: Callable[[], float] | None = None,
         link_baud: float | None = None,
         key_interval: int | None = None,
+        *,
+        vmc: wire.VmcEncoder | None = None,
     ) -> None:
         self.factor = max(1, int(round(source_fps / fps)))
         self.fps = source_fps / self.factor
         self._decimator = wire.make_decimator(self.factor)
-        self._encoder = wire.make_encoder(
+        self._vmc = vmc  # given: VMC bundles instead of our stream (fmt, key, ... unused)
+        self._encoder: wire.Encoder = vmc or wire.make_encoder(
             self.fps, fmt, key, clock=clock, link_baud=link_baud, keys=key_interval
         )
         self.codes: list[npt.NDArray[np.uint8]] = []
         self.tracked: list[bool] = []
+
+    @property
+    def frames_sent(self) -> int:
+        """Stream frames sent (VMC: the tracked ones, one Apply each)."""
+        return len(self.codes) if self._vmc is None else self._vmc.frames_sent
 
     def feed(self, params: FloatArray | None, tracked: bool, capture_time: float) -> list[bytes]:
         out = self._decimator.push(params, tracked, capture_time)
@@ -177,6 +214,7 @@ class SenderDaemon:
             clock=time.time,
             link_baud=config.link_baud,
             key_interval=config.key_interval,
+            vmc=_vmc_encoder(config),
         )
         self._frames: deque[Any] = deque()
         self._frames_cv = threading.Condition()
@@ -292,7 +330,7 @@ class SenderDaemon:
             self._send(self.pipeline.feed(params, tracked, captured))
             self._status()
         self._send(self.pipeline.flush(time.time()))
-        self.stats.frames_sent = len(self.pipeline.codes)
+        self.stats.frames_sent = self.pipeline.frames_sent
         self._status(final=True)
 
     def _send(self, datagrams: list[bytes]) -> None:
@@ -303,7 +341,7 @@ class SenderDaemon:
                 logger.debug("send failed: %s", error)
             self.stats.datagrams += 1
             self.stats.payload_bytes += len(data)
-        self.stats.frames_sent = len(self.pipeline.codes)
+        self.stats.frames_sent = self.pipeline.frames_sent
 
     def _status(self, final: bool = False) -> None:
         if not self.config.status:
@@ -336,6 +374,36 @@ class SenderDaemon:
             metadata={"source": self.source.description, "tool": "inkface send"},
         )
         write_recording(self.config.record, recording)
+
+
+def _config_problems(config: SenderConfig) -> list[str]:
+    """What makes no sense in ``config`` (--output and --format combine as documented)."""
+    if config.output not in ("ours", "vmc"):
+        return [f"--output {config.output}: use ours or vmc"]
+    if config.output == "ours":
+        vmc_set = config.vmc_shapes != ("vrm", "arkit") or config.vmc_emotions or config.vmc_head
+        return ["--vmc-shapes/--vmc-emotions/--vmc-head need --output vmc"] if vmc_set else []
+    refused = {
+        "--format fap": config.format == "fap",
+        "--key-file": config.key is not None,
+        "--key-interval": config.key_interval is not None,
+        "--link-baud": config.link_baud is not None,
+    }
+    flags = ", ".join(flag for flag, given in refused.items() if given)
+    problems = (
+        [f"{flags}: for --output ours only (VMC has no FAPs, keys or rate control)"]
+        if flags
+        else []
+    )
+    if not config.vmc_shapes or set(config.vmc_shapes) - {"vrm", "arkit"}:
+        problems.append(f"--vmc-shapes {','.join(config.vmc_shapes)}: use vrm, arkit or vrm,arkit")
+    return problems
+
+
+def _vmc_encoder(config: SenderConfig) -> wire.VmcEncoder | None:
+    if config.output != "vmc":
+        return None
+    return wire.VmcEncoder(config.vmc_shapes, config.vmc_emotions, config.vmc_head)
 
 
 def _limited(frames: Iterator[Any], limit: int | None) -> Iterator[Any]:

@@ -111,3 +111,22 @@ def test_sink_open_failure_names_the_output_not_the_temporary() -> None:
         with pytest.raises(SinkError, match=f"cannot write {what} /proc/inkface-q") as info:
             open_sink(spec, (64, 48), 30.0)
         assert ".tmp" not in str(info.value)
+
+
+def test_sink_parent_that_is_a_file(tmp_path: Path) -> None:
+    # was: "folder x.ifp does not exist" for a parent that exists but is a file
+    from receiver.sinks import SinkError, open_sink
+
+    (tmp_path / "x.ifp").write_bytes(b"")
+    with pytest.raises(SinkError, match=r"x\.ifp is not a folder"):
+        open_sink(tmp_path / "x.ifp" / "out.mp4", (64, 48), 30.0)
+
+
+def test_training_profile_that_is_a_folder(tmp_path: Path) -> None:
+    from receiver.training import TrainingError, load_training
+
+    with pytest.raises(TrainingError, match="is a folder, not a training profile"):
+        load_training(tmp_path)
+    (tmp_path / "bin.json").write_bytes(b"\x89PNG")
+    with pytest.raises(TrainingError, match=r"not a readable training profile \(not UTF-8 text\)"):
+        load_training(tmp_path / "bin.json")

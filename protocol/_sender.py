@@ -127,6 +127,15 @@ class SenderSession:
         """Frame clock (mod 2**24) the next pushed frame will get."""
         return (self._clock + len(self._batch)) % CLOCK_MODULUS
 
+    @property
+    def key_due(self) -> bool:
+        """Whether the next datagram flushed will be a key datagram (section 4.1)."""
+        return (
+            self._keys_left > 0
+            or self._last_key_clock is None
+            or ((self._clock - self._last_key_clock) % CLOCK_MODULUS >= self.config.key_interval)
+        )
+
     def restart(self, stream_id: int | None = None) -> None:
         """Start a new stream: new id, the next datagrams are keys; unsent frames are dropped."""
         self._clock = (self._clock + len(self._batch)) % CLOCK_MODULUS
@@ -168,11 +177,7 @@ class SenderSession:
         """Send the frames pushed so far as one datagram (nothing if there are none)."""
         if not self._batch:
             return []
-        key = (
-            self._keys_left > 0
-            or self._last_key_clock is None
-            or ((self._clock - self._last_key_clock) % CLOCK_MODULUS >= self.config.key_interval)
-        )
+        key = self.key_due
         frames: list[FrameRecord] = []
         previous = self._previous
         for index, (codes, tracked, _) in enumerate(self._batch):

@@ -58,6 +58,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the link's impairments")
     parser.add_argument(
+        "--key-interval",
+        type=int,
+        metavar="N",
+        help="frames between key datagrams (default: the sender's, 30); on an 800-baud line"
+        " each 21-byte key datagram delays it and the frame after it past 100 ms",
+    )
+    parser.add_argument(
         "--rate-control",
         action=argparse.BooleanOptionalAction,
         default=True,
@@ -161,6 +168,7 @@ def run_link(
     key: bytes | None = None,
     seed: int = 0,
     rate_control: bool = True,
+    key_interval: int | None = None,
 ) -> dict[str, Any]:
     """Stream ``recording`` through the emulated link; the benchmark's figures."""
     from protocol import dequantise
@@ -180,6 +188,7 @@ def run_link(
         "ours",
         key,
         per_datagram=frames_per_datagram,
+        keys=key_interval,
         clock=time.time,
         link_baud=baud if rate_control else None,
     )
@@ -236,6 +245,8 @@ def run_link(
     rate = getattr(encoder, "rate", None)
     result["rate_control"] = rate is not None
     result["frames_coarsened"] = rate.coarsened if rate is not None else 0
+    session = getattr(encoder, "session", None)
+    result["key_interval"] = session.config.key_interval if session is not None else None
     return result
 
 
@@ -319,6 +330,7 @@ def run(args: argparse.Namespace) -> int:
         read_key(args.key_file),
         args.seed,
         args.rate_control,
+        args.key_interval,
     )
     result["source"] = source
     if args.json:

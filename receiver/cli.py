@@ -29,7 +29,7 @@ class CommandModule(Protocol):
 COMMANDS: dict[str, tuple[str, str]] = {
     "artset": (
         "receiver.cmd_artset",
-        "art-set tools: validate, list, preview, build one from a video",
+        "art sets: validate, list, preview, or make one from a video",
     ),
     "bridge": ("sender.cmd_bridge", "relay OpenSeeFace / VMC / our stream over UDP, converting"),
     "demo": ("receiver.cmd_demo", "the whole system on a built-in sample, as a video"),
@@ -78,7 +78,9 @@ def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
         description="Performance-driven hand-drawn animation over an 80-bit stream.",
     )
     parser.add_argument("--version", action="version", version=f"inkface {__version__}")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more log output (-v info, -vv debug)"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     chosen = _chosen(argv, COMMANDS)
     for name, (module_name, help_text) in sorted(COMMANDS.items()):
@@ -94,7 +96,12 @@ def _build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 def _add_bench(
     sub: argparse._SubParsersAction[argparse.ArgumentParser], argv: Sequence[str]
 ) -> None:
-    bench = sub.add_parser("bench", help="benchmarks that print their figures as JSON")
+    bench = sub.add_parser(
+        "bench",
+        help="benchmarks that print their figures as JSON",
+        description="Benchmarks: each prints its figures (medians, ratios) as one JSON object "
+        "with --json, a short summary without. `inkface bench NAME --help` for its options.",
+    )
     bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")
     rest = list(argv)[list(argv).index("bench") + 1 :] if "bench" in argv else []
     chosen = _chosen(rest, BENCHES)

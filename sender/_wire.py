@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import secrets
+from collections.abc import Iterator
 from typing import Any, Protocol
 
 import numpy as np
@@ -110,11 +111,17 @@ class RateControl:
     the frame's datagram would arrive within ``max_latency_s``: code changes of at most
     the deadband are held at the previous frame's codes (fewer, smaller deltas). With room
     on the line the deadband is 0 and the stream is exact; after a key datagram or a
-    burst of motion a few frames are coarsened until the line has caught up. The deadband
-    stops at 8 code steps: past that the frame is sent anyway (late rather than wrong).
+    burst of motion a few frames are coarsened until the line has caught up. When even a
+    deadband of 8 code steps does not fit, the changes larger than 8 are *slew-limited*:
+    each moves at most ``LIMITS[j]`` codes towards its target this frame (the last step,
+    0, holds the frame: a 4-byte datagram). The rest is not lost: the next frame's deltas
+    are taken from what was sent, so a limited change arrives over the next frames
+    instead of queueing behind a large datagram (on an 800-baud line a 10 fps delta
+    datagram is ~9 bytes = 90 ms, so one large frame would delay every frame after it).
     """
 
     BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error
+    LIMITS = (32, 16, 8, 4, 2, 1, 0)  # then: changes > 8 move at most this far per frame
 
     def __init__(self, baud: float, max_latency_s: float = 0.08, tag_bytes: int = 0) -> None:
         self.baud, self.max_latency_s, self.tag_bytes = baud, max_latency_s, tag_bytes
@@ -125,14 +132,33 @@ class RateControl:
         self, previous: npt.NDArray[np.uint8], exact: npt.NDArray[np.uint8], now: float
     ) -> npt.NDArray[np.uint8]:
         backlog = max(0.0, self._line_free - now)
-        before, target = previous.astype(int), exact.astype(int)
         candidate = exact
-        for band in self.BANDS:
-            candidate = np.where(np.abs(target - before) > band, target, before).astype(np.uint8)
+        for option in self._candidates(previous.astype(int), exact.astype(int)):
+            candidate = option.astype(np.uint8)
             if backlog + self._bits(previous, candidate) / self.baud <= self.max_latency_s:
                 break
         self.coarsened += int(not np.array_equal(candidate, exact))
         return candidate
+
+    def _candidates(
+        self, before: npt.NDArray[np.int_], target: npt.NDArray[np.int_]
+    ) -> Iterator[npt.NDArray[np.int_]]:
+        """Codes between ``before`` and ``target``, the closest to ``target`` first (largest
+        code error; ties: the less coarse). Each holds the changes of at most a deadband
+        (``BANDS``) and moves the others at most a slew limit (``LIMITS``, or all the way),
+        so a small residual still converges when there is a little room."""
+        change = target - before
+        size = np.abs(change)
+        options = []
+        for rank_band, band in enumerate(self.BANDS):
+            moved = np.where(size > band, change, 0)
+            for rank_limit, limit in enumerate((256, *self.LIMITS)):
+                step = np.clip(moved, -limit, limit)
+                error = int(np.abs(change - step).max(initial=0))
+                options.append((error, rank_band + rank_limit, before + step))
+        options.sort(key=lambda option: option[:2])
+        for _, _, codes in options:
+            yield codes
 
     def _bits(self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8]) -> int:
         frame = delta_frame(tuple(int(c) for c in previous), tuple(int(c) for c in codes))
@@ -169,7 +195,10 @@ class _OursEncoder:
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
         if tracked and params is not None:
             exact = quantise(params)
-            self._last = exact if self.rate is None else self.rate.choose(self._last, exact, now)
+            if self.rate is None or self.session.key_due:  # absolute codes: exact, same bits
+                self._last = exact
+            else:
+                self._last = self.rate.choose(self._last, exact, now)
         datagrams = self.session.push(self._last, tracked and params is not None, now)
         if self.rate is not None:
             for data in datagrams:

@@ -18,12 +18,19 @@ def run_json(capsys: pytest.CaptureFixture[str], *extra: str) -> dict[str, objec
     return json.loads(capsys.readouterr().out)  # type: ignore[no-any-return]
 
 
-def test_reference_stream_meets_the_budget(
-    shared_data: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+@pytest.mark.parametrize(
+    ("flags", "named"), [([], "inkface's tracker"), (["--reference"], "reference_osf")]
+)
+def test_a_real_stream_meets_the_budget(
+    flags: list[str],
+    named: str,
+    shared_data: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     monkeypatch.setenv("INKFACE_SHARED_DATA", str(shared_data))
-    result = run_json(capsys)
-    assert "reference_osf" in str(result["source"]) and "liveportrait_d3" in str(result["source"])
+    result = run_json(capsys, *flags)
+    assert named in str(result["source"]) and "liveportrait_d3" in str(result["source"])
     rates = result["rates"]
     assert isinstance(rates, dict) and list(rates) == ["30", "15", "10"]
     for key, entry in rates.items():
@@ -33,7 +40,8 @@ def test_reference_stream_meets_the_budget(
         assert entry["wire_bits_per_s"] > entry["payload_bits_per_s"] > 0
         errors = entry["max_quant_error"]
         assert list(errors) == [p.name for p in PARAMETERS]
-        assert np.all(np.array(list(errors.values())) <= quantisation_step() / 2 + 1e-9)
+        # the figures are printed to 6 significant digits
+        assert np.all(np.array(list(errors.values())) <= quantisation_step() / 2 * (1 + 1e-5))
     assert rates["30"]["payload_bits_per_s"] <= 2400
     assert rates["10"]["payload_bits_per_s"] <= 800
     assert rates["30"]["within_target"] and rates["10"]["within_target"]

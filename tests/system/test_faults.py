@@ -115,8 +115,13 @@ for i, (values, tracked) in enumerate(zip(rec.parameters(), rec.tracked)):
         sock.sendto(data, target)
     # junk from the sender's own address (what a spoofer or a broken sender sends):
     # it goes through the session's decoder, not the cheap "foreign" check
+    # up to 1680 junk datagrams per frame period (~50k/s, about 2,000 times the real
+    # stream's rate): a flood the receiver must shrug off, capped so that on a 2-core
+    # machine the flooder itself doesn't take the receiver's CPU away
+    budget = 60
     while time.monotonic() < start + (i + 1) / 30:
-        if junk_on:
+        if junk_on and budget:
+            budget -= 1
             for data in junk:
                 try:
                     sock.sendto(data, target)

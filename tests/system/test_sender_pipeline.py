@@ -74,7 +74,36 @@ def test_rate_control_keeps_a_slow_line_from_queueing() -> None:
     assert (held > 0.08).sum() < (free > 0.08).sum()
     step = float((dequantise(np.full(10, 1)) - dequantise(np.zeros(10))).max())
     assert exact_error <= step
-    assert coarse_error <= 9 * step  # a deadband of at most 8 codes
+    # a deadband of at most 8 codes, then slew limits: a blink arrives over a few frames
+    assert coarse_error <= 0.1
+
+
+def test_rate_control_slew_limits_a_large_change_and_catches_up() -> None:
+    """800 baud, 10 fps: a jump of 80..100 codes in four parameters once the startup keys
+    are off the line. The codes move monotonically towards the target (never past it), every
+    frame leaves the line within 100 ms of capture once the keys are out, and the codes
+    are exact again a few frames after the jump."""
+    a = np.full(10, 100, np.uint8)
+    b = a.copy()
+    b[[3, 4, 7, 9]] = (20, 20, 200, 180)
+    encoder = make_encoder(10.0, "ours", None, link_baud=800.0)
+    line = LinkModel(LinkConfig(baud=800.0))
+    sent, delays = [], []
+    for i in range(30):
+        now = i / 10
+        codes, datagrams = encoder.encode(dequantise(a if i < 15 else b), True, now)
+        sent.append(codes.astype(int))
+        for data in datagrams:
+            line.offer(data, now)
+            delays.append(line.queue_s(now))
+    assert all(np.array_equal(row, a) for row in sent[:15])  # keys exact, then no change
+    after = np.array(sent[15:])
+    steps = np.diff(np.vstack([sent[14], after]), axis=0) * np.sign(b.astype(int) - a)
+    assert np.all(steps >= 0)  # towards the target only
+    assert np.all(np.abs(after - b.astype(int)) <= np.abs(b.astype(int) - a.astype(int)))
+    exact = [i for i, row in enumerate(after) if np.array_equal(row, b)]
+    assert exact and exact[0] <= 12 and all(np.array_equal(r, b) for r in after[exact[0] :])
+    assert max(delays[6:]) <= 0.1
 
 
 def test_rate_control_leaves_a_roomy_line_exact() -> None:

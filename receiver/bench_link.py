@@ -69,7 +69,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="the sender is told the link's baud and keeps each frame's delay under"
-        " 80 ms by coarsening small changes when the line is busy (default: on)",
+        " max(80 ms, 0.9 frame intervals) by coarsening changes when the line is busy"
+        " (default: on)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -134,6 +135,7 @@ class _Receiver(threading.Thread):
         self.guard = ReplayGuard(key, clock=time.time) if key else None
         self.session = ReceiverSession(verifier=self.guard)
         self.frames: dict[int, tuple[tuple[int, ...], float]] = {}
+        self.arrivals: dict[int, float] = {}
         self.first_clock: int | None = None
         self.stop = threading.Event()
 
@@ -147,9 +149,11 @@ class _Receiver(threading.Thread):
                 continue
             except OSError:
                 return
-            for event in self.session.receive_datagram(data, time.time()):
+            now = time.time()
+            for event in self.session.receive_datagram(data, now):
                 if isinstance(event, FrameReceived):
                     self.frames[event.clock] = (event.codes, event.latency_ms)
+                    self.arrivals[event.clock] = now
 
 
 def _pct(values: list[float], q: float) -> float | None:
@@ -197,6 +201,7 @@ def run_link(
     count = len(params) if seconds is None else min(len(params), int(seconds * recording.fps))
     sent_values: list[Any] = []
     sent_codes: list[Any] = []
+    sent_times: list[float] = []
     payload = 0
     start = time.monotonic()
     try:
@@ -211,6 +216,7 @@ def run_link(
                 codes, datagrams = encoder.encode(values, ok, when)
                 sent_codes.append(codes)
                 sent_values.append(values if ok else None)
+                sent_times.append(when)
                 for data in datagrams:
                     sock.sendto(data, relay.address)
                     payload += len(data)
@@ -242,6 +248,7 @@ def run_link(
         dequantise,
         link,
     )
+    result.update(_view_error(receiver, sent_times, sent_values))
     rate = getattr(encoder, "rate", None)
     result["rate_control"] = rate is not None
     result["frames_coarsened"] = rate.coarsened if rate is not None else 0
@@ -304,6 +311,39 @@ def _figures(
         "jitter_ms": link.jitter_s * 1000,
         "count_headers": link.count_headers,
         "duration_s": round(duration, 2),
+    }
+
+
+def _view_error(
+    receiver: _Receiver, sent_times: list[float], sent_values: list[Any]
+) -> dict[str, float | None]:
+    """What a viewer sees against what the face does: every 10 ms from the first arrival
+    to the last capture, the codes of the newest frame that has arrived against those of
+    the newest tracked frame captured (mean |code difference| over the ten parameters).
+    Counts late frames and coarsened frames alike, so rate control can't hide either."""
+    from protocol import quantise
+
+    truth = [
+        (t, quantise(v)) for t, v in zip(sent_times, sent_values, strict=True) if v is not None
+    ]
+    shown = sorted(
+        ((receiver.arrivals[c], receiver.frames[c][0]) for c in receiver.arrivals),
+        key=lambda item: item[0],
+    )
+    if not truth or not shown:
+        return {"view_error_codes_mean": None, "view_error_codes_p95": None}
+    truth_t, shown_t = np.array([t for t, _ in truth]), np.array([t for t, _ in shown])
+    truth_c = np.array([c for _, c in truth], dtype=int)
+    shown_c = np.array([c for _, c in shown], dtype=int)
+    samples = np.arange(shown_t[0], truth_t[-1], 0.01)
+    if samples.size == 0:
+        return {"view_error_codes_mean": None, "view_error_codes_p95": None}
+    ti = np.searchsorted(truth_t, samples, "right") - 1
+    si = np.searchsorted(shown_t, samples, "right") - 1
+    errors = np.abs(truth_c[np.maximum(ti, 0)] - shown_c[si]).mean(axis=1)
+    return {
+        "view_error_codes_mean": round(float(errors.mean()), 2),
+        "view_error_codes_p95": round(float(np.percentile(errors, 95)), 2),
     }
 
 

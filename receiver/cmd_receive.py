@@ -8,15 +8,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import socket
 import sys
 from pathlib import Path
 
-from receiver._addr import host_port, peer, read_key
+from protocol import InkfaceError
+from receiver._addr import host_port, peer, read_key, resolve, show
 from receiver.daemon import ReceiverConfig, ReceiverDaemon
 
-__all__ = ["configure", "run", "STATS_KEYS"]
+__all__ = ["ReceiveError", "configure", "run", "STATS_KEYS"]
+
+
+class ReceiveError(InkfaceError):
+    """A bad ``inkface receive`` option (names the option and the value)."""
+
 
 STATS_KEYS = (
     "datagrams",
@@ -104,32 +111,59 @@ def _sources(args: argparse.Namespace) -> int:
     )
 
 
+def _check_numbers(args: argparse.Namespace) -> None:
+    """--frames, --duration, --idle-exit and --fps: positive (finite) or absent."""
+    if args.frames is not None and args.frames < 1:
+        raise ReceiveError(f"--frames is {args.frames}, it must be 1 or more")
+    for option, value in (
+        ("--duration", args.duration),
+        ("--idle-exit", args.idle_exit),
+        ("--fps", args.fps),
+    ):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ReceiveError(f"{option} is {value:g}, it must be a positive number")
+
+
+def _peer(host: str, port: int | None) -> tuple[str, int | None]:
+    """A ``--peer`` with its host resolved (IPv4, as the socket is)."""
+    _, (numeric, _) = resolve((host, port or 0), "--peer", socket.AF_INET)
+    return numeric, port
+
+
+def _listen_address(listen: tuple[str, int]) -> tuple[str, int]:
+    """``--listen`` resolved (IPv4) and checked free, so a bad one fails with its name."""
+    _, address = resolve(listen, "--listen", socket.AF_INET)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.bind(address)
+        except OSError as error:
+            reason = error.strerror or error
+            raise ReceiveError(f"cannot listen on {show(listen)}: {reason}") from None
+    return address
+
+
 def run(args: argparse.Namespace) -> int:
     if _sources(args) != 1:
-        print(
-            "inkface: error: give exactly one input: "
-            "--listen HOST:PORT, --stdin or a recording PATH",
-            file=sys.stderr,
+        raise ReceiveError(
+            "give exactly one input: --listen HOST:PORT, --stdin or a recording PATH"
         )
-        return 2
     if args.stdin and sys.stdin.isatty():
-        print(
-            "inkface: error: --stdin reads an .ifp stream: pipe one in "
-            "(inkface play REC.ifp --stdout | inkface receive --stdin ...)",
-            file=sys.stderr,
+        raise ReceiveError(
+            "--stdin reads an .ifp stream: pipe one in "
+            "(inkface play REC.ifp --stdout | inkface receive --stdin ...)"
         )
-        return 2
     from protocol import check_output
     from receiver.sinks import parse_size
 
     if args.stats_json is not None:
         check_output(args.stats_json, "stats file")
-
-    peers = tuple((socket.gethostbyname(host), port) for host, port in args.peer)
+    _check_numbers(args)
+    listen = None if args.listen is None else _listen_address(args.listen)
+    peers = tuple(_peer(host, port) for host, port in args.peer or ())
     config = ReceiverConfig(
         artset=args.artset,
         sink=args.sink,
-        listen=args.listen,
+        listen=listen,
         stdin=args.stdin,
         path=args.input,
         frames=args.frames,

@@ -93,10 +93,12 @@ class LinearClassifier:
         norm = float(np.linalg.norm(w))
         w = w / max(norm, 1e-12)
         mp, mn = float(positive.mean @ w), float(negative.mean @ w)
-        sp = float(np.sqrt(max(w @ positive.cov @ w, 1e-9)))
-        sn = float(np.sqrt(max(w @ negative.cov @ w, 1e-9)))
+        sp = float(np.sqrt(max(float(w @ positive.cov @ w), 1e-9)))
+        sn = float(np.sqrt(max(float(w @ negative.cov @ w), 1e-9)))
         threshold = (mp * sn + mn * sp) / (sp + sn)
-        return LinearClassifier(w, -threshold, (mp - mn) / np.sqrt(sp * sp + sn * sn))
+        return LinearClassifier(
+            w.astype(np.float64, copy=False), -threshold, (mp - mn) / np.sqrt(sp * sp + sn * sn)
+        )
 
     def score(self, image_ycrcb: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
         """Per-pixel score of an (h, w, d) feature image, (h, w) float32."""

@@ -40,7 +40,7 @@ class Detector:
     threads)."""
 
     def __init__(self, detect_width: int, min_face: int) -> None:
-        root = cv2.data.haarcascades
+        root: str = cv2.data.haarcascades  # type: ignore[attr-defined]
         self._face = cv2.CascadeClassifier(root + "haarcascade_frontalface_default.xml")
         self._face_alt = cv2.CascadeClassifier(root + "haarcascade_frontalface_alt2.xml")
         self._eyes = cv2.CascadeClassifier(root + "haarcascade_eye_tree_eyeglasses.xml")

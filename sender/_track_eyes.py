@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import cast
 
 import cv2
 import numpy as np
@@ -239,7 +240,7 @@ def measure_lids(
     shadows under the brow or a made-up lid do not carry the lid away."""
     up, down = _LID_REACH_UP * PX, _LID_REACH_DOWN * PX
     profile, r0 = _column_profile(channel, pupil[0], pupil[1] - up, pupil[1] + down, 3)
-    profile = cv2.GaussianBlur(profile.reshape(-1, 1), (1, 0), 1.0).ravel()
+    profile = cast(F32, cv2.GaussianBlur(profile.reshape(-1, 1), (1, 0), 1.0).ravel())
     n = len(profile)
     c = int(np.clip(round(pupil[1]) - r0, 0, n - 1))
     lo = max(c - 4, 0)
@@ -310,7 +311,7 @@ def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[
     """Template correlation at the pupil-coloured (tagged) pixels near the prediction, or
     anywhere near it when nothing is tagged: (best pupil, patch px; its score)."""
     tx, ty = _template_half(model.radius)
-    score_map = cv2.matchTemplate(channel, model.template, cv2.TM_CCOEFF_NORMED)
+    score_map = cast(F32, cv2.matchTemplate(channel, model.template, cv2.TM_CCOEFF_NORMED))
     # Score-map cell (i, j) is the template centred on patch pixel (j + tx, i + ty).
     sh, sw = score_map.shape
     ys, xs = np.mgrid[0:sh, 0:sw]
@@ -320,7 +321,7 @@ def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[
     rows = channel[int(max(patch.anchor[1] - 0.3 * PX, 0)) : int(patch.anchor[1] + 0.3 * PX)]
     low, mid = float(rows.min()), float(np.median(rows))
     tags = channel[ty : ty + sh, tx : tx + sw] <= low + 0.35 * (mid - low)
-    tags = cv2.dilate(tags.astype(np.uint8), None).astype(bool) & in_reach
+    tags = cv2.dilate(tags.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & in_reach
     best = peak_2d(score_map, tags) if tags.any() else None
     if best is None:
         best = peak_2d(score_map, in_reach)
@@ -373,9 +374,12 @@ def track_eye(
     section = model.brow_section
     brow_offset, brow_score = model.brow_offset, 0.0
     if len(profile) > len(section):
-        ncc = cv2.matchTemplate(
-            profile.reshape(1, -1), section.reshape(1, -1), cv2.TM_CCOEFF_NORMED
-        ).ravel()
+        ncc = cast(
+            F32,
+            cv2.matchTemplate(
+                profile.reshape(1, -1), section.reshape(1, -1), cv2.TM_CCOEFF_NORMED
+            ).ravel(),
+        )
         centres = np.arange(len(ncc)) + _BROW_HALF + b0  # patch row of each candidate brow centre
         offsets = (pupil[1] - centres) / PX
         allowed = np.abs(offsets - model.brow_offset) <= 0.22

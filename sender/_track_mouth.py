@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import cast
 
 import cv2
 import numpy as np
@@ -137,7 +138,9 @@ def _segment(
 ) -> npt.NDArray[np.uint8]:
     """Lip pixels: discriminant score above an Otsu threshold found inside ``region``
     (kept between the two classes' means), then opened and closed."""
-    score = cv2.GaussianBlur(model.classifier.score(features), (3, 3), 0)
+    score = cast(
+        npt.NDArray[np.float32], cv2.GaussianBlur(model.classifier.score(features), (3, 3), 0)
+    )
     inside = score[region > 0]
     mean_lip, _ = model.lip.project(model.classifier.w)
     mean_skin, _ = model.skin.project(model.classifier.w)
@@ -146,8 +149,8 @@ def _segment(
     threshold = otsu_threshold(inside) if inside.size > 30 else 0.0
     threshold = float(np.clip(threshold, low + 0.25 * (high - low), low + 0.75 * (high - low)))
     mask = ((score > threshold) & (region > 0)).astype(np.uint8)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _OPEN)
-    return cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE)
+    mask = cast(npt.NDArray[np.uint8], cv2.morphologyEx(mask, cv2.MORPH_OPEN, _OPEN))
+    return cast(npt.NDArray[np.uint8], cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE))
 
 
 def _select_blob(
@@ -175,7 +178,10 @@ def _select_blob(
             keep.append(k + 1)
     blob = np.isin(labels, keep).astype(np.uint8)
     # Bridge the teeth or the dark inside of an open mouth between the two lips.
-    blob = cv2.morphologyEx(blob, cv2.MORPH_CLOSE, _JOIN, iterations=3 if len(keep) > 1 else 1)
+    iterations = 3 if len(keep) > 1 else 1
+    blob = cast(
+        npt.NDArray[np.uint8], cv2.morphologyEx(blob, cv2.MORPH_CLOSE, _JOIN, iterations=iterations)
+    )
     contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
@@ -300,7 +306,8 @@ def _ring(blob: npt.NDArray[np.uint8]) -> npt.NDArray[np.bool_]:
     """Skin around the lips: a band about 0.06 to 0.2 IPD outside the blob."""
     outer = cv2.dilate(blob, _RING, iterations=3)
     inner = cv2.dilate(blob, _RING, iterations=1)
-    return (outer > 0) & (inner == 0)
+    ring: npt.NDArray[np.bool_] = (outer > 0) & (inner == 0)
+    return ring
 
 
 def _fit_models(
@@ -350,7 +357,7 @@ def _junction_row(features: npt.NDArray[np.float32], patch: Patch, skin: Gaussia
         return float(np.concatenate([above, below]).mean()) if above.size + below.size else -np.inf
 
     best = max(minima, key=red_around) if minima else int(np.argmin(valley))
-    return rows.start + k + best
+    return int(rows.start + k + best)
 
 
 def learn_mouth(frame: Image, axes: FaceAxes) -> MouthModel | None:
@@ -429,7 +436,7 @@ def track_mouth(
     )
     mask = _segment(model, features, region)
     blob = _select_blob(mask, patch, model.centre)
-    light = cv2.GaussianBlur(features[:, :, 0], (3, 3), 0)
+    light = cast(npt.NDArray[np.float32], cv2.GaussianBlur(features[:, :, 0], (3, 3), 0))
     shape = _measure(blob, light) if blob is not None else None
     if blob is None or shape is None or not _plausible(shape, blob):
         model.blob = None

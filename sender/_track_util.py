@@ -6,6 +6,7 @@ This file knows pixels and vectors; it knows nothing about faces.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -174,4 +175,4 @@ def cut_patch(
         flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
         borderMode=cv2.BORDER_REPLICATE,
     )
-    return Patch(image, to_frame, anchor, px)
+    return Patch(cast(Image, image), to_frame, anchor, px)

@@ -118,6 +118,8 @@ class RateControl:
     are taken from what was sent, so a limited change arrives over the next frames
     instead of queueing behind a large datagram (on an 800-baud line a 10 fps delta
     datagram is ~9 bytes = 90 ms, so one large frame would delay every frame after it).
+    The encoder asks for ``max(0.08, 0.9 / fps)`` s: a datagram off the line within 0.9
+    frame intervals never delays the next frame (90 ms at 10 fps, 80 ms at 30 fps).
     """
 
     BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error
@@ -185,7 +187,11 @@ class _OursEncoder:
         )
         self._last = quantise(NEUTRAL)
         self.rate = (
-            RateControl(link_baud, tag_bytes=AUTH_TAG_BYTES if signer else 0)
+            RateControl(
+                link_baud,
+                max_latency_s=max(0.08, 0.9 / fps),
+                tag_bytes=AUTH_TAG_BYTES if signer else 0,
+            )
             if link_baud and per == 1
             else None
         )

@@ -12,9 +12,11 @@ This file knows how to get frames; it knows nothing about faces.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +35,37 @@ IMAGE_SUFFIXES = frozenset(
 )
 DEFAULT_FPS = 30.0
 
+logger = logging.getLogger(__name__)
+
+# OpenCV's FFmpeg reads this once, at its first use: without it a corrupt file prints
+# FFmpeg's own lines ("moov atom not found") on stderr next to our one-line error.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+
 
 class SourceError(InkfaceError):
     """A frame source is missing, unreadable or inconsistent (one line, names the source)."""
+
+
+@contextmanager
+def _quiet_opencv() -> Iterator[None]:
+    """OpenCV's own warnings off while probing a source ("can't be used to capture")."""
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    try:
+        yield
+    finally:
+        cv2.utils.logging.setLogLevel(level)
+
+
+def _warn_if_short(description: str, read: int, expected: int | None) -> None:
+    """A warning when a file ended well before the frame count its container announced."""
+    if expected is not None and read < expected - max(2, expected // 100):
+        logger.warning(
+            "%s ended after %d of about %d frames (truncated or unreadable); using the frames read",
+            description,
+            read,
+            expected,
+        )
 
 
 def _as_bgr(image: npt.NDArray[Any]) -> Frame:
@@ -97,11 +127,15 @@ class _OpenCVSource(Source):
         if self._first is not None:
             first, self._first = self._first, None
             yield first
+        read = 1
         while self._capture.isOpened():
             ok, frame = self._capture.read()
             if not ok or frame is None:
                 break
+            read += 1
             yield _as_bgr(frame)
+        if not self._live:
+            _warn_if_short(self.description, read, self.frame_count)
 
     def close(self) -> None:
         self._capture.release()
@@ -116,16 +150,20 @@ class _PyAVSource(Source):
         self.description = f"video file {path}"
         try:
             self._container = av.open(str(path))
-            stream = self._container.streams.video[0]
-        except (av.error.FFmpegError, IndexError, OSError) as error:
-            raise SourceError(f"cannot decode video file {path}: {error}") from None
+        except (av.error.FFmpegError, OSError) as error:
+            reason = error.strerror or str(error)
+            raise SourceError(f"cannot read video {path}: {reason}") from None
+        if not self._container.streams.video:
+            self._container.close()
+            raise SourceError(f"cannot read video {path}: it holds no video stream")
+        stream = self._container.streams.video[0]
         self._stream = stream
         self._frames = self._decode()
         try:
             self._first: Frame | None = next(self._frames)
         except StopIteration:
             self._container.close()
-            raise SourceError(f"video file {path} holds no decodable frame") from None
+            raise SourceError(f"cannot read video {path}: no decodable frame") from None
         height, width = self._first.shape[:2]
         self.size = (int(width), int(height))
         rate = stream.average_rate or stream.base_rate
@@ -135,11 +173,20 @@ class _PyAVSource(Source):
     def _decode(self) -> Iterator[Frame]:
         import av
 
+        read = 0
         try:
             for frame in self._container.decode(self._stream):
+                read += 1
                 yield np.ascontiguousarray(frame.to_ndarray(format="bgr24"))
         except av.error.FFmpegError as error:
-            raise SourceError(f"{self.description}: decoding failed: {error}") from None
+            logger.warning(
+                "%s: decoding stopped after %d frames (%s); using the frames read",
+                self.description,
+                read,
+                error.strerror or error,
+            )
+            return
+        _warn_if_short(self.description, read, self.frame_count)
 
     def __iter__(self) -> Iterator[Frame]:
         if self._first is not None:
@@ -186,6 +233,29 @@ def _natural_key(path: Path) -> list[object]:
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", path.name)]
 
 
+def _open_webcam(index: int) -> Source:
+    with _quiet_opencv():
+        capture = cv2.VideoCapture(index)
+        if not capture.isOpened():
+            capture.release()
+            raise SourceError(f"cannot open webcam {index} (no such camera, or it is busy)")
+        return _OpenCVSource(capture, f"webcam {index}", live=True)
+
+
+def _open_video(path: Path) -> Source:
+    """OpenCV first (the reference landmarks follow its decode order), else PyAV."""
+    with _quiet_opencv():
+        capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+        if capture.isOpened():
+            try:
+                return _OpenCVSource(capture, f"video file {path}", live=False)
+            except SourceError:
+                pass
+        else:
+            capture.release()
+    return _PyAVSource(path)
+
+
 def open_source(spec: str | int | os.PathLike[str], *, fps: float | None = None) -> Source:
     """Open a frame source.
 
@@ -195,11 +265,7 @@ def open_source(spec: str | int | os.PathLike[str], *, fps: float | None = None)
     message for anything missing or unreadable.
     """
     if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
-        index = int(spec)
-        capture = cv2.VideoCapture(index)
-        if not capture.isOpened():
-            raise SourceError(f"cannot open webcam {index}")
-        return _OpenCVSource(capture, f"webcam {index}", live=True)
+        return _open_webcam(int(spec))
     path = Path(spec)
     if not path.exists():
         raise SourceError(f"source not found: {path}")
@@ -215,16 +281,9 @@ def open_source(spec: str | int | os.PathLike[str], *, fps: float | None = None)
         return _ImageListSource([path], f"image {path}", fps or DEFAULT_FPS)
     if not os.access(path, os.R_OK):
         raise SourceError(f"cannot read {path}: permission denied")
-    source: Source
-    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    if capture.isOpened():
-        try:
-            source = _OpenCVSource(capture, f"video file {path}", live=False)
-        except SourceError:
-            source = _PyAVSource(path)
-    else:
-        capture.release()
-        source = _PyAVSource(path)
+    if path.stat().st_size == 0:
+        raise SourceError(f"cannot read video {path}: the file is empty")
+    source = _open_video(path)
     if fps and isinstance(source, _OpenCVSource | _PyAVSource) and source.fps == DEFAULT_FPS:
         source.fps = fps
     return source

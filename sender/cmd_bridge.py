@@ -39,6 +39,7 @@ from protocol import (
     VMC_PORT,
     write_atomic,
 )
+from receiver._addr import host_port
 from sender.bridge_core import BridgeConfig, BridgeCore, BridgeError, Format
 
 __all__ = ["BridgeConfig", "BridgeCore", "BridgeDaemon", "configure", "run"]
@@ -178,15 +179,6 @@ def _show(address: tuple[str, int]) -> str:
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
 
-def parse_address(text: str) -> tuple[str, int]:
-    """``HOST:PORT`` (``[v6]:PORT`` for IPv6) -> (host, port); argparse type."""
-    host, sep, port = text.rpartition(":")
-    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT (port 0..65535)")
-    return host, int(port)
-
-
 @contextmanager
 def _signals_stop(stop: Callable[[], None]) -> Iterator[None]:
     """SIGINT and SIGTERM call ``stop`` while inside (main thread only; else a no-op)."""
@@ -227,14 +219,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--listen",
-        type=parse_address,
+        type=host_port,
         metavar="HOST:PORT",
         help=f"UDP address to receive on (default: osf 127.0.0.1:{OSF_PORT}, "
         f"vmc 127.0.0.1:{VMC_PORT}; required for ours)",
     )
     parser.add_argument(
         "--to",
-        type=parse_address,
+        type=host_port,
         required=True,
         metavar="HOST:PORT",
         help="UDP address to send to (a name is looked up once, at start)",

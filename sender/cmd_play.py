@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import signal
 import socket
 import sys
@@ -20,10 +21,14 @@ from typing import BinaryIO
 
 import numpy as np
 
-from protocol import Recording
-from receiver._addr import host_port, read_key
+from protocol import InkfaceError, Recording
+from receiver._addr import host_port, read_key, resolve
 
-__all__ = ["configure", "run", "play_udp", "play_stream"]
+__all__ = ["PlayError", "configure", "run", "play_udp", "play_stream"]
+
+
+class PlayError(InkfaceError):
+    """A bad ``inkface play`` option: speed, destination, or where the stream goes."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -74,7 +79,8 @@ def play_udp(
 
     stop = stop or threading.Event()
     encoder = make_encoder(recording.fps, fmt, key, clock=time.time)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    family = socket.AF_INET6 if ":" in to[0] else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_DGRAM)
     params = recording.parameters()
     sent = 0
     start = time.monotonic()
@@ -133,29 +139,28 @@ def play_stream(
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.speed < 0:
-        raise SystemExit("inkface play: --speed must be >= 0")
+    if not (math.isfinite(args.speed) and args.speed >= 0):
+        raise PlayError(f"--speed is {args.speed:g}, it must be 0 (as fast as possible) or more")
     recording = _read(args.recording)
+    if args.stdout and sys.stdout.isatty():
+        raise PlayError(
+            "refusing to write a binary stream to a terminal; "
+            "pipe it into 'inkface receive --stdin'"
+        )
+    to = None if args.stdout else resolve(args.to, "--to")[1]
+    key = None if args.stdout else read_key(args.key_file)
     stop = threading.Event()
     previous = {
         sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
     }
     try:
-        if args.stdout:
-            if sys.stdout.isatty():
-                print(
-                    "inkface: error: refusing to write a binary stream to a terminal; "
-                    "pipe it into 'inkface receive --stdin'",
-                    file=sys.stderr,
-                )
-                return 2
+        if to is None:
             try:
                 play_stream(recording, sys.stdout.buffer, args.speed, stop)
             except BrokenPipeError:
                 return 0
         else:
-            to = (socket.gethostbyname(args.to[0]), args.to[1])
-            play_udp(recording, to, args.speed, args.format, read_key(args.key_file), stop)
+            play_udp(recording, to, args.speed, args.format, key, stop)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -19,13 +19,11 @@ import argparse
 import csv
 import io
 import logging
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from protocol import InkfaceError, Recording, write_recording
+from protocol import InkfaceError, Recording, check_output, write_atomic, write_recording
 
 from .capture import open_source
 from .profile import Profile, calibrate, load_profile, save_profile
@@ -72,19 +70,6 @@ def format_row(index: int, m: Measurement) -> list[str]:
     return [str(index), "1"] + [f"{v:.3f}" for v in m.features.row()]
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-        os.chmod(temp, 0o644)  # mkstemp makes it private; this is an ordinary output file
-        os.replace(temp, path)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
-
-
 def measurements_csv(measurements: list[Measurement]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
@@ -94,24 +79,29 @@ def measurements_csv(measurements: list[Measurement]) -> str:
     return out.getvalue()
 
 
-def _check_output_folder(path: Path | None, what: str) -> None:
-    if path is not None:
-        folder = path.parent if str(path.parent) else Path(".")
-        if not folder.is_dir():
-            raise InkfaceError(f"cannot write {what} {path}: folder {folder} does not exist")
-
-
-def run(args: argparse.Namespace) -> int:
+def _check_outputs(args: argparse.Namespace) -> Profile | None:
+    """Check every output before any work; the profile to use if ``--profile`` exists."""
     for path, what in (
         (args.output, "recording"),
         (args.measurements, "measurements"),
-        (args.overlay, "overlay"),
-        (args.profile, "profile"),
+        (args.overlay, "overlay video"),
     ):
-        _check_output_folder(path, what)
-    profile: Profile | None = None
-    if args.profile is not None and args.profile.exists():
-        profile = load_profile(args.profile)
+        if path is not None:
+            check_output(path, what)
+    if args.max_frames < 0:
+        raise TrackError(f"--max-frames is {args.max_frames}, it must be 0 (all) or more")
+    if args.fps is not None and not 0.5 <= args.fps <= 1000.0:
+        raise TrackError(f"--fps is {args.fps:g}, it must be 0.5..1000")
+    if args.profile is None:
+        return None
+    if args.profile.exists():
+        return load_profile(args.profile)
+    check_output(args.profile, "profile")
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    profile = _check_outputs(args)
     source = open_source(args.source, fps=args.fps)
     tracker = FaceTracker(TrackerConfig(), profile=profile)
     measurements: list[Measurement] = []
@@ -158,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
             overlay = None
         write_recording(args.output, recording)
         if args.measurements is not None:
-            _write_atomic(args.measurements, measurements_csv(measurements))
+            data = measurements_csv(measurements).encode("utf-8")
+            write_atomic(args.measurements, data, "measurements")
     finally:
         if overlay is not None:
             overlay.abort()

@@ -68,8 +68,9 @@ class SenderConfig:
     frames). Default 30 (``sender._wire.key_interval``)."""
     link_baud: float | None = None
     """Rate control for a serial link of this many bits/s of UDP payload: keep each
-    frame's delay on it under 80 ms by coarsening small changes while it is busy
-    (``sender._wire.RateControl``). Default none: every frame exact."""
+    frame's delay on it under max(80 ms, 0.9 frame intervals) by coarsening changes
+    while it is busy (deadband, then slew limits: ``sender._wire.RateControl``).
+    Default none: every frame exact."""
     queue_frames: int = 4
     """Capture -> tracker queue bound (frames); the oldest is dropped when full."""
     max_frames: int | None = None

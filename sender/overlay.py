@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from protocol import InkfaceError
+from protocol import FileError, InkfaceError, check_output
 
 from .tracker import Measurement
 
@@ -121,11 +121,13 @@ class OverlayWriter:
     def __init__(self, path: str | os.PathLike[str], fps: float, size: tuple[int, int]) -> None:
         import av
 
-        self.path = Path(path)
-        folder = self.path.parent if str(self.path.parent) else Path(".")
-        if not folder.is_dir():
-            raise InkfaceError(f"cannot write overlay {self.path}: folder {folder} does not exist")
-        fd, temp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=folder)
+        self.path = check_output(path, "overlay video")
+        folder = self.path.parent
+        try:
+            fd, temp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=folder)
+        except OSError as error:
+            reason = error.strerror or error
+            raise FileError(f"cannot write overlay video {self.path}: {reason}") from None
         os.close(fd)
         self._temp = Path(temp)
         width, height = size
@@ -135,7 +137,7 @@ class OverlayWriter:
             self._container = av.open(str(self._temp), mode="w", format="mp4")
         except Exception as error:  # noqa: BLE001 - any FFmpeg failure is a one-line error
             self._temp.unlink(missing_ok=True)
-            raise InkfaceError(f"cannot write overlay {self.path}: {error}") from None
+            raise InkfaceError(f"cannot write overlay video {self.path}: {error}") from None
         for codec in ("libx264", "h264"):
             try:
                 self._stream = self._container.add_stream(codec, rate=rate)
@@ -146,7 +148,7 @@ class OverlayWriter:
             self._container.close()
             self._temp.unlink(missing_ok=True)
             raise InkfaceError(
-                f"cannot write overlay {self.path}: this FFmpeg has no H.264 encoder"
+                f"cannot write overlay video {self.path}: this FFmpeg has no H.264 encoder"
             )
         self._stream.width, self._stream.height = self._size
         self._stream.pix_fmt = "yuv420p"
@@ -159,11 +161,17 @@ class OverlayWriter:
         width, height = self._size
         image = np.ascontiguousarray(frame[:height, :width])
         video_frame = av.VideoFrame.from_ndarray(image, format="bgr24")
-        for packet in self._stream.encode(video_frame):
-            self._container.mux(packet)
+        try:
+            for packet in self._stream.encode(video_frame):
+                self._container.mux(packet)
+        except (OSError, av.error.FFmpegError) as error:
+            reason = getattr(error, "strerror", None) or error
+            raise FileError(f"cannot write overlay video {self.path}: {reason}") from None
 
     def close(self) -> None:
         """Flush, close and move the file into place (idempotent)."""
+        import av
+
         if self._closed:
             return
         self._closed = True
@@ -173,6 +181,10 @@ class OverlayWriter:
             self._container.close()
             os.chmod(self._temp, 0o644)  # mkstemp makes it private
             os.replace(self._temp, self.path)
+        except (OSError, av.error.FFmpegError) as error:  # never name the temp file
+            self._temp.unlink(missing_ok=True)
+            reason = error.strerror or error
+            raise FileError(f"cannot write overlay video {self.path}: {reason}") from None
         except BaseException:
             self._temp.unlink(missing_ok=True)
             raise

@@ -39,14 +39,20 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, PARAM_COUNT, PARAMETERS, InkfaceError
+from protocol import (
+    NEUTRAL,
+    PARAM_COUNT,
+    PARAMETERS,
+    FileError,
+    InkfaceError,
+    read_input,
+    write_atomic,
+)
 
 __all__ = [
     "Calibrator",
@@ -230,9 +236,9 @@ def load_profile(path: str | os.PathLike[str]) -> Profile:
     """Read a profile file; ProfileError naming the file and field for anything invalid."""
     where = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProfileError(f"profile not found: {where}") from None
+        text = read_input(path, "profile").decode("utf-8")
+    except FileError as error:  # one message for a bad path everywhere, as a ProfileError
+        raise ProfileError(str(error)) from None
     except UnicodeDecodeError:
         raise ProfileError(f"{where}: not a UTF-8 text file") from None
     try:
@@ -281,17 +287,5 @@ def load_profile(path: str | os.PathLike[str]) -> Profile:
 def save_profile(path: str | os.PathLike[str], profile: Profile) -> None:
     """Write ``profile`` to ``path`` atomically (a temporary file in the same folder, then
     a rename), so a reader never sees half a profile."""
-    target = Path(path)
     text = json.dumps(profile.to_json(), indent=2) + "\n"
-    folder = target.parent if str(target.parent) else Path(".")
-    fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(temp, 0o644)  # mkstemp makes it private; this is an ordinary file
-        os.replace(temp, target)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
+    write_atomic(path, text.encode("utf-8"), "profile")

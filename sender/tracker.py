@@ -36,7 +36,7 @@ This file knows the state machine and the outputs; the parts live in
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
-from typing import Final
+from typing import Final, cast
 
 import cv2
 import numpy as np
@@ -331,7 +331,7 @@ class FaceTracker:
         """Track one BGR uint8 frame (H, W, 3); grey (H, W) frames are accepted too."""
         image = np.asarray(frame)
         if image.ndim == 2:
-            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+            image = cast(npt.NDArray[np.uint8], cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"frame must be BGR uint8 (H, W, 3), got {image.dtype} {image.shape}")
         self._frames += 1
@@ -349,7 +349,7 @@ class FaceTracker:
     # -- initialisation --------------------------------------------------------------
 
     def _initialise(self, frame: npt.NDArray[np.uint8], boxes: list[FaceBox] | None = None) -> bool:
-        grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        grey = cast(npt.NDArray[np.uint8], cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
         if boxes is None:
             boxes = self._detector.faces(grey, near=self._last_centre)
         for box in boxes[:3]:
@@ -620,7 +620,7 @@ class FaceTracker:
         width = axes.scale / 0.37
         centre = axes.point(0.0, 0.28)
         box = FaceBox(centre[0] - width / 2, centre[1] - width / 2, width, width)
-        grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        grey = cast(npt.NDArray[np.uint8], cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
         found = self._detector.faces_near(grey, box)
         if not found:
             face.verify_fail += 1

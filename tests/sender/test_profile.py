@@ -120,8 +120,11 @@ def test_invalid_files_give_one_line_errors(tmp_path: Path, text: str, match: st
 
 
 def test_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(ProfileError, match="not found"):
+    with pytest.raises(ProfileError, match=r"profile .*absent.json does not exist"):
         load_profile(tmp_path / "absent.json")
+    # was: "Is a directory: x" (an OSError), not a ProfileError
+    with pytest.raises(ProfileError, match=r"profile .* is a folder, not a file"):
+        load_profile(tmp_path)
 
 
 def test_denormalise_inverts_normalise() -> None:

@@ -388,3 +388,71 @@ def test_bad_paths_fail_at_once_with_one_line(
     argv = [str(truth_ifp) if word == "REC" else word for word in argv]
     assert cli.main(argv) == 2
     assert capsys.readouterr().err.strip() == f"inkface: error: {message}"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        # was: "inkface play: --speed must be >= 0" without the prefix, exit 1; nan played
+        (["play", "REC", "--to", "127.0.0.1:9", "--speed", "-1"], "--speed is -1, it must be"),
+        (["play", "REC", "--to", "127.0.0.1:9", "--speed", "nan"], "--speed is nan, it must be"),
+        # was: "inkface: error: Name or service not known" (which name?)
+        (
+            ["play", "REC", "--to", "nohost.invalid:5"],
+            "--to nohost.invalid:5: cannot resolve nohost.invalid",
+        ),
+        (
+            ["receive", "--listen", "nohost.invalid:5", "--artset", "ink", "--sink", "null"],
+            "--listen nohost.invalid:5: cannot resolve nohost.invalid",
+        ),
+        # was: rendered nothing and exited 0
+        (
+            ["receive", "REC", "--artset", "ink", "--sink", "null", "--frames", "-1"],
+            "--frames is -1",
+        ),
+        (["receive", "REC", "--artset", "ink", "--sink", "null", "--duration", "-1"], "--duration"),
+        (["receive", "REC", "--artset", "ink", "--sink", "null", "--fps", "0"], "--fps is 0"),
+    ],
+)
+def test_bad_options_fail_with_one_named_line(
+    argv: list[str], message: str, truth_ifp: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [str(truth_ifp) if word == "REC" else word for word in argv]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"inkface: error: {message}") and err.count("\n") == 1, err
+
+
+def test_receive_on_a_busy_port_names_the_address(capsys: pytest.CaptureFixture[str]) -> None:
+    # was: "inkface: error: Address already in use" (which address?)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        argv = ["receive", "--listen", f"127.0.0.1:{port}", "--artset", "ink", "--sink", "null"]
+        assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == f"inkface: error: cannot listen on 127.0.0.1:{port}: Address already in use\n"
+
+
+def test_play_sends_to_an_ipv6_address(truth_ifp: Path) -> None:
+    # was: only IPv4 (gethostbyname): "[::1]:PORT" failed with "Address family ... not supported"
+    try:
+        server = socket.socket(socket.AF_INET6, socket.SOCK_DGRAM)
+        server.bind(("::1", 0))
+    except OSError:
+        pytest.skip("no IPv6 loopback here")
+    with server:
+        server.settimeout(5)
+        port = server.getsockname()[1]
+        assert cli.main(["play", str(truth_ifp), "--to", f"[::1]:{port}", "--speed", "0"]) == 0
+        assert len(server.recv(2048)) > 0
+
+
+def test_key_file_errors_name_the_file(
+    truth_ifp: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # was: "key is 0 bytes, ..." without the file
+    key = tmp_path / "key"
+    key.write_bytes(b"")
+    assert cli.main(["play", str(truth_ifp), "--to", "127.0.0.1:9", "--key-file", str(key)]) == 2
+    assert capsys.readouterr().err.startswith(f"inkface: error: key file {key}: key is 0 bytes")

@@ -102,8 +102,10 @@ def test_link_bench_cli_json(
             800,
             10,
             marks=pytest.mark.xfail(
-                reason="a 10 fps delta datagram is ~9 bytes = 90 ms on an 800-baud line and a key"
-                " datagram 21 bytes = 210 ms: p95 is ~230-250 ms with this codec",
+                reason="the sender's rate control keeps delta datagrams <= 8 bytes (80 ms) on an"
+                " 800-baud line, but a key datagram is 21 bytes = 210 ms and delays the frame"
+                " after it too: 2 startup + 3 periodic keys in the 12-s clip put ~11 of 118"
+                " frames past 100 ms, p95 ~200 ms (p50 ~82); needs gradual refresh (format)",
                 strict=False,
             ),
         ),

@@ -136,6 +136,10 @@ class SenderSession:
             or ((self._clock - self._last_key_clock) % CLOCK_MODULUS >= self.config.key_interval)
         )
 
+    def request_key(self) -> None:
+        """Make the next datagram a key datagram (section 4.1: keys may come at any time)."""
+        self._keys_left = max(self._keys_left, 1)
+
     def restart(self, stream_id: int | None = None) -> None:
         """Start a new stream: new id, the next datagrams are keys; unsent frames are dropped."""
         self._clock = (self._clock + len(self._batch)) % CLOCK_MODULUS

@@ -9,7 +9,9 @@ sender's capture timestamp to the decoded frame (one host, one clock).
 
 Prints {"baud", "fps", "frames_sent", "frames_delivered", "delivered_fps",
 "latency_ms_p50", "latency_ms_p95", "payload_bits_per_s", "max_queue_ms",
-"param_error_max", ...} (``--json``: that object alone).
+"param_error_max", ...} (``--json``: that object alone). ``view_error_codes_mean`` /
+``_p95``: every 10 ms, the newest frame that has arrived against the newest frame captured
+(mean |code difference|), which charges late frames and coarsened frames alike.
 """
 
 from __future__ import annotations
@@ -318,7 +320,7 @@ def _view_error(
     receiver: _Receiver, sent_times: list[float], sent_values: list[Any]
 ) -> dict[str, float | None]:
     """What a viewer sees against what the face does: every 10 ms from the first arrival
-    to the last capture, the codes of the newest frame that has arrived against those of
+    to the last frame sent, the codes of the newest frame that has arrived against those of
     the newest tracked frame captured (mean |code difference| over the ten parameters).
     Counts late frames and coarsened frames alike, so rate control can't hide either."""
     from protocol import quantise
@@ -335,7 +337,7 @@ def _view_error(
     truth_t, shown_t = np.array([t for t, _ in truth]), np.array([t for t, _ in shown])
     truth_c = np.array([c for _, c in truth], dtype=int)
     shown_c = np.array([c for _, c in shown], dtype=int)
-    samples = np.arange(shown_t[0], truth_t[-1], 0.01)
+    samples = np.arange(shown_t[0], sent_times[-1], 0.01)
     if samples.size == 0:
         return {"view_error_codes_mean": None, "view_error_codes_p95": None}
     ti = np.searchsorted(truth_t, samples, "right") - 1

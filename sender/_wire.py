@@ -166,6 +166,10 @@ class RateControl:
         frame = delta_frame(tuple(int(c) for c in previous), tuple(int(c) for c in codes))
         return 8 * (len(encode_datagram(Datagram(seq=0, frames=(frame,)))) + self.tag_bytes)
 
+    def idle(self, now: float) -> bool:
+        """Whether the line is free at ``now`` (nothing of ours still on it)."""
+        return self._line_free <= now
+
     def sent(self, data: bytes, now: float) -> None:
         self._line_free = max(now, self._line_free) + 8 * len(data) / self.baud
 
@@ -181,10 +185,18 @@ class _OursEncoder:
         link_baud: float | None = None,
     ) -> None:
         per = per_datagram or frames_per_datagram(fps, key is not None)
+        paced = bool(link_baud) and per == 1
         self.session = SenderSession(
-            SessionConfig(fps=fps, frames_per_datagram=per, key_interval=keys or key_interval(fps)),
+            SessionConfig(
+                fps=fps,
+                frames_per_datagram=per,
+                key_interval=keys or key_interval(fps),
+                startup_keys=1 if paced else 2,
+            ),
             authenticator=signer,
         )
+        # on a slow line the second startup key waits until the first has left it
+        self._spare_key = paced
         self._last = quantise(NEUTRAL)
         self.rate = (
             RateControl(
@@ -192,13 +204,17 @@ class _OursEncoder:
                 max_latency_s=max(0.08, 0.9 / fps),
                 tag_bytes=AUTH_TAG_BYTES if signer else 0,
             )
-            if link_baud and per == 1
+            if link_baud and paced
             else None
         )
 
     def encode(
         self, params: FloatArray | None, tracked: bool, now: float
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
+        started = self.session.counters.datagrams > 0
+        if self.rate is not None and self._spare_key and started and self.rate.idle(now):
+            self.session.request_key()
+            self._spare_key = False
         if tracked and params is not None:
             exact = quantise(params)
             if self.rate is None or self.session.key_due:  # absolute codes: exact, same bits

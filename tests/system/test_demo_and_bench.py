@@ -67,6 +67,7 @@ def test_link_bench_delivers_a_stream_through_2400_baud() -> None:
     assert result["payload_bits_per_s"] < 2400
     assert result["param_error_max"] < 0.01  # quantisation only
     assert result["code_error_max"] == 0
+    assert result["view_error_codes_mean"] is not None  # what the viewer sees vs the face
 
 
 def test_link_bench_cli_json(
@@ -102,10 +103,10 @@ def test_link_bench_cli_json(
             800,
             10,
             marks=pytest.mark.xfail(
-                reason="the sender's rate control keeps delta datagrams <= 8 bytes (80 ms) on an"
+                reason="the sender's rate control keeps delta datagrams <= 9 bytes (90 ms) on an"
                 " 800-baud line, but a key datagram is 21 bytes = 210 ms and delays the frame"
-                " after it too: 2 startup + 3 periodic keys in the 12-s clip put ~11 of 118"
-                " frames past 100 ms, p95 ~200 ms (p50 ~82); needs gradual refresh (format)",
+                " after it too: 2 startup + 3 periodic keys in the 12-s clip put ~10 of 118"
+                " frames past 100 ms, p95 ~152 ms (p50 ~92); needs gradual refresh (format)",
                 strict=False,
             ),
         ),

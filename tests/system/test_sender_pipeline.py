@@ -131,3 +131,21 @@ def test_auth_tags_verify_only_with_the_key_and_only_once() -> None:
     assert _decode(datagrams, wrong) == []
     signer = Signer(key, clock=lambda: 0.0)
     assert len(signer(b"abc")) == 4 and signer(b"abc") != signer(b"abd")
+
+
+def test_a_slow_line_gets_its_second_startup_key_once_the_first_is_off_it() -> None:
+    """800 baud: the first key (21 bytes) holds the line 210 ms; the second startup key
+    comes at the first frame after that, not right behind the first."""
+    encoder = make_encoder(10.0, "ours", None, link_baud=800.0)
+    codes = dequantise(np.full(10, 100, np.uint8))
+    keys = []
+    for i in range(8):
+        (data,) = encoder.encode(codes, True, i / 10)[1]
+        keys.append(len(data) == 21)
+    assert keys == [True, False, False, True, False, False, False, False]
+    roomy = make_encoder(10.0, "ours", None)  # no rate control: two keys back to back
+    assert [len(roomy.encode(codes, True, i / 10)[1][0]) == 21 for i in range(3)] == [
+        True,
+        True,
+        False,
+    ]

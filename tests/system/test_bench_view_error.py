@@ -1,0 +1,45 @@
+"""``inkface bench link``'s viewer error: newest arrived frame against newest captured."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from protocol import dequantise
+from receiver.bench_link import _view_error
+
+
+def _receiver(frames: dict[int, tuple[int, ...]], arrivals: dict[int, float]) -> Any:
+    return SimpleNamespace(
+        frames={c: (codes, 0.0) for c, codes in frames.items()}, arrivals=arrivals
+    )
+
+
+def test_a_prompt_exact_stream_has_no_view_error() -> None:
+    codes = [tuple([100 + i] * 10) for i in range(10)]
+    values = [dequantise(np.array(c, np.uint8)) for c in codes]
+    times = [i * 0.1 for i in range(10)]
+    receiver = _receiver(dict(enumerate(codes)), {i: t for i, t in enumerate(times)})
+    assert _view_error(receiver, times, list(values)) == {
+        "view_error_codes_mean": 0.0,
+        "view_error_codes_p95": 0.0,
+    }
+
+
+def test_a_late_stream_shows_the_previous_frame_for_its_latency() -> None:
+    """Codes step by 4 every 100 ms and arrive 50 ms late: half the time the viewer sees
+    the previous frame (4 codes off), half the time the current one."""
+    codes = [tuple([100 + 4 * i] * 10) for i in range(11)]
+    values = [dequantise(np.array(c, np.uint8)) for c in codes]
+    times = [i * 0.1 for i in range(11)]
+    receiver = _receiver(dict(enumerate(codes)), {i: t + 0.05 for i, t in enumerate(times)})
+    result = _view_error(receiver, times, list(values))
+    assert result["view_error_codes_mean"] == pytest.approx(2.0, abs=0.3)
+    assert result["view_error_codes_p95"] == 4.0
+    # the face is lost after frame 4 (the receiver is fed other codes): the viewer's
+    # picture is compared with the last tracked frame
+    untracked = values[:5] + [None] * 6
+    assert _view_error(receiver, times, untracked)["view_error_codes_mean"] > 5

@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import argparse
 import signal
-import socket
 import sys
 from pathlib import Path
 
 from protocol import VMC_PORT
-from receiver._addr import peer, read_key
+from receiver._addr import peer, read_key, resolve
 from sender.daemon import SenderConfig, SenderDaemon, SendError
 
 __all__ = ["configure", "run"]
@@ -105,10 +104,8 @@ def _destination(address: tuple[str, int | None], output: str) -> tuple[str, int
 
 
 def _resolve(address: tuple[str, int]) -> tuple[str, int]:
-    try:
-        return socket.gethostbyname(address[0]), address[1]
-    except OSError as error:
-        raise OSError(error.errno, f"cannot resolve {address[0]}: {error.strerror}") from None
+    """``--to`` as a numeric address, IPv4 or IPv6 (the socket follows its family)."""
+    return resolve(address, "--to")[1]
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,6 +10,7 @@ network loop on the calling thread, which decimates, encodes and sends. SIGINT/S
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import threading
 import time
@@ -54,7 +55,8 @@ class SenderConfig:
     fps: int = 30
     """Stream rate: 30, 15 or 10 frames/s; the source rate is averaged down to it."""
     record: Path | None = None
-    """Also write the frames sent as an ``.ifp`` recording here (at exit, atomically)."""
+    """Also write the frames sent as an ``.ifp`` recording here (at exit, atomically).
+    A run that ends because the source failed writes no recording (it raises instead)."""
     profile: Path | None = None
     """Calibration profile for the tracker (created when missing). Default none."""
     realtime: bool | None = None
@@ -221,7 +223,8 @@ class SenderDaemon:
         self._frames_cv = threading.Condition()
         self._results: deque[Any] = deque()
         self._results_cv = threading.Condition()
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock = _udp_socket(config.to)
+        self._capture_error: InkfaceError | None = None
         self._last_status = 0.0
         self._tracking_ok = False
 
@@ -250,7 +253,10 @@ class SenderDaemon:
             track.join(timeout=5)
             self.source.close()
             self._sock.close()
-            self._write_recording()
+            if self._capture_error is None:
+                self._write_recording()
+        if self._capture_error is not None:
+            raise self._capture_error
         return self.stats
 
     # ----------------------------------------------------------------- threads
@@ -272,8 +278,9 @@ class SenderDaemon:
                         break
                 self.stats.source_frames += 1
                 self._enqueue((index, frame, time.time()))
-        except Exception as error:  # noqa: BLE001 - a broken source ends the stream
-            logger.error("capture stopped: %s", error)
+        except Exception as error:  # noqa: BLE001 - a broken source ends the run
+            message = f"capture stopped after {self.stats.source_frames} frames: {error}"
+            self._capture_error = SendError(message)
         finally:
             self._enqueue(_END)
 
@@ -377,8 +384,42 @@ class SenderDaemon:
         write_recording(self.config.record, recording)
 
 
+def _number_problems(config: SenderConfig) -> list[str]:
+    """Numeric options out of range, named as their flags."""
+    checks = (
+        ("--fps", config.fps, config.fps in (30, 15, 10), "30, 15 or 10"),
+        ("--frames", config.max_frames, _at_least_1(config.max_frames), "1 or more"),
+        ("--key-interval", config.key_interval, _at_least_1(config.key_interval), "1 or more"),
+        ("--link-baud", config.link_baud, _positive(config.link_baud), "a positive number"),
+        ("queue_frames", config.queue_frames, config.queue_frames >= 1, "1 or more"),
+    )
+    return [
+        f"{flag} is {value:g}, it must be {limit}" for flag, value, ok, limit in checks if not ok
+    ]
+
+
+def _at_least_1(value: int | None) -> bool:
+    return value is None or value >= 1
+
+
+def _positive(value: float | None) -> bool:
+    return value is None or (math.isfinite(value) and value > 0)
+
+
+def _udp_socket(address: tuple[str, int]) -> socket.socket:
+    """A UDP socket of ``address``'s family (IPv4 or IPv6; numeric or a name)."""
+    try:
+        family = socket.getaddrinfo(address[0], address[1], 0, socket.SOCK_DGRAM)[0][0]
+    except (socket.gaierror, UnicodeError) as error:
+        raise SendError(f"--to {address[0]}:{address[1]}: cannot resolve: {error}") from None
+    return socket.socket(family, socket.SOCK_DGRAM)
+
+
 def _config_problems(config: SenderConfig) -> list[str]:
     """What makes no sense in ``config`` (--output and --format combine as documented)."""
+    numbers = _number_problems(config)
+    if numbers:
+        return numbers
     if config.output not in ("ours", "vmc"):
         return [f"--output {config.output}: use ours or vmc"]
     if config.output == "ours":

@@ -40,18 +40,32 @@ class _Indices:
 
 # "right"/"left" are the subject's own sides (right = image left for an unmirrored camera).
 _OSF = _Indices(
-    pupil_right=(66,), pupil_left=(67,),
-    lid_upper_right=(37, 38), lid_lower_right=(40, 41),
-    lid_upper_left=(43, 44), lid_lower_left=(46, 47),
-    brow_right=(17, 18, 19, 20, 21), brow_left=(22, 23, 24, 25, 26),
-    corner_right=58, corner_left=62, lip_upper=50, lip_lower=55,
+    pupil_right=(66,),
+    pupil_left=(67,),
+    lid_upper_right=(37, 38),
+    lid_lower_right=(40, 41),
+    lid_upper_left=(43, 44),
+    lid_lower_left=(46, 47),
+    brow_right=(17, 18, 19, 20, 21),
+    brow_left=(22, 23, 24, 25, 26),
+    corner_right=58,
+    corner_left=62,
+    lip_upper=50,
+    lip_lower=55,
 )
 _IBUG = _Indices(
-    pupil_right=(36, 37, 38, 39, 40, 41), pupil_left=(42, 43, 44, 45, 46, 47),
-    lid_upper_right=(37, 38), lid_lower_right=(40, 41),
-    lid_upper_left=(43, 44), lid_lower_left=(46, 47),
-    brow_right=(17, 18, 19, 20, 21), brow_left=(22, 23, 24, 25, 26),
-    corner_right=48, corner_left=54, lip_upper=51, lip_lower=57,
+    pupil_right=(36, 37, 38, 39, 40, 41),
+    pupil_left=(42, 43, 44, 45, 46, 47),
+    lid_upper_right=(37, 38),
+    lid_lower_right=(40, 41),
+    lid_upper_left=(43, 44),
+    lid_lower_left=(46, 47),
+    brow_right=(17, 18, 19, 20, 21),
+    brow_left=(22, 23, 24, 25, 26),
+    corner_right=48,
+    corner_left=54,
+    lip_upper=51,
+    lip_lower=57,
 )
 _SCHEMES: dict[str, _Indices] = {"osf": _OSF, "ibug": _IBUG}
 
@@ -115,18 +129,20 @@ def parameters_from_geometry(geometry: FaceGeometry, frame_size: tuple[int, int]
         return float(vector @ axis_down) / ipd
 
     width, height = frame_size
-    return np.array([
-        mid[0] / width,
-        mid[1] / height,
-        float(np.arctan2(-across[1], across[0])),
-        down(g.lid_left[1] - g.lid_left[0]),
-        down(g.lid_right[1] - g.lid_right[0]),
-        down(g.pupil_left - g.brow_left),
-        down(g.pupil_right - g.brow_right),
-        float(np.hypot(*(g.corner_left - g.corner_right))) / ipd,
-        down(centre - g.lip_upper),
-        down(g.lip_lower - centre),
-    ])
+    return np.array(
+        [
+            mid[0] / width,
+            mid[1] / height,
+            float(np.arctan2(-across[1], across[0])),
+            down(g.lid_left[1] - g.lid_left[0]),
+            down(g.lid_right[1] - g.lid_right[0]),
+            down(g.pupil_left - g.brow_left),
+            down(g.pupil_right - g.brow_right),
+            float(np.hypot(*(g.corner_left - g.corner_right))) / ipd,
+            down(centre - g.lip_upper),
+            down(g.lip_lower - centre),
+        ]
+    )
 
 
 def parameters_from_landmarks(

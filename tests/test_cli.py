@@ -29,7 +29,10 @@ def test_help_lists_every_registered_command(capsys: pytest.CaptureFixture[str])
 
 def test_console_script_runs() -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "receiver.cli", "--version"], capture_output=True, text=True, check=False
+        [sys.executable, "-m", "receiver.cli", "--version"],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert result.returncode == 0
     assert "inkface" in result.stdout

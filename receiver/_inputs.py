@@ -68,6 +68,20 @@ def fap_body_decoder() -> Callable[[RawDatagram], list[tuple[tuple[int, ...], bo
     return decode
 
 
+def _bound_socket(listen: tuple[str, int]) -> socket.socket:
+    """A UDP socket bound to ``listen``, of its address family (IPv4 or IPv6)."""
+    family, _, _, _, sockaddr = socket.getaddrinfo(
+        listen[0], listen[1], socket.AF_UNSPEC, socket.SOCK_DGRAM
+    )[0]
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        sock.bind(sockaddr)
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
 class NetworkInput:
     """The UDP side: bound socket, sender lock-on, session; frames into a Playout."""
 
@@ -76,8 +90,7 @@ class NetworkInput:
         self.config = config
         self.playout = playout
         self.stats = stats
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(config.listen)
+        self.sock = _bound_socket(config.listen)
         self.sock.setblocking(False)
         self.guard = None
         verifier = None
@@ -232,6 +245,10 @@ def recording_frames(
     hold = NEUTRAL.copy()
     if config.path is not None and not config.stdin:
         recording = _read_any(config.path)
+        if getattr(recording, "truncated", False):
+            logger.warning(
+                "recording %s ended early: playing its %d whole frames", config.path, len(recording)
+            )
         times = recording.frame_times()
         for t, params, tracked in zip(
             times, recording.parameters(), recording.tracked, strict=True

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import socket
 import threading
@@ -28,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from receiver.linkemu import LinkConfig, LinkRelay
+from receiver.linkemu import LinkConfig, LinkError, LinkRelay
 
 __all__ = ["configure", "run", "run_link", "tracked_recording"]
 
@@ -349,8 +350,40 @@ def _view_error(
     }
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """Every numeric flag in range, or LinkError naming it (before any slow work)."""
+    checks = (
+        ("--baud", args.baud, math.isfinite(args.baud) and args.baud > 0, "a positive number"),
+        ("--loss", args.loss, 0.0 <= args.loss <= 1.0, "a probability in 0..1"),
+        ("--jitter-ms", args.jitter_ms, _finite_at_least(args.jitter_ms, 0), "0 or more"),
+        ("--seconds", args.seconds, _finite_at_least(args.seconds, 0, strict=True), "positive"),
+        ("--frames-per-datagram", args.frames_per_datagram, _at_least_1(args), "1 or more"),
+        (
+            "--key-interval",
+            args.key_interval,
+            args.key_interval is None or args.key_interval >= 1,
+            "1 or more",
+        ),
+    )
+    for flag, value, ok, limit in checks:
+        if not ok:
+            raise LinkError(f"{flag} is {value:g}, it must be {limit}")
+
+
+def _finite_at_least(value: float | None, low: float, strict: bool = False) -> bool:
+    if value is None:
+        return True
+    return math.isfinite(value) and (value > low if strict else value >= low)
+
+
+def _at_least_1(args: argparse.Namespace) -> bool:
+    return args.frames_per_datagram is None or args.frames_per_datagram >= 1
+
+
 def run(args: argparse.Namespace) -> int:
     from receiver._addr import read_key
+
+    check_options(args)
 
     if args.input is not None:
         from protocol import read_recording

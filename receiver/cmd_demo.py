@@ -22,7 +22,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["configure", "run", "run_demo"]
+from protocol import InkfaceError
+
+__all__ = ["DemoError", "configure", "run", "run_demo"]
 
 logger = logging.getLogger(__name__)
 
@@ -139,6 +141,21 @@ class _SideBySide:
         self._raw.close()
 
 
+class DemoError(InkfaceError):
+    """A demo that has nothing to show (no face tracked in its source)."""
+
+
+def _check_sender(holder: dict[str, Any], spec: str) -> None:
+    """Re-raise the sender's error, or DemoError when it tracked no face: no video then."""
+    if "error" in holder:
+        raise holder["error"]
+    if "stats" not in holder:
+        raise DemoError(f"the sender on {spec} did not finish")
+    stats = holder["stats"]
+    if stats.tracked == 0:
+        raise DemoError(f"no face was tracked in {spec} ({stats.source_frames} frames)")
+
+
 def run_demo(
     out: Path,
     artset: str | None = None,
@@ -190,6 +207,7 @@ def run_demo(
         thread.start()
         result = receiver.run()
         thread.join(timeout=30)
+        _check_sender(holder, spec)
         video_frames = side.close()
     except BaseException:
         sender.stop()
@@ -198,8 +216,6 @@ def run_demo(
         raise
     finally:
         renderer.release()
-    if "error" in holder:
-        raise holder["error"]
     sender_stats = holder["stats"]
     stats = {
         "out": str(out),

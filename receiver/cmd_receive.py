@@ -124,16 +124,16 @@ def _check_numbers(args: argparse.Namespace) -> None:
             raise ReceiveError(f"{option} is {value:g}, it must be a positive number")
 
 
-def _peer(host: str, port: int | None) -> tuple[str, int | None]:
-    """A ``--peer`` with its host resolved (IPv4, as the socket is)."""
-    _, (numeric, _) = resolve((host, port or 0), "--peer", socket.AF_INET)
+def _peer(host: str, port: int | None, family: int) -> tuple[str, int | None]:
+    """A ``--peer`` with its host resolved in the listening socket's family."""
+    _, (numeric, _) = resolve((host, port or 0), "--peer", family)
     return numeric, port
 
 
 def _listen_address(listen: tuple[str, int]) -> tuple[str, int]:
-    """``--listen`` resolved (IPv4) and checked free, so a bad one fails with its name."""
-    _, address = resolve(listen, "--listen", socket.AF_INET)
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+    """``--listen`` resolved (IPv4 or IPv6) and checked free, so a bad one fails with its name."""
+    family, address = resolve(listen, "--listen")
+    with socket.socket(family, socket.SOCK_DGRAM) as probe:
         try:
             probe.bind(address)
         except OSError as error:
@@ -159,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
         check_output(args.stats_json, "stats file")
     _check_numbers(args)
     listen = None if args.listen is None else _listen_address(args.listen)
-    peers = tuple(_peer(host, port) for host, port in args.peer or ())
+    family = socket.AF_INET6 if listen is not None and ":" in listen[0] else socket.AF_INET
+    peers = tuple(_peer(host, port, family) for host, port in args.peer or ())
     config = ReceiverConfig(
         artset=args.artset,
         sink=args.sink,

@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from protocol import NEUTRAL
+from receiver._addr import show
 from receiver._inputs import NetworkInput, fap_body_decoder, interpolate_at, recording_frames
 from receiver.playout import Playout, PlayoutConfig
 
@@ -316,7 +317,7 @@ class ReceiverDaemon:
             elapsed_s=round(elapsed, 3),
         )
         if self.network is not None and self.network.locked is not None:
-            out["peer"] = f"{self.network.locked[0]}:{self.network.locked[1]}"
+            out["peer"] = show(self.network.locked)
         out.update(s.extra)
         return out
 

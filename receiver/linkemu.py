@@ -30,11 +30,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["LinkConfig", "LinkModel", "LinkStats", "LinkRelay", "UDP_IPV4_HEADER_BYTES"]
+from protocol import InkfaceError
+
+__all__ = [
+    "LinkConfig",
+    "LinkError",
+    "LinkModel",
+    "LinkStats",
+    "LinkRelay",
+    "UDP_IPV4_HEADER_BYTES",
+]
 
 logger = logging.getLogger(__name__)
 
 UDP_IPV4_HEADER_BYTES = 28
+
+
+class LinkError(InkfaceError, ValueError):
+    """A link configuration that means nothing (names the field, the value and the limit)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +77,16 @@ class LinkConfig:
     seed: int = 0
     """Seed of every random choice."""
 
+    def __post_init__(self) -> None:
+        for name in ("loss", "reorder", "duplicate"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise LinkError(f"{name} is {value:g}, it must be a probability in 0..1")
+        for name in ("latency_s", "jitter_s", "reorder_s", "duplicate_s", "max_queue_s"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise LinkError(f"{name} is {value:g}, it must be 0 or more (seconds)")
+
 
 @dataclass(slots=True)
 class LinkStats:
@@ -84,7 +107,7 @@ class LinkModel:
     def __init__(self, config: LinkConfig | None = None) -> None:
         self.config = config or LinkConfig()
         if self.config.baud <= 0:
-            raise ValueError(f"baud is {self.config.baud}, it must be > 0")
+            raise LinkError(f"baud is {self.config.baud}, it must be > 0")
         self.stats = LinkStats()
         self._rng = np.random.default_rng(self.config.seed)
         self._line_free = -np.inf
@@ -189,7 +212,7 @@ class LinkRelay:
         """Change the impairments from now on (the line's queue and randomness carry on)."""
         with self._lock:
             if config.baud <= 0:
-                raise ValueError(f"baud is {config.baud}, it must be > 0")
+                raise LinkError(f"baud is {config.baud}, it must be > 0")
             self.model.config = config
 
     def stats(self) -> LinkStats:

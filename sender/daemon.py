@@ -219,6 +219,14 @@ class SenderDaemon:
             key_interval=config.key_interval,
             vmc=_vmc_encoder(config),
         )
+        if self.pipeline.factor > 1 and abs(self.pipeline.fps - config.fps) > 0.05 * config.fps:
+            logger.warning(
+                "stream rate is %.4g fps (source %.4g fps / %d), not the --fps %d asked",
+                self.pipeline.fps,
+                self.source.fps,
+                self.pipeline.factor,
+                config.fps,
+            )
         self._frames: deque[Any] = deque()
         self._frames_cv = threading.Condition()
         self._results: deque[Any] = deque()
@@ -411,7 +419,8 @@ def _udp_socket(address: tuple[str, int]) -> socket.socket:
     try:
         family = socket.getaddrinfo(address[0], address[1], 0, socket.SOCK_DGRAM)[0][0]
     except (socket.gaierror, UnicodeError) as error:
-        raise SendError(f"--to {address[0]}:{address[1]}: cannot resolve: {error}") from None
+        host = f"[{address[0]}]" if ":" in address[0] else address[0]
+        raise SendError(f"--to {host}:{address[1]}: cannot resolve: {error}") from None
     return socket.socket(family, socket.SOCK_DGRAM)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
 import math
 import signal
 import socket
@@ -25,6 +26,8 @@ from protocol import InkfaceError, Recording
 from receiver._addr import host_port, read_key, resolve
 
 __all__ = ["PlayError", "configure", "run", "play_udp", "play_stream"]
+
+logger = logging.getLogger(__name__)
 
 
 class PlayError(InkfaceError):
@@ -55,7 +58,12 @@ def _read(path: Path) -> Recording:
         return read_fap_recording(path)
     from protocol import read_recording
 
-    return read_recording(path)
+    recording = read_recording(path)
+    if recording.truncated:
+        logger.warning(
+            "recording %s ended early: playing its %d whole frames", path, len(recording)
+        )
+    return recording
 
 
 def _pace(start: float, t: float, speed: float, stop: threading.Event) -> bool:

@@ -9,13 +9,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import socket
 import sys
 from pathlib import Path
 
 from protocol import InkfaceError
 from receiver._addr import host_port, peer, read_key, resolve, show
+from receiver._signals import stop_on_signals
 from receiver.daemon import ReceiverConfig, ReceiverDaemon
 
 __all__ = ["ReceiveError", "configure", "run", "STATS_KEYS"]
@@ -179,14 +179,8 @@ def run(args: argparse.Namespace) -> int:
         training=args.training,
     )
     daemon = ReceiverDaemon(config)
-    previous = {
-        sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    try:
+    with stop_on_signals(daemon.stop):
         stats = daemon.run()
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     if args.sink != "-":
         print(json.dumps({k: stats.get(k) for k in STATS_KEYS}), file=sys.stderr)
     return 0

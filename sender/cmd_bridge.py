@@ -24,13 +24,10 @@ import argparse
 import json
 import logging
 import select
-import signal
 import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +36,8 @@ from protocol import (
     VMC_PORT,
     write_atomic,
 )
-from receiver._addr import host_port
+from receiver._addr import host_port, show
+from receiver._signals import stop_on_signals
 from sender.bridge_core import BridgeConfig, BridgeCore, BridgeError, Format
 
 __all__ = ["BridgeConfig", "BridgeCore", "BridgeDaemon", "configure", "run"]
@@ -69,7 +67,7 @@ class BridgeDaemon:
         except OSError as error:
             self._rx.close()
             raise BridgeError(
-                f"cannot listen on {_show(config.listen)}: {error.strerror or error}"
+                f"cannot listen on {show(config.listen)}: {error.strerror or error}"
             ) from None
         self._rx.setblocking(False)
         try:
@@ -87,8 +85,8 @@ class BridgeDaemon:
     def counters(self) -> dict[str, Any]:
         counters = self.core.counters()
         counters["send_errors"] = self.send_errors
-        counters["listen"] = _show(self.address)
-        counters["to"] = _show(self.config.to)
+        counters["listen"] = show(self.address)
+        counters["to"] = show(self.config.to)
         return counters
 
     def run(self) -> dict[str, Any]:
@@ -166,37 +164,12 @@ def _resolve(address: tuple[str, int]) -> tuple[str, int]:
     try:
         found = socket.getaddrinfo(host, port, _family(host), socket.SOCK_DGRAM)
     except OSError as error:
-        raise BridgeError(f"cannot send to {_show(address)}: {error.strerror or error}") from None
+        raise BridgeError(f"cannot send to {show(address)}: {error.strerror or error}") from None
     return str(found[0][4][0]), int(found[0][4][1])
 
 
 def _family(host: str) -> socket.AddressFamily:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
-
-
-def _show(address: tuple[str, int]) -> str:
-    host, port = address
-    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
-
-
-@contextmanager
-def _signals_stop(stop: Callable[[], None]) -> Iterator[None]:
-    """SIGINT and SIGTERM call ``stop`` while inside (main thread only; else a no-op)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    def handler(signum: int, frame: object) -> None:
-        stop()
-
-    for sig in previous:
-        signal.signal(sig, handler)
-    try:
-        yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
 
 
 # --- CLI -------------------------------------------------------------------------------
@@ -310,10 +283,10 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     daemon = BridgeDaemon(config)
-    with _signals_stop(daemon.stop):  # before the banner: a signal after it is a clean stop
+    with stop_on_signals(daemon.stop):  # before the banner: a signal after it is a clean stop
         print(
             f"inkface bridge: {config.source} -> {config.format}, "
-            f"listening on {_show(daemon.address)}, sending to {_show(config.to)}",
+            f"listening on {show(daemon.address)}, sending to {show(config.to)}",
             file=sys.stderr,
             flush=True,
         )

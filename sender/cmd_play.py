@@ -12,7 +12,6 @@ import argparse
 import contextlib
 import logging
 import math
-import signal
 import socket
 import sys
 import threading
@@ -24,6 +23,7 @@ import numpy as np
 
 from protocol import InkfaceError, Recording
 from receiver._addr import host_port, read_key, resolve
+from receiver._signals import stop_on_signals
 
 __all__ = ["PlayError", "configure", "run", "play_udp", "play_stream"]
 
@@ -158,10 +158,7 @@ def run(args: argparse.Namespace) -> int:
     to = None if args.stdout else resolve(args.to, "--to")[1]
     key = None if args.stdout else read_key(args.key_file)
     stop = threading.Event()
-    previous = {
-        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    try:
+    with stop_on_signals(stop.set):
         if to is None:
             try:
                 play_stream(recording, sys.stdout.buffer, args.speed, stop)
@@ -169,7 +166,4 @@ def run(args: argparse.Namespace) -> int:
                 return 0
         else:
             play_udp(recording, to, args.speed, args.format, key, stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     return 0

@@ -10,12 +10,12 @@ Options of one output given with the other are refused (``sender.daemon.SendErro
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
 from protocol import VMC_PORT
 from receiver._addr import peer, read_key, resolve
+from receiver._signals import stop_on_signals
 from sender.daemon import SenderConfig, SenderDaemon, SendError
 
 __all__ = ["configure", "run"]
@@ -132,14 +132,8 @@ def run(args: argparse.Namespace) -> int:
         vmc_head=args.vmc_head,
     )
     daemon = SenderDaemon(config)
-    previous = {
-        sig: signal.signal(sig, lambda *_: daemon.stop()) for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    try:
+    with stop_on_signals(daemon.stop):
         stats = daemon.run()
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     if not config.status:
         s = stats.as_dict()
         what = "VMC frames" if config.output == "vmc" else "frames"

@@ -10,7 +10,6 @@ network loop on the calling thread, which decimates, encodes and sends. SIGINT/S
 from __future__ import annotations
 
 import logging
-import math
 import socket
 import threading
 import time
@@ -18,13 +17,15 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from protocol import InkfaceError
 from sender import _wire as wire
+
+from ._send_config import SenderConfig, SendError
 
 __all__ = [
     "SendError",
@@ -38,62 +39,6 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class SendError(InkfaceError):
-    """A sender that cannot run as asked (a combination of options that means nothing)."""
-
-
-@dataclass(frozen=True, slots=True)
-class SenderConfig:
-    """Everything ``inkface send`` can be told."""
-
-    source: str
-    """Video file, image folder, webcam index, or ``sample`` (the built-in sample video)."""
-    to: tuple[str, int]
-    """Receiver's UDP address."""
-    fps: int = 30
-    """Stream rate: 30, 15 or 10 frames/s; the source rate is averaged down to it."""
-    record: Path | None = None
-    """Also write the frames sent as an ``.ifp`` recording here (at exit, atomically).
-    A run that ends because the source failed writes no recording (it raises instead)."""
-    profile: Path | None = None
-    """Calibration profile for the tracker (created when missing). Default none."""
-    realtime: bool | None = None
-    """Pace file sources at their frame rate; None = yes for files (webcams are live)."""
-    format: Literal["ours", "fap"] = "ours"
-    """Wire payload: the ten parameters ("ours") or MPEG-4 FAP frames ("fap")."""
-    key: bytes | None = None
-    """Pre-shared key: authenticate every datagram (truncated HMAC). Default none."""
-    key_interval: int | None = None
-    """Frames between key datagrams (absolute codes; a loss costs at most this many
-    frames). Default 30 (``sender._wire.key_interval``)."""
-    link_baud: float | None = None
-    """Rate control for a serial link of this many bits/s of UDP payload: keep each
-    frame's delay on it under max(80 ms, 0.9 frame intervals) by coarsening changes
-    while it is busy (deadband, then slew limits: ``sender._wire.RateControl``).
-    Default none: every frame exact."""
-    queue_frames: int = 4
-    """Capture -> tracker queue bound (frames); the oldest is dropped when full."""
-    max_frames: int | None = None
-    """Stop after this many source frames. Default: the whole source."""
-    status: bool = False
-    """Print a status line (fps, tracking, bit/s, frames) to standard error."""
-    output: Literal["ours", "vmc"] = "ours"
-    """What goes to ``to``: our stream (in ``format``) or VMC blendshape bundles (OSC, for
-    VSeeFace/Warudo/VNyan; ``sender._wire.VmcEncoder``: tracked frames only, no key, no
-    rate control). Default ours."""
-    vmc_shapes: tuple[str, ...] = ("vrm", "arkit")
-    """``output="vmc"``: name sets sent, VRM presets and/or the 52 ARKit blendshapes."""
-    vmc_emotions: bool = False
-    """``output="vmc"``: also send VRM Joy/Sorrow/Angry. Default no."""
-    vmc_head: bool = False
-    """``output="vmc"``: also send the Head bone's rotation (roll). Default no."""
-
-    def __post_init__(self) -> None:
-        problems = _config_problems(self)
-        if problems:
-            raise SendError("; ".join(problems))
 
 
 @dataclass(slots=True)
@@ -392,28 +337,6 @@ class SenderDaemon:
         write_recording(self.config.record, recording)
 
 
-def _number_problems(config: SenderConfig) -> list[str]:
-    """Numeric options out of range, named as their flags."""
-    checks = (
-        ("--fps", config.fps, config.fps in (30, 15, 10), "30, 15 or 10"),
-        ("--frames", config.max_frames, _at_least_1(config.max_frames), "1 or more"),
-        ("--key-interval", config.key_interval, _at_least_1(config.key_interval), "1 or more"),
-        ("--link-baud", config.link_baud, _positive(config.link_baud), "a positive number"),
-        ("queue_frames", config.queue_frames, config.queue_frames >= 1, "1 or more"),
-    )
-    return [
-        f"{flag} is {value:g}, it must be {limit}" for flag, value, ok, limit in checks if not ok
-    ]
-
-
-def _at_least_1(value: int | None) -> bool:
-    return value is None or value >= 1
-
-
-def _positive(value: float | None) -> bool:
-    return value is None or (math.isfinite(value) and value > 0)
-
-
 def _udp_socket(address: tuple[str, int]) -> socket.socket:
     """A UDP socket of ``address``'s family (IPv4 or IPv6; numeric or a name)."""
     try:
@@ -422,33 +345,6 @@ def _udp_socket(address: tuple[str, int]) -> socket.socket:
         host = f"[{address[0]}]" if ":" in address[0] else address[0]
         raise SendError(f"--to {host}:{address[1]}: cannot resolve: {error}") from None
     return socket.socket(family, socket.SOCK_DGRAM)
-
-
-def _config_problems(config: SenderConfig) -> list[str]:
-    """What makes no sense in ``config`` (--output and --format combine as documented)."""
-    numbers = _number_problems(config)
-    if numbers:
-        return numbers
-    if config.output not in ("ours", "vmc"):
-        return [f"--output {config.output}: use ours or vmc"]
-    if config.output == "ours":
-        vmc_set = config.vmc_shapes != ("vrm", "arkit") or config.vmc_emotions or config.vmc_head
-        return ["--vmc-shapes/--vmc-emotions/--vmc-head need --output vmc"] if vmc_set else []
-    refused = {
-        "--format fap": config.format == "fap",
-        "--key-file": config.key is not None,
-        "--key-interval": config.key_interval is not None,
-        "--link-baud": config.link_baud is not None,
-    }
-    flags = ", ".join(flag for flag, given in refused.items() if given)
-    problems = (
-        [f"{flags}: for --output ours only (VMC has no FAPs, keys or rate control)"]
-        if flags
-        else []
-    )
-    if not config.vmc_shapes or set(config.vmc_shapes) - {"vrm", "arkit"}:
-        problems.append(f"--vmc-shapes {','.join(config.vmc_shapes)}: use vrm, arkit or vrm,arkit")
-    return problems
 
 
 def _vmc_encoder(config: SenderConfig) -> wire.VmcEncoder | None:

@@ -14,9 +14,8 @@ that can't open, a bad training profile) fails before the first frame with one l
 Output files appear whole at the end, or not at all (an interrupted render leaves the old
 file in place).
 
-Hook for per-user training (issue 9): ``render_recording(..., training=...)`` takes
-optional per-part training points ``{"eyes": (D, 4), "mouths": (D, 3)}``;
-``--training PROFILE`` loads them with ``training_points(PROFILE, artset)``.
+Per-user training (issue 9): ``--training PROFILE`` applies the profile to the art set
+(``receiver.training.apply_training``) before rendering, as ``inkface receive`` does.
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any, cast
 
@@ -47,7 +46,6 @@ __all__ = [
     "read_any_recording",
     "render_recording",
     "run",
-    "training_points",
 ]
 
 
@@ -145,20 +143,6 @@ def read_any_recording(path: str | os.PathLike[str]) -> Recording:
     return recording
 
 
-def training_points(
-    profile: str | os.PathLike[str], artset: ArtSet
-) -> dict[str, npt.NDArray[np.float64]]:
-    """Per-part training points from a user's training profile (issue 9's file format).
-
-    Returns ``{"eyes": (D, 4), "mouths": (D, 3)}``: the art set's defaults with every
-    drawing the profile picks replaced by the user's point.
-    """
-    from .training import apply_training, load_training
-
-    trained = apply_training(artset, load_training(profile))
-    return {part.name: part.training_points for part in trained.parts}
-
-
 def frame_schedule(
     recording: Recording, fps: float, limit: int | None = None
 ) -> npt.NDArray[np.int64]:
@@ -188,14 +172,12 @@ def render_recording(
     fps: float | None = None,
     frames: int | None = None,
     background: tuple[int, ...] | npt.NDArray[np.uint8] = (255, 255, 255, 255),
-    training: Mapping[str, npt.ArrayLike] | None = None,
     progress: Callable[[int, int], None] | None = None,
     ctx: Any | None = None,
 ) -> int:
     """Render ``recording`` into ``sink`` (already open, sized for the output); frames written.
 
-    fps: output rate (default the sink's). training: optional per-part training points
-    (the hook for per-user training). ctx: a moderngl context to use (default: a new one,
+    fps: output rate (default the sink's). ctx: a moderngl context to use (default: a new one,
     released at the end). Stops early, without error, when the sink's other end goes away
     (``SinkClosed``: the window was closed, the pipe's reader left). The caller closes the
     sink.
@@ -213,7 +195,6 @@ def render_recording(
         artset,
         size=(width, height),
         background=cast(gl.Background, background),
-        training=training,
     )
     frame = np.empty((height, width, 4), dtype=np.uint8)
     written = 0
@@ -282,7 +263,10 @@ def run(args: argparse.Namespace) -> int:
     if len(recording) == 0:
         raise RenderError(f"recording {args.recording} holds no frames")
     artset = load_artset(args.artset)
-    training = training_points(args.training, artset) if args.training else None
+    if args.training:
+        from .training import apply_training, load_training
+
+        artset = apply_training(artset, load_training(args.training))
     fps = float(args.fps or recording.fps)
 
     from . import gl
@@ -294,7 +278,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 written = render_recording(
                     recording, artset, sink, fps=fps, frames=args.frames, background=background,
-                    training=training, progress=bar, ctx=ctx,
+                    progress=bar, ctx=ctx,
                 )  # fmt: skip
             except KeyboardInterrupt:
                 if bar is not None:

@@ -20,7 +20,6 @@ import argparse
 import hashlib
 import json
 import math
-import os
 import socket
 import threading
 import time
@@ -79,11 +78,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _shared_video() -> Path | None:
-    root = Path(
-        os.environ.get(
-            "INKFACE_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"
-        )
-    )
+    from sender._shared_data import shared_data_dir
+
+    root = shared_data_dir()
     path = root / "video" / DEFAULT_VIDEO
     return path if path.is_file() else None
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from protocol import (
     read_recording,
 )
 
+from ._shared_data import shared_data_dir
 from .landmarks import parameters_from_landmarks
 
 __all__ = [
@@ -64,16 +64,9 @@ class Stream:
     tracked: npt.NDArray[np.bool_]
 
 
-def _shared_data() -> Path:
-    env = os.environ.get("INKFACE_SHARED_DATA")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data"
-
-
 def reference_streams(root: Path | None = None) -> list[Stream]:
     """The three 30 fps reference clips as parameter streams (landmarks -> parameters)."""
-    folder = (root or _shared_data()) / "reference_osf"
+    folder = (root or shared_data_dir()) / "reference_osf"
     streams = []
     for name in REFERENCE_CLIPS:
         path = folder / f"{name}.npz"
@@ -98,7 +91,7 @@ def tracked_streams(root: Path | None = None) -> list[Stream]:
     from .capture import open_source
     from .tracker import FaceTracker
 
-    folder = (root or _shared_data()) / "video"
+    folder = (root or shared_data_dir()) / "video"
     streams = []
     for name in REFERENCE_CLIPS:
         path = folder / f"{name}.mp4"

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import time
 import xml.etree.ElementTree as ET
@@ -33,11 +32,12 @@ import numpy.typing as npt
 
 from protocol import InkfaceError, read_input
 
+from ._shared_data import shared_data_dir
 from .capture import IMAGE_SUFFIXES, open_source
 from .tracker import FaceTracker, Measurement, TrackerConfig
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = Path(os.environ.get("INKFACE_SHARED_DATA", REPO.parent / "shared" / "data"))
+SHARED_DATA = shared_data_dir()
 BLINK_LABELS = REPO / "tests" / "data" / "blinks.json"
 VIDEO_SUFFIXES = (".mp4", ".webm", ".avi", ".mkv", ".mov", ".m4v")
 # OpenSeeFace's own cost per frame on the machine the reference was made on

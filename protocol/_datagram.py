@@ -1,4 +1,5 @@
-"""Datagram format v1: header, stream block, key/delta/held frame records, auth trailer slot.
+"""Datagram format v1: header, stream block, key/delta/held frame records, refresh slot,
+auth trailer slot.
 
 This file knows bit layouts and the Rice code; it knows nothing about time, sockets or
 what a receiver does with a lost datagram (that is _session.py). docs/protocol.md section 3
@@ -16,6 +17,7 @@ from ._params import PARAM_COUNT
 
 __all__ = [
     "AUTH_TAG_BYTES",
+    "ALL_FRESH",
     "CLOCK_MODULUS",
     "HEADER_BYTES",
     "KIND_FAP",
@@ -24,6 +26,7 @@ __all__ = [
     "SEQ_MODULUS",
     "STREAM_BLOCK_BYTES",
     "TIMESTAMP_MODULUS",
+    "REFRESH_CYCLE",
     "VERSION",
     "Datagram",
     "DatagramHeader",
@@ -32,12 +35,15 @@ __all__ = [
     "HeldFrame",
     "KeyFrame",
     "RawDatagram",
+    "RepeatFrame",
     "StreamInfo",
     "apply_frames",
     "decode_datagram",
     "delta_frame",
     "encode_datagram",
+    "frame_records",
     "join_datagram",
+    "refresh_index",
     "split_datagram",
 ]
 
@@ -54,6 +60,12 @@ STREAM_BLOCK_BYTES: Final = 8
 AUTH_TAG_BYTES: Final = 4
 RICE_MAX_SHIFT: Final = 3
 RICE_ESCAPE: Final = 8  # a unary prefix of this many 1 bits is followed by the raw 8-bit value
+REFRESH_CYCLE: Final = PARAM_COUNT
+RICE_BASE: Final = (0, 0, 0, 2, 2, 0, 0, 1, 2, 2)
+"""Per parameter, added to a delta frame's shift: the Rice parameter of parameter i is
+RICE_BASE[i] + shift. Lids and lips change several codes a frame, the pupil midpoint
+and the angle about one (docs/protocol.md 3.3)."""
+ALL_FRESH: Final = (1 << PARAM_COUNT) - 1
 
 Codes = tuple[int, ...]
 
@@ -98,10 +110,16 @@ class KeyFrame:
 
 @dataclass(frozen=True, slots=True)
 class DeltaFrame:
-    """A tracked frame as ten signed differences (-128..127, mod 256) from the previous frame."""
+    """A tracked frame as ten signed differences (-128..127, mod 256) from the previous frame.
+
+    ``refresh``: in the first delta frame of a datagram without a stream block, the
+    absolute code (0..255) of parameter ``refresh_index(seq)`` (its delta is then 0 here and
+    not sent); None in every other delta frame (docs/protocol.md 3.3, "refresh slot").
+    """
 
     shift: int
     deltas: Codes
+    refresh: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,7 +127,12 @@ class HeldFrame:
     """A frame without a face: the codes stay those of the previous frame."""
 
 
-FrameRecord = KeyFrame | DeltaFrame | HeldFrame
+@dataclass(frozen=True, slots=True)
+class RepeatFrame:
+    """A tracked frame whose codes are those of the previous frame (2 bits)."""
+
+
+FrameRecord = KeyFrame | DeltaFrame | HeldFrame | RepeatFrame
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,6 +173,11 @@ class RawDatagram:
 def _check(field: str, value: int, low: int, high: int) -> None:
     if not low <= value <= high:
         raise ProtocolError(f"field {field} is {value}, it must be {low}..{high}")
+
+
+def refresh_index(seq: int) -> int:
+    """The parameter whose absolute code rides in a delta datagram's refresh slot."""
+    return seq % REFRESH_CYCLE
 
 
 def _pack_header(header: DatagramHeader) -> bytes:
@@ -320,12 +348,10 @@ def _check_codes(field: str, values: Codes, low: int, high: int) -> None:
             raise ProtocolError(f"field {field}[{i}] is {value!r}, it must be {low}..{high}")
 
 
-def _write_frame(writer: BitWriter, frame: FrameRecord, index: int, key: bool) -> None:
-    if index == 0 and key:
-        if not isinstance(frame, KeyFrame):
-            raise ProtocolError(
-                f"frame 0 of a key datagram is a {type(frame).__name__}, it must be a KeyFrame"
-            )
+def _write_frame(writer: BitWriter, frame: FrameRecord, index: int, slot: int | None) -> None:
+    """One record; ``slot``: the parameter of the refresh slot when this is the first delta
+    frame of a delta datagram, else None."""
+    if isinstance(frame, KeyFrame):
         _check_codes("codes", frame.codes, 0, 255)
         writer.write(int(frame.tracked), 1)
         for code in frame.codes:
@@ -333,37 +359,90 @@ def _write_frame(writer: BitWriter, frame: FrameRecord, index: int, key: bool) -
     elif isinstance(frame, DeltaFrame):
         _check("shift", frame.shift, 0, RICE_MAX_SHIFT)
         _check_codes("deltas", frame.deltas, -128, 127)
-        writer.write(1 << 2 | frame.shift, 3)
-        for delta in frame.deltas:
-            _write_rice(writer, _zigzag(delta), frame.shift)
-    elif isinstance(frame, HeldFrame):
-        writer.write(0, 1)
+        _check_refresh(frame, index, slot)
+        writer.write(0b11 << 2 | frame.shift, 4)
+        for i, delta in enumerate(frame.deltas):
+            if i == slot and frame.refresh is not None:
+                writer.write(frame.refresh, 8)
+            else:
+                _write_rice(writer, _zigzag(delta), frame.shift + RICE_BASE[i])
+    elif isinstance(frame, RepeatFrame):
+        writer.write(0b10, 2)
     else:
+        writer.write(0, 1)
+
+
+def _check_refresh(frame: DeltaFrame, index: int, slot: int | None) -> None:
+    if slot is None:
+        if frame.refresh is not None:
+            raise ProtocolError(
+                f"field frame {index} refresh is {frame.refresh}, only the first delta frame "
+                "of a datagram without a stream block has a refresh slot"
+            )
+        return
+    if frame.refresh is None:
         raise ProtocolError(
-            f"frame {index} is a {type(frame).__name__}; a KeyFrame may only come first "
-            "in a key datagram"
+            f"field frame {index} refresh is None, the first delta frame of a delta "
+            f"datagram carries parameter {slot}'s absolute code"
+        )
+    _check(f"frame {index} refresh", frame.refresh, 0, 255)
+    if frame.deltas[slot] != 0:
+        raise ProtocolError(
+            f"field frame {index} delta {slot} is {frame.deltas[slot]}, it must be 0: "
+            "that parameter is sent absolute in the refresh slot"
         )
 
 
-def _read_frame(reader: BitReader, index: int, key: bool) -> FrameRecord:
+def _check_records(frames: tuple[FrameRecord, ...], key: bool) -> None:
+    for index, frame in enumerate(frames):
+        if isinstance(frame, KeyFrame) != (index == 0 and key):
+            raise ProtocolError(
+                f"frame {index} is a {type(frame).__name__}; a KeyFrame comes first in a key "
+                "datagram and nowhere else"
+            )
+
+
+def _refresh_slots(frames: tuple[FrameRecord, ...], key: bool, seq: int) -> list[int | None]:
+    """Per record: the refresh parameter if it is the datagram's first delta frame."""
+    slots: list[int | None] = [None] * len(frames)
+    if not key:
+        for index, frame in enumerate(frames):
+            if isinstance(frame, DeltaFrame):
+                slots[index] = refresh_index(seq)
+                break
+    return slots
+
+
+def _read_frame(reader: BitReader, index: int, key: bool, slot: int | None) -> FrameRecord:
     if index == 0 and key:
         tracked = bool(reader.read(1, "frame 0 tracked"))
         codes = tuple(reader.read(8, "frame 0 code {}", i) for i in range(PARAM_COUNT))
         return KeyFrame(tracked=tracked, codes=codes)
     if not reader.read(1, "frame {} tracked", index):
         return HeldFrame()
+    if not reader.read(1, "frame {} changed", index):
+        return RepeatFrame()
     shift = reader.read(2, "frame {} shift", index)
-    deltas = tuple(_unzigzag(_read_rice(reader, shift, index, i)) for i in range(PARAM_COUNT))
-    return DeltaFrame(shift=shift, deltas=deltas)
+    refresh = None
+    deltas = []
+    for i in range(PARAM_COUNT):
+        if i == slot:
+            refresh = reader.read(8, "frame {} refresh", index)
+            deltas.append(0)
+        else:
+            deltas.append(_unzigzag(_read_rice(reader, shift + RICE_BASE[i], index, i)))
+    return DeltaFrame(shift=shift, deltas=tuple(deltas), refresh=refresh)
 
 
 def encode_datagram(datagram: Datagram) -> bytes:
     """Bytes of a parameter datagram; ProtocolError for any field out of range."""
     count = len(datagram.frames)
     _check("count", count, 1, MAX_FRAMES_PER_DATAGRAM)
+    _check_records(datagram.frames, datagram.is_key)
+    slots = _refresh_slots(datagram.frames, datagram.is_key, datagram.seq)
     writer = BitWriter()
     for index, frame in enumerate(datagram.frames):
-        _write_frame(writer, frame, index, datagram.is_key)
+        _write_frame(writer, frame, index, slots[index])
     header = DatagramHeader(
         kind=KIND_PARAMETERS,
         auth=datagram.auth_tag is not None,
@@ -389,40 +468,95 @@ def decode_datagram(data: bytes) -> Datagram:
             f"this decoder reads kind {KIND_PARAMETERS} (parameter frames)"
         )
     reader = BitReader(raw.body)
-    frames = tuple(_read_frame(reader, i, raw.header.key) for i in range(raw.header.count))
+    frames: list[FrameRecord] = []
+    slot = None if raw.header.key else refresh_index(raw.header.seq)
+    for index in range(raw.header.count):
+        frame = _read_frame(reader, index, raw.header.key, slot)
+        if isinstance(frame, DeltaFrame):
+            slot = None
+        frames.append(frame)
     reader.check_padding()
-    return Datagram(seq=raw.header.seq, frames=frames, stream=raw.stream, auth_tag=raw.auth_tag)
+    return Datagram(
+        seq=raw.header.seq, frames=tuple(frames), stream=raw.stream, auth_tag=raw.auth_tag
+    )
 
 
 # --- frames <-> codes --------------------------------------------------------------------
 
 
-def delta_frame(previous: Codes, codes: Codes) -> DeltaFrame:
-    """The cheapest DeltaFrame that turns ``previous`` into ``codes`` (ties: smallest shift)."""
-    deltas = tuple(((c - p + 128) & 0xFF) - 128 for p, c in zip(previous, codes, strict=True))
-    values = [_zigzag(d) for d in deltas]
-    costs = [sum(_rice_bits(v, shift) for v in values) for shift in range(RICE_MAX_SHIFT + 1)]
-    return DeltaFrame(shift=costs.index(min(costs)), deltas=deltas)
+def delta_frame(previous: Codes, codes: Codes, refresh: int | None = None) -> DeltaFrame:
+    """The cheapest DeltaFrame that turns ``previous`` into ``codes`` (ties: smallest shift).
 
-
-def apply_frames(datagram: Datagram, previous: Codes | None) -> list[tuple[Codes, bool]]:
-    """(codes, tracked) for each frame, given the codes of the frame before the datagram.
-
-    ``previous`` may be None only for a key datagram. ProtocolError if a delta datagram
-    arrives without a reference.
+    ``refresh``: the parameter of the refresh slot (``refresh_index(seq)``) when this is the
+    first delta frame of a delta datagram; its code is then sent absolute.
     """
-    out: list[tuple[Codes, bool]] = []
+    deltas = [((c - p + 128) & 0xFF) - 128 for p, c in zip(previous, codes, strict=True)]
+    absolute = None
+    if refresh is not None:
+        absolute, deltas[refresh] = codes[refresh], 0
+    values = [(_zigzag(d), RICE_BASE[i]) for i, d in enumerate(deltas) if i != refresh]
+    costs = [
+        sum(_rice_bits(v, shift + base) for v, base in values)
+        for shift in range(RICE_MAX_SHIFT + 1)
+    ]
+    return DeltaFrame(shift=costs.index(min(costs)), deltas=tuple(deltas), refresh=absolute)
+
+
+def frame_records(
+    previous: Codes,
+    frames: list[tuple[Codes, bool]],
+    key: bool,
+    seq: int,
+    refresh: bool = True,
+) -> tuple[FrameRecord, ...]:
+    """The records of a datagram ``seq`` holding ``frames`` (codes, tracked) after ``previous``.
+
+    An untracked frame's codes must be those of the frame before it (a held frame). A
+    tracked frame without a change is a repeat frame, except the first tracked frame of
+    a delta datagram, which carries the refresh slot unless ``refresh`` is False.
+    """
+    records: list[FrameRecord] = []
+    slot = None if key else refresh_index(seq)
+    for index, (codes, tracked) in enumerate(frames):
+        if index == 0 and key:
+            records.append(KeyFrame(tracked=tracked, codes=codes))
+        elif tracked and codes == previous and (slot is None or not refresh):
+            records.append(RepeatFrame())
+        elif tracked:
+            records.append(delta_frame(previous, codes, slot))
+            slot = None
+        else:
+            records.append(HeldFrame())
+        previous = codes
+    return tuple(records)
+
+
+def apply_frames(datagram: Datagram, previous: Codes | None) -> list[tuple[Codes, bool, int]]:
+    """(codes, tracked, fresh) for each frame, given the codes of the frame before the datagram.
+
+    ``fresh`` is a bit mask (bit i: parameter i) of the codes this frame sets absolutely:
+    all ten for a key frame, the refreshed one for a refresh slot, none otherwise. A
+    receiver that lost a datagram knows parameter i exactly again from the first frame
+    whose ``fresh`` has bit i. ``previous`` may be None only for a key datagram;
+    ProtocolError if a delta datagram arrives without a reference.
+    """
+    out: list[tuple[Codes, bool, int]] = []
     current = previous
+    slot = refresh_index(datagram.seq)
     for frame in datagram.frames:
         if isinstance(frame, KeyFrame):
             current = frame.codes
-            out.append((current, frame.tracked))
+            out.append((current, frame.tracked, ALL_FRESH))
             continue
         if current is None:
             raise ProtocolError("delta datagram without a reference frame; wait for a key datagram")
         if isinstance(frame, DeltaFrame):
-            current = tuple((c + d) & 0xFF for c, d in zip(current, frame.deltas, strict=True))
-            out.append((current, True))
+            codes = [(c + d) & 0xFF for c, d in zip(current, frame.deltas, strict=True)]
+            fresh = 0
+            if frame.refresh is not None:
+                codes[slot], fresh = frame.refresh, 1 << slot
+            current = tuple(codes)
+            out.append((current, True, fresh))
         else:
-            out.append((current, False))
+            out.append((current, isinstance(frame, RepeatFrame), 0))
     return out

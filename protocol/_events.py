@@ -51,13 +51,17 @@ class FrameReceived:
     ``codes`` are the ten quantised parameters (for an untracked frame: the last tracked
     codes, or those of the key frame). ``latency_ms`` is now minus the sender's capture
     time, estimated from the last key datagram's timestamp; it is meaningful only when
-    sender and receiver read the same clock (one host).
+    sender and receiver read the same clock (one host). ``exact`` is False for a frame
+    decoded after a loss before the refresh slots renewed every parameter: its codes are
+    the sender's changes applied to what the receiver had, close but not guaranteed
+    (docs/protocol.md 4.3).
     """
 
     clock: int
     codes: tuple[int, ...]
     tracked: bool
     latency_ms: float
+    exact: bool = True
 
     def parameters(self) -> npt.NDArray[np.float64]:
         """The ten physical values (dequantised codes), shape (10,)."""

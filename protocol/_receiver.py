@@ -12,6 +12,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 from ._datagram import (
+    ALL_FRESH,
     AUTH_TAG_BYTES,
     CLOCK_MODULUS,
     KIND_PARAMETERS,
@@ -44,7 +45,7 @@ Verifier = Callable[[bytes, bytes], bool]
 BodyDecoder = Callable[[RawDatagram], Sequence[tuple[Codes, bool]]]
 """Decodes the body of another payload kind into absolute (codes, tracked) frames."""
 
-_HALF_SEQ = SEQ_MODULUS // 2
+_QUARTER_SEQ = SEQ_MODULUS // 4
 
 
 def _signed(value: int, modulus: int) -> int:
@@ -59,7 +60,11 @@ class ReceiverConfig:
 
     max_pending: int = 32
     """Datagrams held while waiting for a missing earlier one (reordering). When more
-    wait, the gap is given up and decoding resumes at the next key datagram."""
+    wait, the gap is given up at once."""
+    reorder_s: float = 0.05
+    """How long a datagram that came after a gap waits for the missing one before the gap
+    is given up: its frames are counted lost and decoding goes on, approximately until the
+    refresh slots have renewed every parameter (docs/protocol.md 4.2)."""
     reorder_frames: int = 256
     """A key datagram of the current stream at most this many frames behind the decoded
     position is a late datagram; further behind, it is taken as a restarted sender."""
@@ -70,6 +75,8 @@ class ReceiverCounters:
     datagrams: int = 0
     """Every datagram given to receive_datagram."""
     frames_decoded: int = 0
+    approximate: int = 0
+    """Of the decoded: frames after a loss whose codes are not all exact yet (section 4.3)."""
     malformed: int = 0
     """Datagrams that broke the format or failed authentication (included in datagrams)."""
     unauthenticated: int = 0
@@ -81,6 +88,10 @@ class ReceiverCounters:
     restarts: int = 0
 
 
+Resolved = list[tuple[Codes, bool, int]]
+"""(codes, tracked, fresh mask) per frame: see ``protocol.apply_frames``."""
+
+
 @dataclass(slots=True)
 class _Unit:
     """A parsed datagram waiting to be applied."""
@@ -88,7 +99,8 @@ class _Unit:
     seq: int
     count: int
     stream: StreamInfo | None
-    resolve: Callable[[Codes | None], list[tuple[Codes, bool]]]
+    resolve: Callable[[Codes | None], Resolved]
+    arrived: float = 0.0
 
 
 class ReceiverSession:
@@ -97,6 +109,8 @@ class ReceiverSession:
     Never raises for bad input: a malformed datagram becomes a DatagramMalformed event
     and a count. ``body_decoders`` adds payload kinds (e.g. FAP frames, kind 1);
     ``verifier`` makes an auth tag mandatory (docs/protocol.md, "Authentication").
+    Call ``poll(now)`` when no datagram came for a while (e.g. once per rendered frame):
+    it gives up a gap whose reordering window has passed and decodes what waited.
     """
 
     def __init__(
@@ -115,7 +129,9 @@ class ReceiverSession:
         self._next_clock = 0
         self._next_ext = 0
         self._reference: Codes | None = None
-        self._chain_ok = False
+        self._fresh = 0  # bit i: parameter i is exact (ALL_FRESH when in step with the sender)
+        self._per_datagram = 1  # frames in the last decoded datagram (gap -> lost frames)
+        self._outage = False  # nothing decoded for half a sequence cycle: seq is ambiguous
         self._anchor = (0, 0)  # (extended clock, timestamp_ms) of the last key datagram
         self._last_progress = 0.0
         self._pending: dict[int, _Unit] = {}
@@ -129,8 +145,8 @@ class ReceiverSession:
 
     @property
     def synchronised(self) -> bool:
-        """Whether the next in-sequence delta datagram can be decoded."""
-        return self._chain_ok
+        """Whether every parameter is exact: the last decoded frame is the sender's."""
+        return self.stream_id is not None and self._fresh == ALL_FRESH
 
     def receive_datagram(self, data: bytes, now: float) -> list[Event]:
         """Apply one datagram that arrived at ``now`` (seconds); the events it caused."""
@@ -140,12 +156,21 @@ class ReceiverSession:
         except ProtocolError as error:
             self._counts["malformed"] += 1
             return [DatagramMalformed(str(error))]
+        unit.arrived = now
         events: list[Event] = []
         self._check_idle(now)
         if unit.stream is not None:
             self._on_key(unit, now, events)
         else:
             self._on_delta(unit, now, events)
+        self._expire(now, events)
+        return events
+
+    def poll(self, now: float) -> list[Event]:
+        """Give up a gap whose reordering window (``reorder_s``) has passed at ``now``."""
+        events: list[Event] = []
+        self._check_idle(now)
+        self._expire(now, events)
         return events
 
     # -- parsing
@@ -157,7 +182,7 @@ class ReceiverSession:
         if raw.header.kind == KIND_PARAMETERS:
             datagram = decode_datagram(data)
 
-            def resolve(reference: Codes | None) -> list[tuple[Codes, bool]]:
+            def resolve(reference: Codes | None) -> Resolved:
                 return apply_frames(datagram, reference)
 
             return _Unit(datagram.seq, len(datagram.frames), datagram.stream, resolve)
@@ -166,12 +191,15 @@ class ReceiverSession:
             raise ProtocolError(
                 f"field kind is {raw.header.kind}, this receiver has no decoder for it"
             )
-        frames = [(tuple(int(c) for c in codes), bool(tracked)) for codes, tracked in decoder(raw)]
+        frames = [
+            (tuple(int(c) for c in codes), bool(tracked), ALL_FRESH)
+            for codes, tracked in decoder(raw)
+        ]
         if len(frames) != raw.header.count:
             raise ProtocolError(
                 f"body holds {len(frames)} frames, field count is {raw.header.count}"
             )
-        for codes, _ in frames:
+        for codes, _, _ in frames:
             if len(codes) != PARAM_COUNT or not all(0 <= c <= 255 for c in codes):
                 raise ProtocolError(f"body decoder gave codes {codes}, expected ten in 0..255")
         return _Unit(raw.header.seq, raw.header.count, raw.stream, lambda _reference: frames)
@@ -212,7 +240,7 @@ class ReceiverSession:
         if diff > self.config.reorder_frames + 2 * fps * max(0.0, now - self._last_progress):
             self._restart(unit, now, events)
             return
-        if diff == 0 and self._chain_ok and self._ext(unit.seq) == self._next_ext:
+        if diff == 0 and not self._outage and self._ext(unit.seq) == self._next_ext:
             self._note_key(stream, self._next_clock)
             self._apply(unit, self._next_ext, now, events)
             self._drain(now, events)
@@ -256,7 +284,7 @@ class ReceiverSession:
             events.append(FramesLost(None, orphans))
         self._next_clock = clock
         self._reference = None
-        self._chain_ok = True
+        self._outage = False
         self._decoded.clear()
         self._note_key(stream, clock)
         self._apply(unit, ext, now, events)
@@ -276,8 +304,9 @@ class ReceiverSession:
                 self._counts["lost"] += dropped.count
                 events.append(FramesLost(None, dropped.count))
             return
-        if not self._chain_ok:
-            return  # undecodable; its frames are counted lost when the next key datagram comes
+        if self._outage:
+            self._after_outage(unit, now, events)
+            return
         ext = self._ext(unit.seq)
         if ext < self._next_ext:
             if ext in self._decoded:
@@ -292,8 +321,37 @@ class ReceiverSession:
         else:
             self._pending[ext] = unit
             if len(self._pending) > self.config.max_pending:
-                self._chain_ok = False
-                self._pending.clear()
+                self._give_up_gap(now, events)
+
+    def _after_outage(self, unit: _Unit, now: float, events: list[Event]) -> None:
+        """The first datagram after a long silence: its place is estimated from the time
+        that passed at the stream's rate (the sequence number alone is ambiguous)."""
+        fps = self.fps or 1.0
+        expected = self._next_ext - 1 + (now - self._last_progress) * fps / self._per_datagram
+        ext = round(expected) + _signed(unit.seq - round(expected), SEQ_MODULUS)
+        ext = max(ext, self._next_ext)
+        self._outage = False
+        self._pending.clear()
+        self._pending[ext] = unit
+        self._give_up_gap(now, events)
+
+    def _give_up_gap(self, now: float, events: list[Event]) -> None:
+        """Count the frames of the missing datagrams before the first waiting one as lost
+        and decode on from there: approximately, until every parameter is refreshed."""
+        first = min(self._pending)
+        missing = (first - self._next_ext) * self._per_datagram
+        self._lose(missing, events)
+        self._next_clock += missing
+        self._fresh = 0
+        self._next_ext = first
+        self._drain(now, events)
+
+    def _expire(self, now: float, events: list[Event]) -> None:
+        while self._pending:
+            oldest = min(unit.arrived for unit in self._pending.values())
+            if now - oldest < self.config.reorder_s:
+                return
+            self._give_up_gap(now, events)
 
     # -- shared
 
@@ -301,14 +359,14 @@ class ReceiverSession:
         return self._next_ext + _signed(seq - self._next_ext, SEQ_MODULUS)
 
     def _check_idle(self, now: float) -> None:
-        """After half a sequence-number cycle of silence the numbers are ambiguous: resync."""
+        """After a quarter of a sequence-number cycle of silence the numbers may be
+        ambiguous (a half cycle missed, with margin for the sender's timing)."""
         if (
-            self._chain_ok
+            self.stream_id is not None
             and self.fps is not None
-            and now - self._last_progress > _HALF_SEQ / self.fps
+            and now - self._last_progress > _QUARTER_SEQ * self._per_datagram / self.fps
         ):
-            self._chain_ok = False
-            self._pending.clear()
+            self._outage = True
 
     def _drain(self, now: float, events: list[Event]) -> None:
         while self._next_ext in self._pending:
@@ -316,12 +374,18 @@ class ReceiverSession:
 
     def _apply(self, unit: _Unit, ext: int, now: float, events: list[Event]) -> None:
         frames = unit.resolve(self._reference)  # a delta is only applied with a reference
-        for codes, tracked in frames:
-            events.append(FrameReceived(self._next_clock, codes, tracked, self._latency_ms(now)))
+        for codes, tracked, fresh in frames:
+            self._fresh |= fresh
+            exact = self._fresh == ALL_FRESH
+            events.append(
+                FrameReceived(self._next_clock, codes, tracked, self._latency_ms(now), exact)
+            )
+            self._counts["approximate"] += int(not exact)
             self._next_clock += 1
         if frames:
             self._reference = frames[-1][0]
         self._counts["frames_decoded"] += len(frames)
+        self._per_datagram = max(1, unit.count)
         self._decoded.append(ext)
         self._next_ext = ext + 1
         self._last_progress = now

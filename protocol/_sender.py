@@ -22,12 +22,9 @@ from ._datagram import (
     SEQ_MODULUS,
     TIMESTAMP_MODULUS,
     Datagram,
-    FrameRecord,
-    HeldFrame,
-    KeyFrame,
     StreamInfo,
-    delta_frame,
     encode_datagram,
+    frame_records,
 )
 from ._errors import ProtocolError
 from ._params import NEUTRAL, PARAM_COUNT, quantise
@@ -115,6 +112,7 @@ class SenderSession:
         self.stream_id = secrets.randbelow(256) if stream_id is None else stream_id
         self._previous: Codes = _NEUTRAL_CODES
         self._batch: list[tuple[Codes, bool, float]] = []
+        self._refresh = True
         self._keys_left = self.config.startup_keys
         self._last_key_clock: int | None = None
 
@@ -126,6 +124,16 @@ class SenderSession:
     def clock(self) -> int:
         """Frame clock (mod 2**24) the next pushed frame will get."""
         return (self._clock + len(self._batch)) % CLOCK_MODULUS
+
+    @property
+    def seq(self) -> int:
+        """Sequence number (0..127) the next datagram will get."""
+        return self._seq
+
+    @property
+    def previous_codes(self) -> Codes:
+        """Codes of the last frame put into a datagram (neutral at the start of a stream)."""
+        return self._previous
 
     @property
     def key_due(self) -> bool:
@@ -145,8 +153,16 @@ class SenderSession:
         self._clock = (self._clock + len(self._batch)) % CLOCK_MODULUS
         self._start_stream(stream_id)
 
-    def push(self, codes: npt.ArrayLike, tracked: bool, now: float) -> list[bytes]:
-        """Add one frame captured at ``now`` (seconds); the datagrams now ready to send."""
+    def push(
+        self, codes: npt.ArrayLike, tracked: bool, now: float, *, refresh: bool = True
+    ) -> list[bytes]:
+        """Add one frame captured at ``now`` (seconds); the datagrams now ready to send.
+
+        ``refresh=False``: if this frame would carry the datagram's refresh slot and its
+        codes are the previous frame's, send it as a 2-bit repeat frame instead (a rate
+        controller on a busy line; the rotation goes on with the next datagram).
+        """
+        self._refresh = self._refresh and refresh
         if tracked:
             array = np.asarray(codes)
             if array.shape != (PARAM_COUNT,) or not np.issubdtype(array.dtype, np.integer):
@@ -182,16 +198,15 @@ class SenderSession:
         if not self._batch:
             return []
         key = self.key_due
-        frames: list[FrameRecord] = []
-        previous = self._previous
-        for index, (codes, tracked, _) in enumerate(self._batch):
-            if index == 0 and key:
-                frames.append(KeyFrame(tracked=tracked, codes=codes))
-            elif tracked:
-                frames.append(delta_frame(previous, codes))
-            else:
-                frames.append(HeldFrame())
-            previous = codes
+        frames = frame_records(
+            self._previous,
+            [(codes, tracked) for codes, tracked, _ in self._batch],
+            key,
+            self._seq,
+            self._refresh,
+        )
+        self._refresh = True
+        previous = self._batch[-1][0]
         stream = None
         if key:
             stream = StreamInfo(

@@ -25,6 +25,7 @@ import numpy.typing as npt
 from protocol import (
     KIND_FAP,
     NEUTRAL,
+    Event,
     FrameReceived,
     RawDatagram,
     ReceiverSession,
@@ -170,7 +171,14 @@ class NetworkInput:
         wall = time.time()
         if self.guard is not None:
             self.guard.now = wall
-        events = self.session.receive_datagram(data, wall)
+        self._handle(self.session.receive_datagram(data, wall), addr, mono)
+
+    def poll(self) -> None:
+        """Decode what waited for a missing datagram once its reordering window passed."""
+        if self.bridge is None and self.locked is not None:
+            self._handle(self.session.poll(time.time()), self.locked, time.monotonic())
+
+    def _handle(self, events: list[Event], addr: tuple[str, int], mono: float) -> None:
         decoded = False
         for event in events:
             if isinstance(event, FrameReceived):

@@ -1,7 +1,11 @@
 """``inkface bench link``: a real tracked stream through an emulated slow link.
 
-The stream: the tracker's parameters for a video in ../shared/data/video (tracked once,
-cached), or ``--input REC.ifp``, or the built-in sample video when neither exists. The
+The stream: the tracker's parameters for the three 30 fps clips of ../shared/data/video
+(liveportrait_d3, d18, d19, the set ``bench bandwidth`` measures), played back to back as
+one 27 s stream (each tracked once, cached), or one ``--video``, or ``--input REC.ifp``, or
+the built-in sample video when there is no shared data. A long stream matters at 10 fps:
+one clip is 118 frames, too few for a 95th percentile that the start-up key datagrams
+(two late frames each on an 800-baud line) don't decide alone. The
 path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession) paced in
 real time -> UDP -> ``LinkRelay`` (``--baud`` of UDP payload, serialisation and queueing,
 ``--loss``, ``--jitter-ms``) -> UDP -> a ReceiverSession on loopback. Latency is the
@@ -32,7 +36,9 @@ from receiver.linkemu import LinkConfig, LinkError, LinkRelay
 
 __all__ = ["configure", "run", "run_link", "tracked_recording"]
 
-DEFAULT_VIDEO = "liveportrait_d3.mp4"
+LATENCY_TARGET_MS = 100.0
+
+DEFAULT_VIDEOS = ("liveportrait_d3.mp4", "liveportrait_d18.mp4", "liveportrait_d19.mp4")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -77,22 +83,39 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _shared_video() -> Path | None:
+def _shared_videos() -> list[Path]:
     from sender._shared_data import shared_data_dir
 
-    root = shared_data_dir()
-    path = root / "video" / DEFAULT_VIDEO
-    return path if path.is_file() else None
+    folder = shared_data_dir() / "video"
+    return [folder / name for name in DEFAULT_VIDEOS if (folder / name).is_file()]
 
 
 def tracked_recording(video: Path | None = None) -> Any:
-    """The tracker's recording of ``video`` (default: shared data, else the sample), cached."""
+    """The tracker's recording of ``video``; by default the shared clips back to back (else
+    the sample video). Each video is tracked once and cached."""
+    from protocol import Recording
+    from sender.sample_video import sample_video_path
+
+    if video is not None:
+        return _tracked_one(Path(video))
+    videos = _shared_videos() or [sample_video_path()]
+    parts = [_tracked_one(path) for path in videos]
+    if len(parts) == 1:
+        return parts[0]
+    return Recording(
+        parts[0].fps,
+        np.concatenate([part.codes for part in parts]),
+        np.concatenate([part.tracked for part in parts]),
+        metadata={"source": " + ".join(str(path) for path in videos), "tool": "inkface bench link"},
+    )
+
+
+def _tracked_one(path: Path) -> Any:
     from protocol import Recording, read_recording, write_recording
     from sender.capture import open_source
-    from sender.sample_video import _cache_dir, sample_video_path
+    from sender.sample_video import _cache_dir
     from sender.tracker import FaceTracker, TrackerConfig
 
-    path = Path(video) if video is not None else (_shared_video() or sample_video_path())
     stat = path.stat()
     tracker_src = Path(__file__).resolve().parents[1] / "sender" / "tracker.py"
     version = tracker_src.stat().st_mtime_ns if tracker_src.exists() else 0
@@ -131,7 +154,7 @@ class _Receiver(threading.Thread):
 
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
+        self.sock.settimeout(0.02)
         self.guard = ReplayGuard(key, clock=time.time) if key else None
         self.session = ReceiverSession(verifier=self.guard)
         self.frames: dict[int, tuple[tuple[int, ...], float]] = {}
@@ -144,13 +167,18 @@ class _Receiver(threading.Thread):
 
         while not self.stop.is_set():
             try:
-                data = self.sock.recv(2048)
+                data: bytes | None = self.sock.recv(2048)
             except TimeoutError:
-                continue
+                data = None
             except OSError:
                 return
             now = time.time()
-            for event in self.session.receive_datagram(data, now):
+            events = (
+                self.session.poll(now)
+                if data is None
+                else self.session.receive_datagram(data, now)
+            )
+            for event in events:
                 if isinstance(event, FrameReceived):
                     self.frames[event.clock] = (event.codes, event.latency_ms)
                     self.arrivals[event.clock] = now
@@ -281,6 +309,7 @@ def _figures(
             if sent_values[index] is not None:
                 errors.append(float(np.abs(dequantise(got) - sent_values[index]).max()))
     latencies = [delivered[c][1] for c in clocks]
+    over = [value for value in latencies if value > LATENCY_TARGET_MS]
     stats = relay.model.stats
     waits = stats.queue_delays_s
     quarter = max(1, len(waits) // 4)
@@ -296,6 +325,8 @@ def _figures(
         "delivered_fps": round(len(delivered) / duration, 2) if duration > 0 else None,
         "latency_ms_p50": _pct(latencies, 50),
         "latency_ms_p95": _pct(latencies, 95),
+        "latency_ms_max": round(max(latencies), 2) if latencies else None,
+        "frames_over_100ms": len(over),
         "payload_bits_per_s": round(8 * payload / duration, 1) if duration > 0 else None,
         "max_queue_ms": round(stats.max_queue_s * 1000, 2),
         "param_error_max": round(max(errors), 5) if errors else None,

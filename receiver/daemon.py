@@ -220,6 +220,7 @@ class ReceiverDaemon:
             spent = 0.0
             if net.fps and abs(self.playout.config.frame_interval_s - 1 / net.fps) > 1e-9:
                 self._retime(net.fps)
+            net.poll()
             expression = self.playout.expression_at(now)
             try:
                 self._render(renderer, sink, expression.params, expression)
@@ -282,6 +283,7 @@ class ReceiverDaemon:
             bridged = self.network.bridge
             out.update(
                 frames_decoded=c.frames_decoded + self.network.bridge_frames,
+                frames_approximate=c.approximate,
                 malformed=c.malformed + s.prefiltered + (bridged.malformed if bridged else 0),
                 foreign=s.foreign,
                 lost=c.lost,
@@ -293,6 +295,7 @@ class ReceiverDaemon:
         else:
             out.update(
                 frames_decoded=self._stream_counts.get("frames", 0),
+                frames_approximate=0,
                 malformed=0,
                 foreign=0,
                 lost=0,

@@ -20,9 +20,10 @@ from protocol import (
     NEUTRAL,
     Datagram,
     SenderSession,
-    delta_frame,
     encode_datagram,
+    frame_records,
     quantise,
+    refresh_index,
 )
 from protocol import SenderConfig as SessionConfig
 from protocol._auth import Signer
@@ -43,6 +44,7 @@ __all__ = [
     "make_encoder",
     "frames_per_datagram",
     "key_interval",
+    "latency_budget_s",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -96,10 +98,32 @@ def frames_per_datagram(fps: float, authenticated: bool) -> int:
     return 2 if 12 < fps <= 20 else 3
 
 
-def key_interval(fps: float) -> int:
-    """A key datagram every 30 frames (1 s at 30 fps, 3 s at 10 fps): each costs 13 bytes
-    more than a delta datagram, which a 800-baud line feels for a long time."""
-    return 30
+KEY_DATAGRAM_BYTES = 21  # header 2 + stream block 8 + key frame 11 (docs/protocol.md 3.7)
+SLOW_LINE_KEY_S = 20.0
+
+
+def key_interval(fps: float, link_baud: float | None = None, tag_bytes: int = 0) -> int:
+    """Frames between key datagrams: one second's worth, or 20 s worth on a paced line
+    where a key datagram alone outlasts the latency budget (800 baud: 21 bytes = 210 ms).
+
+    Keys are for receivers that join a running stream and to re-anchor the latency
+    estimate; losses are repaired by the refresh slots of every delta datagram within 10
+    datagrams (docs/protocol.md 4.3), so on a slow line rare keys cost little.
+    """
+    frames = max(1, round(fps))
+    if link_baud:
+        key_s = 8 * (KEY_DATAGRAM_BYTES + tag_bytes) / link_baud
+        if key_s > latency_budget_s(fps) + 1e-9:
+            frames = max(1, round(fps * SLOW_LINE_KEY_S))
+    return frames
+
+
+def latency_budget_s(fps: float) -> float:
+    """The line delay RateControl keeps a frame under: max(70 ms, 0.8 frame intervals)
+    (80 ms at 10 fps, 70 ms at 15 and 30 fps). The rest of the 100 ms target is left for
+    what happens off the line: tracking, encoding, the kernel and the receiver's thread
+    (measured on a busy 2-core machine: 1-15 ms)."""
+    return max(0.07, 0.8 / fps)
 
 
 class RateControl:
@@ -131,25 +155,36 @@ class RateControl:
         self.coarsened = 0
 
     def choose(
-        self, previous: npt.NDArray[np.uint8], exact: npt.NDArray[np.uint8], now: float
-    ) -> npt.NDArray[np.uint8]:
+        self,
+        previous: npt.NDArray[np.uint8],
+        exact: npt.NDArray[np.uint8],
+        now: float,
+        seq: int = 0,
+    ) -> tuple[npt.NDArray[np.uint8], bool]:
+        """The codes to send for ``exact`` in delta datagram ``seq`` after ``previous``, and
+        whether the frame carries the refresh slot (False: a 2-bit repeat frame)."""
         backlog = max(0.0, self._line_free - now)
-        candidate = exact
-        for option in self._candidates(previous.astype(int), exact.astype(int)):
+        slot = refresh_index(seq)
+        candidate, refresh = exact, True
+        for option in self._candidates(previous.astype(int), exact.astype(int), slot):
             candidate = option.astype(np.uint8)
-            if backlog + self._bits(previous, candidate) / self.baud <= self.max_latency_s:
+            if backlog + self._bits(previous, candidate, seq) / self.baud <= self.max_latency_s:
                 break
+        else:
+            candidate, refresh = previous.copy(), False  # hold: a repeat frame
         self.coarsened += int(not np.array_equal(candidate, exact))
-        return candidate
+        return candidate, refresh
 
     def _candidates(
-        self, before: npt.NDArray[np.int_], target: npt.NDArray[np.int_]
+        self, before: npt.NDArray[np.int_], target: npt.NDArray[np.int_], slot: int
     ) -> Iterator[npt.NDArray[np.int_]]:
         """Codes between ``before`` and ``target``, the closest to ``target`` first (largest
         code error; ties: the less coarse). Each holds the changes of at most a deadband
         (``BANDS``) and moves the others at most a slew limit (``LIMITS``, or all the way),
-        so a small residual still converges when there is a little room."""
+        so a small residual still converges when there is a little room. The parameter in
+        the refresh slot (``slot``) costs 8 bits whatever its value: it is always exact."""
         change = target - before
+        change[slot] = 0
         size = np.abs(change)
         options = []
         for rank_band, band in enumerate(self.BANDS):
@@ -157,14 +192,19 @@ class RateControl:
             for rank_limit, limit in enumerate((256, *self.LIMITS)):
                 step = np.clip(moved, -limit, limit)
                 error = int(np.abs(change - step).max(initial=0))
-                options.append((error, rank_band + rank_limit, before + step))
+                codes = before + step
+                codes[slot] = target[slot]
+                options.append((error, rank_band + rank_limit, codes))
         options.sort(key=lambda option: option[:2])
         for _, _, codes in options:
             yield codes
 
-    def _bits(self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8]) -> int:
-        frame = delta_frame(tuple(int(c) for c in previous), tuple(int(c) for c in codes))
-        return 8 * (len(encode_datagram(Datagram(seq=0, frames=(frame,)))) + self.tag_bytes)
+    def _bits(
+        self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8], seq: int
+    ) -> int:
+        before = tuple(int(c) for c in previous)
+        records = frame_records(before, [(tuple(int(c) for c in codes), True)], False, seq)
+        return 8 * (len(encode_datagram(Datagram(seq=seq, frames=records))) + self.tag_bytes)
 
     def idle(self, now: float) -> bool:
         """Whether the line is free at ``now`` (nothing of ours still on it)."""
@@ -186,11 +226,12 @@ class _OursEncoder:
     ) -> None:
         per = per_datagram or frames_per_datagram(fps, key is not None)
         paced = bool(link_baud) and per == 1
+        tag_bytes = AUTH_TAG_BYTES if signer else 0
         self.session = SenderSession(
             SessionConfig(
                 fps=fps,
                 frames_per_datagram=per,
-                key_interval=keys or key_interval(fps),
+                key_interval=keys or key_interval(fps, link_baud if paced else None, tag_bytes),
                 startup_keys=1 if paced else 2,
             ),
             authenticator=signer,
@@ -199,11 +240,7 @@ class _OursEncoder:
         self._spare_key = paced
         self._last = quantise(NEUTRAL)
         self.rate = (
-            RateControl(
-                link_baud,
-                max_latency_s=max(0.08, 0.9 / fps),
-                tag_bytes=AUTH_TAG_BYTES if signer else 0,
-            )
+            RateControl(link_baud, max_latency_s=latency_budget_s(fps), tag_bytes=tag_bytes)
             if link_baud and paced
             else None
         )
@@ -215,13 +252,16 @@ class _OursEncoder:
         if self.rate is not None and self._spare_key and started and self.rate.idle(now):
             self.session.request_key()
             self._spare_key = False
+        refresh = True
         if tracked and params is not None:
             exact = quantise(params)
             if self.rate is None or self.session.key_due:  # absolute codes: exact, same bits
                 self._last = exact
             else:
-                self._last = self.rate.choose(self._last, exact, now)
-        datagrams = self.session.push(self._last, tracked and params is not None, now)
+                self._last, refresh = self.rate.choose(self._last, exact, now, self.session.seq)
+        datagrams = self.session.push(
+            self._last, tracked and params is not None, now, refresh=refresh
+        )
         if self.rate is not None:
             for data in datagrams:
                 self.rate.sent(data, now)

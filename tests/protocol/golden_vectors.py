@@ -21,6 +21,7 @@ from protocol import (
     DeltaFrame,
     HeldFrame,
     KeyFrame,
+    RepeatFrame,
     StreamInfo,
     encode_datagram,
     quantise,
@@ -51,9 +52,11 @@ DATAGRAMS: dict[str, Datagram] = {
         frames=(KeyFrame(tracked=True, codes=NEUTRAL_CODES),),
         stream=StreamInfo(stream_id=42, fps_centi=3000, clock=0, timestamp_ms=1000),
     ),
-    # the next datagram: one tracked frame as deltas from the previous one (Rice k = 1)
+    # the next datagram: one tracked frame as deltas from the previous one (shift 0), its
+    # refresh slot (seq 1: parameter 1, pupil_y) holding the absolute code 115
     "delta_small": Datagram(
-        seq=1, frames=(DeltaFrame(shift=1, deltas=(1, 0, -1, 0, 0, 2, 2, 0, -3, 5)),)
+        seq=1,
+        frames=(DeltaFrame(shift=0, deltas=(1, 0, -1, 0, 0, 2, 2, 0, -3, 5), refresh=115),),
     ),
     # then one frame without a face
     "held": Datagram(seq=2, frames=(HeldFrame(),)),
@@ -67,9 +70,11 @@ DATAGRAMS: dict[str, Datagram] = {
         ),
         stream=StreamInfo(stream_id=42, fps_centi=3000, clock=3, timestamp_ms=1100),
     ),
-    # a jump of +100 codes in mouth_width at k = 0: the escape (8 ones + raw 8-bit value)
+    # a jump of +100 codes in mouth_width (k = 1) and -128 in lip_lower (k = 2) at shift 0:
+    # escapes (8 ones + the raw 8-bit value); the refresh slot (seq 4) holds eyelid_right
     "delta_escape": Datagram(
-        seq=4, frames=(DeltaFrame(shift=0, deltas=(0, 0, 0, 0, 0, 0, 0, 100, 0, -128)),)
+        seq=4,
+        frames=(DeltaFrame(shift=0, deltas=(0, 0, 0, 0, 0, 0, 0, 100, 0, -128), refresh=88),),
     ),
     # a key datagram with the auth flag and a 4-byte tag (the codec carries it, unchecked)
     "key_auth": Datagram(
@@ -77,6 +82,16 @@ DATAGRAMS: dict[str, Datagram] = {
         frames=(KeyFrame(tracked=True, codes=NEUTRAL_CODES),),
         stream=StreamInfo(stream_id=7, fps_centi=1000, clock=0x123456, timestamp_ms=0xBEEF),
         auth_tag=bytes.fromhex("deadbeef"),
+    ),
+    # a repeat frame (tracked, unchanged: 2 bits), then a delta frame carrying the refresh
+    # slot (seq 6: parameter 6, brow_right), then a frame without a face
+    "delta_repeat": Datagram(
+        seq=6,
+        frames=(
+            RepeatFrame(),
+            DeltaFrame(shift=1, deltas=(0, 0, 0, 3, 3, 0, 0, 0, 0, 0), refresh=91),
+            HeldFrame(),
+        ),
     ),
     # every field at its maximum: 8 frames, seq 127, clock 2**24-1, 655.35 fps
     "key_limits": Datagram(
@@ -123,9 +138,10 @@ def invalid_datagrams() -> dict[str, tuple[bytes, str]]:
             bytes([delta[0] | 0x03, delta[1] | 0x80]) + delta[2:],
             "ends inside field frame",
         ),
-        # delta 0 coded with the escape: 8 ones then 0x00 (canonical form is the single bit 0)
+        # delta 0 of parameter 0 (k = 0) coded with the escape: 8 ones then 0x00 (canonical
+        # form is the single bit 0)
         "delta_escape_invalid_noncanonical": (
-            b"\x40\x04\x9f\xe0\x00\x00",
+            b"\x40\x04\xcf\xf0\x00",
             "must be coded without escape",
         ),
         "delta_escape_invalid_cut": (esc[:-2], "ends inside field frame 0 delta"),

@@ -123,6 +123,8 @@ class SessionPair:
         events: list[Event] = []
         for at, _, data in sorted(arrivals):
             events += self.receiver.receive_datagram(data, at)
+        if arrivals:  # the reordering window of what still waits passes
+            events += self.receiver.poll(max(at for at, _, _ in arrivals) + 1.0)
         self.events += events
         return events
 

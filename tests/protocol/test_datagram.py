@@ -21,14 +21,18 @@ from protocol import (
     ProtocolError,
     RawDatagram,
     ReceiverSession,
+    RepeatFrame,
     StreamInfo,
     apply_frames,
     decode_datagram,
     delta_frame,
     encode_datagram,
+    frame_records,
     join_datagram,
+    refresh_index,
     split_datagram,
 )
+from protocol._datagram import FrameRecord
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
 
@@ -140,18 +144,35 @@ streams = st.builds(
     timestamp_ms=st.integers(0, 0xFFFF),
 )
 later = st.one_of(
-    st.builds(DeltaFrame, shift=st.integers(0, 3), deltas=deltas), st.just(HeldFrame())
+    st.builds(DeltaFrame, shift=st.integers(0, 3), deltas=deltas),
+    st.just(HeldFrame()),
+    st.just(RepeatFrame()),
 )
+
+
+def with_refresh_slot(frames: list[FrameRecord], seq: int, code: int) -> list[FrameRecord]:
+    """The first delta frame of a delta datagram carries parameter seq % 10 absolute."""
+    out = list(frames)
+    for index, frame in enumerate(out):
+        if isinstance(frame, DeltaFrame):
+            slot = refresh_index(seq)
+            deltas = tuple(0 if i == slot else d for i, d in enumerate(frame.deltas))
+            out[index] = DeltaFrame(frame.shift, deltas, refresh=code)
+            break
+    return out
 
 
 @st.composite
 def datagrams(draw: st.DrawFn) -> Datagram:
     key = draw(st.booleans())
+    seq = draw(st.integers(0, 127))
     frames = draw(st.lists(later, min_size=0 if key else 1, max_size=8 - int(key)))
     if key:
         frames.insert(0, KeyFrame(tracked=draw(st.booleans()), codes=draw(codes)))
+    else:
+        frames = with_refresh_slot(frames, seq, draw(st.integers(0, 255)))
     return Datagram(
-        seq=draw(st.integers(0, 127)),
+        seq=seq,
         frames=tuple(frames),
         stream=draw(streams) if key else None,
         auth_tag=draw(st.none() | st.binary(min_size=4, max_size=4)),
@@ -195,18 +216,56 @@ def test_mutated_datagrams_parse_or_raise_protocol_error(
 
 
 @settings(max_examples=300)
-@given(codes, codes)
+@given(codes, codes, st.integers(0, 127))
 def test_delta_frame_applies_exactly_and_is_cheapest(
-    previous: tuple[int, ...], current: tuple[int, ...]
+    previous: tuple[int, ...], current: tuple[int, ...], seq: int
 ) -> None:
-    frame = delta_frame(previous, current)
-    datagram = Datagram(seq=0, frames=(frame,))
-    assert apply_frames(datagram, previous) == [(current, True)]
+    slot = refresh_index(seq)
+    frame = delta_frame(previous, current, slot)
+    datagram = Datagram(seq=seq, frames=(frame,))
+    assert apply_frames(datagram, previous) == [(current, True, 1 << slot)]
     sizes = [
-        len(encode_datagram(Datagram(seq=0, frames=(DeltaFrame(k, frame.deltas),))))
+        len(
+            encode_datagram(Datagram(seq=seq, frames=(DeltaFrame(k, frame.deltas, frame.refresh),)))
+        )
         for k in range(4)
     ]
     assert sizes[frame.shift] == min(sizes)
+
+
+@settings(max_examples=200)
+@given(
+    codes, st.lists(st.tuples(codes, st.booleans()), min_size=1, max_size=8), st.integers(0, 127)
+)
+def test_frame_records_rebuild_the_frames_from_any_reference(
+    previous: tuple[int, ...], pushed: list[tuple[tuple[int, ...], bool]], seq: int
+) -> None:
+    """Whatever the receiver had: after the refresh slot that parameter is the sender's."""
+    frames, last = [], previous
+    for codes_, tracked in pushed:  # an untracked frame holds the codes before it
+        last = codes_ if tracked else last
+        frames.append((last, tracked))
+    records = frame_records(previous, frames, False, seq)
+    datagram = decode_datagram(encode_datagram(Datagram(seq=seq, frames=records)))
+    assert [(c, t) for c, t, _ in apply_frames(datagram, previous)] == frames
+    slot = refresh_index(seq)
+    wrong = tuple((c + 77) % 256 for c in previous)
+    fresh = 0
+    for (got, _, bits), (want, _) in zip(apply_frames(datagram, wrong), frames, strict=True):
+        fresh |= bits
+        if fresh:
+            assert got[slot] == want[slot]
+    assert fresh == (1 << slot if any(isinstance(r, DeltaFrame) for r in records) else 0)
+
+
+def test_repeat_frame_is_two_bits_and_never_carries_the_refresh() -> None:
+    codes_ = (10,) * 10
+    records = frame_records(codes_, [(codes_, True), (codes_, True)], False, 3)
+    assert records[0] == DeltaFrame(0, (0,) * 10, refresh=10)  # the refresh carrier
+    assert records[1] == RepeatFrame()
+    skipped = frame_records(codes_, [(codes_, True)], False, 3, refresh=False)
+    assert skipped == (RepeatFrame(),)
+    assert encode_datagram(Datagram(seq=3, frames=skipped)) == bytes([0x40, 0x03, 0x80])
 
 
 # --- the seeded fuzz loop: >= 100,000 inputs ----------------------------------------------
@@ -262,13 +321,24 @@ def test_messages_name_field_value_and_limit() -> None:
     with pytest.raises(ProtocolError, match=r"field count is 9, it must be 1..8"):
         encode_datagram(Datagram(seq=0, frames=(HeldFrame(),) * 9))
     with pytest.raises(ProtocolError, match=r"field deltas\[3\] is 200, it must be -128..127"):
-        encode_datagram(Datagram(seq=0, frames=(DeltaFrame(0, (0, 0, 0, 200, 0, 0, 0, 0, 0, 0)),)))
+        encode_datagram(
+            Datagram(seq=0, frames=(DeltaFrame(0, (0, 0, 0, 200, 0, 0, 0, 0, 0, 0), 0),))
+        )
     with pytest.raises(ProtocolError, match=r"field shift is 4, it must be 0..3"):
-        encode_datagram(Datagram(seq=0, frames=(DeltaFrame(4, (0,) * 10),)))
-    with pytest.raises(ProtocolError, match="must be a KeyFrame"):
+        encode_datagram(Datagram(seq=0, frames=(DeltaFrame(4, (0,) * 10, 0),)))
+    with pytest.raises(ProtocolError, match="frame 0 refresh is None, the first delta frame"):
+        encode_datagram(Datagram(seq=0, frames=(DeltaFrame(0, (0,) * 10),)))
+    with pytest.raises(ProtocolError, match=r"frame 1 refresh is 5, only the first delta"):
+        frames = (DeltaFrame(0, (0,) * 10, 1), DeltaFrame(0, (0,) * 10, 5))
+        encode_datagram(Datagram(seq=0, frames=frames))
+    with pytest.raises(ProtocolError, match=r"frame 0 delta 2 is 1, it must be 0"):
+        encode_datagram(Datagram(seq=2, frames=(DeltaFrame(0, (0, 0, 1) + (0,) * 7, 9),)))
+    with pytest.raises(ProtocolError, match=r"frame 0 refresh is 256, it must be 0..255"):
+        encode_datagram(Datagram(seq=0, frames=(DeltaFrame(0, (0,) * 10, 256),)))
+    with pytest.raises(ProtocolError, match="KeyFrame comes first in a key datagram"):
         stream = StreamInfo(0, 3000, 0, 0)
         encode_datagram(Datagram(seq=0, frames=(HeldFrame(),), stream=stream))
-    with pytest.raises(ProtocolError, match="KeyFrame may only come first"):
+    with pytest.raises(ProtocolError, match="KeyFrame comes first in a key datagram"):
         encode_datagram(Datagram(seq=0, frames=(KeyFrame(True, (0,) * 10),)))
     with pytest.raises(ProtocolError, match="field auth_tag is 3 bytes, it must be 4"):
         encode_datagram(Datagram(seq=0, frames=(HeldFrame(),), auth_tag=b"abc"))

@@ -20,6 +20,7 @@ from protocol import (
     FrameReceived,
     FramesLost,
     LateDropped,
+    REFRESH_CYCLE,
     ProtocolError,
     RawDatagram,
     ReceiverConfig,
@@ -34,14 +35,23 @@ from protocol import (
 )
 
 
-def check_truthful(pair: SessionPair) -> list[FrameReceived]:
-    """Every decoded frame is exactly what was sent for its clock, in increasing order."""
+def check_truthful(pair: SessionPair, base: int = 0) -> list[FrameReceived]:
+    """Frames come in increasing clock order, each at its own clock with its tracked flag;
+    every frame marked exact is exactly what was sent (an approximate one, after a loss
+    and before the refresh slots renewed every parameter, may differ in its codes)."""
     frames = frames_received(pair.events)
     clocks = [f.clock for f in frames]
     assert clocks == sorted(set(clocks)), "frames out of order or repeated"
     for frame in frames:
-        assert (frame.codes, frame.tracked) == pair.frames_pushed[frame.clock], frame.clock
+        codes, tracked = pair.frames_pushed[frame.clock - base]
+        assert frame.tracked == tracked, frame.clock
+        if frame.exact:
+            assert frame.codes == codes, frame.clock
     return frames
+
+
+def exact_clocks(frames: list[FrameReceived]) -> list[int]:
+    return [f.clock for f in frames if f.exact]
 
 
 def test_clean_stream_decodes_every_frame_in_order() -> None:
@@ -81,36 +91,54 @@ def test_untracked_frames_hold_the_previous_codes() -> None:
     ]
 
 
-def test_lost_delta_datagram_loses_frames_until_the_next_key() -> None:
+def test_lost_delta_datagram_loses_only_its_frames_and_the_next_key_makes_all_exact() -> None:
     pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
     sent = pair.push(walk(40))
     keys = [s.index for s in sent if decode_datagram(s.data).is_key]
     assert keys == [0, 1, 11, 21, 31]
     events = pair.deliver(sent, Faults(drop={5}))
-    assert FramesLost(first_clock=5, count=6) in events
+    assert FramesLost(first_clock=5, count=1) in events
     got = check_truthful(pair)
-    assert [f.clock for f in got] == [*range(5), *range(11, 40)]
-    assert pair.receiver.counters.lost == 6
+    assert [f.clock for f in got] == [*range(5), *range(6, 40)]
+    assert exact_clocks(got) == [*range(5), *range(11, 40)]  # 6..10: approximate
+    assert pair.receiver.counters.lost == 1
+    assert pair.receiver.counters.approximate == 5
 
 
-def test_lost_key_datagram_is_the_worst_case() -> None:
-    """docs/protocol.md 4.3: one lost datagram costs at most ceil(K/F) * F frames."""
+def test_refresh_slots_make_every_parameter_exact_within_one_cycle() -> None:
+    """No key for a long time: ten delta datagrams after the loss renew all ten codes."""
+    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    sent = pair.push(walk(60))
+    events = pair.deliver(sent, Faults(drop={20}))
+    assert FramesLost(first_clock=20, count=1) in events
+    got = check_truthful(pair)
+    assert len(got) == 59
+    # datagrams 21..30 refresh parameters 1..9, 0: exact again from clock 30 on
+    assert exact_clocks(got) == [*range(20), *range(30, 60)]
+    approximate = [f for f in got if not f.exact]
+    sent_codes = [pair.frames_pushed[f.clock][0] for f in approximate]
+    worst = max(
+        max(abs(a - b) for a, b in zip(f.codes, c)) for f, c in zip(approximate, sent_codes)
+    )
+    assert 0 < worst <= 3  # off by the lost frame's change (the walk moves <= 3 codes a frame)
+    assert not pair.receiver.synchronised or got[-1].exact
+
+
+def test_every_single_loss_costs_its_own_frames_and_at_most_one_refresh_cycle() -> None:
     for per_datagram in (1, 2, 3):
-        key_interval = 10
         pair = SessionPair(
-            SenderConfig(key_interval=key_interval, frames_per_datagram=per_datagram, stream_id=1)
+            SenderConfig(key_interval=1000, frames_per_datagram=per_datagram, stream_id=1)
         )
-        sent = pair.push(walk(90))
-        key_indices = [s.index for s in sent if decode_datagram(s.data).is_key][2:]
-        worst = 0
-        for key in key_indices[:-1]:
-            receiver = ReceiverSession()
-            pair.receiver = receiver
+        sent = pair.push(walk(120))
+        for drop in range(2, len(sent) - 12):
+            pair.receiver = ReceiverSession()
             pair.events = []
-            pair.deliver(sent, Faults(drop={key}))
+            pair.deliver(sent, Faults(drop={drop}))
             check_truthful(pair)
-            worst = max(worst, receiver.counters.lost)
-        assert worst == math.ceil(key_interval / per_datagram) * per_datagram
+            counters = pair.receiver.counters
+            assert counters.lost == sent[drop].count
+            assert counters.approximate <= REFRESH_CYCLE * per_datagram
+            assert counters.frames_decoded + counters.lost == 120
 
 
 def test_duplicates_are_dropped_and_counted() -> None:
@@ -150,15 +178,12 @@ def test_sequence_numbers_wrap_around() -> None:
     frames = walk(1000, seed=4, untracked_rate=0.05)
     sent = pair.push(frames)
     assert len({decode_datagram(s.data).seq for s in sent}) == 128
-    events = pair.deliver(
-        sent, Faults(loss_rate=0.02, duplicate_rate=0.02, reorder_rate=0.05, seed=2)
-    )
-    got = [e for e in events if isinstance(e, FrameReceived)]
+    pair.deliver(sent, Faults(loss_rate=0.02, duplicate_rate=0.02, reorder_rate=0.05, seed=2))
     base = (1 << 24) - 50
+    got = check_truthful(pair, base)
     assert got[0].clock >= base
     assert got[-1].clock > 1 << 24  # the extended clock does not wrap
-    for frame in got:
-        assert (frame.codes, frame.tracked) == pair.frames_pushed[frame.clock - base]
+    assert sum(f.exact for f in got) > 0.8 * len(got)
 
 
 def test_sender_restart_is_reported() -> None:
@@ -222,22 +247,47 @@ def test_malformed_datagrams_change_nothing() -> None:
 
 
 def test_too_many_waiting_datagrams_give_the_gap_up() -> None:
-    pair = SessionPair(SenderConfig(key_interval=60, stream_id=1), ReceiverConfig(max_pending=4))
+    pair = SessionPair(
+        SenderConfig(key_interval=60, stream_id=1), ReceiverConfig(max_pending=4, reorder_s=10.0)
+    )
     sent = pair.push(walk(100))
     events = pair.deliver(sent, Faults(drop={10}))
     got = check_truthful(pair)
-    assert [f.clock for f in got] == [*range(10), *range(61, 100)]
-    assert FramesLost(first_clock=10, count=51) in events
+    assert [f.clock for f in got] == [*range(10), *range(11, 100)]
+    assert FramesLost(first_clock=10, count=1) in events
+    # given up when the fifth datagram after the gap (clock 15) arrived
+    assert (
+        events.index(FramesLost(10, 1))
+        == [i for i, e in enumerate(events) if isinstance(e, FrameReceived) and e.clock == 11][0]
+        - 1
+    )
 
 
-def test_long_outage_of_exactly_one_sequence_cycle_never_misdecodes() -> None:
-    """128 lost datagrams bring the same sequence number back: the idle guard resyncs."""
+def test_a_gap_is_given_up_after_the_reordering_window() -> None:
+    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1), ReceiverConfig(reorder_s=0.05))
+    sent = pair.push(walk(14))
+    receiver = pair.receiver
+    for item in sent[:10]:
+        receiver.receive_datagram(item.data, item.sent_at)
+    assert receiver.receive_datagram(sent[11].data, 1.0) == []  # 10 is missing: 11 waits
+    assert receiver.poll(1.04) == []
+    events = receiver.poll(1.06)
+    assert events[0] == FramesLost(first_clock=10, count=1)
+    assert [e.clock for e in frames_received(events)] == [11]
+    assert not frames_received(events)[0].exact
+    assert receiver.receive_datagram(sent[10].data, 1.07) == [LateDropped(seq=10)]
+
+
+def test_long_outage_of_exactly_one_sequence_cycle_is_placed_by_time() -> None:
+    """128 lost datagrams bring the same sequence number back: the time that passed says
+    how many were missed, so the frames after the outage come at their own clocks."""
     pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
     sent = pair.push(walk(400))
     events = pair.deliver(sent, Faults(drop=set(range(50, 178))))
     got = check_truthful(pair)
-    assert [f.clock for f in got] == list(range(50))  # no key after the outage: nothing decodes
-    assert not any(isinstance(e, FrameReceived) and e.clock >= 50 for e in events)
+    assert FramesLost(first_clock=50, count=128) in events
+    assert [f.clock for f in got] == [*range(50), *range(178, 400)]
+    assert exact_clocks(got) == [*range(50), *range(187, 400)]
 
 
 def test_latency_estimate_on_one_clock() -> None:
@@ -296,6 +346,11 @@ def test_other_payload_kinds_through_a_body_decoder() -> None:
     data = join_datagram(RawDatagram(header, stream, bytes(range(10)), None))
     events = receiver.receive_datagram(data, 0.0)
     assert [f.codes for f in frames_received(events)] == [tuple(range(10))] * 2
+    header = DatagramHeader(kind=KIND_FAP, auth=False, key=False, count=1, seq=5)  # a gap
+    data = join_datagram(RawDatagram(header, None, bytes(range(10)), None))
+    events = receiver.receive_datagram(data, 0.1) + receiver.poll(0.2)
+    assert lost_count(events) == 8  # seq 1..4 missing, 2 frames each like the last decoded one
+    assert [f.exact for f in frames_received(events)] == [True]  # FAP frames stand alone
     events = ReceiverSession().receive_datagram(data, 0.0)
     assert isinstance(events[0], DatagramMalformed) and "no decoder" in events[0].reason
 
@@ -337,6 +392,7 @@ def test_random_faults_never_show_a_wrong_frame(
     got = check_truthful(pair)
     counters = pair.receiver.counters
     assert counters.frames_decoded == len(got)
+    assert counters.approximate == sum(not f.exact for f in got)
     if got:  # every frame between the first and the last decoded one is decoded or lost
         lost_between = sum(
             e.count for e in pair.events if isinstance(e, FramesLost) and e.first_clock is not None

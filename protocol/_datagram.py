@@ -60,8 +60,10 @@ STREAM_BLOCK_BYTES: Final = 8
 AUTH_TAG_BYTES: Final = 4
 RICE_MAX_SHIFT: Final = 3
 RICE_ESCAPE: Final = 8  # a unary prefix of this many 1 bits is followed by the raw 8-bit value
-REFRESH_CYCLE: Final = PARAM_COUNT
-RICE_BASE: Final = (0, 0, 0, 2, 2, 0, 0, 1, 2, 2)
+REFRESH_CYCLE: Final = 16
+"""Delta datagrams seq = 0..9 (mod 16) carry parameter seq mod 16 in their refresh slot;
+seq = 10..15 (mod 16) carry none. 16 divides the 128 sequence numbers."""
+RICE_BASE: Final = (0, 0, 0, 1, 1, 0, 0, 1, 1, 1)
 """Per parameter, added to a delta frame's shift: the Rice parameter of parameter i is
 RICE_BASE[i] + shift. Lids and lips change several codes a frame, the pupil midpoint
 and the angle about one (docs/protocol.md 3.3)."""
@@ -175,9 +177,11 @@ def _check(field: str, value: int, low: int, high: int) -> None:
         raise ProtocolError(f"field {field} is {value}, it must be {low}..{high}")
 
 
-def refresh_index(seq: int) -> int:
-    """The parameter whose absolute code rides in a delta datagram's refresh slot."""
-    return seq % REFRESH_CYCLE
+def refresh_index(seq: int) -> int | None:
+    """The parameter whose absolute code rides in delta datagram ``seq``'s refresh slot,
+    or None for a datagram without one."""
+    slot = seq % REFRESH_CYCLE
+    return slot if slot < PARAM_COUNT else None
 
 
 def _pack_header(header: DatagramHeader) -> bytes:
@@ -405,7 +409,7 @@ def _check_records(frames: tuple[FrameRecord, ...], key: bool) -> None:
 def _refresh_slots(frames: tuple[FrameRecord, ...], key: bool, seq: int) -> list[int | None]:
     """Per record: the refresh parameter if it is the datagram's first delta frame."""
     slots: list[int | None] = [None] * len(frames)
-    if not key:
+    if not key and refresh_index(seq) is not None:
         for index, frame in enumerate(frames):
             if isinstance(frame, DeltaFrame):
                 slots[index] = refresh_index(seq)
@@ -553,7 +557,7 @@ def apply_frames(datagram: Datagram, previous: Codes | None) -> list[tuple[Codes
         if isinstance(frame, DeltaFrame):
             codes = [(c + d) & 0xFF for c, d in zip(current, frame.deltas, strict=True)]
             fresh = 0
-            if frame.refresh is not None:
+            if frame.refresh is not None and slot is not None:
                 codes[slot], fresh = frame.refresh, 1 << slot
             current = tuple(codes)
             out.append((current, True, fresh))

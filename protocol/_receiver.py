@@ -61,10 +61,11 @@ class ReceiverConfig:
     max_pending: int = 32
     """Datagrams held while waiting for a missing earlier one (reordering). When more
     wait, the gap is given up at once."""
-    reorder_s: float = 0.05
+    reorder_s: float = 0.0
     """How long a datagram that came after a gap waits for the missing one before the gap
     is given up: its frames are counted lost and decoding goes on, approximately until the
-    refresh slots have renewed every parameter (docs/protocol.md 4.2)."""
+    refresh slots have renewed every parameter (docs/protocol.md 4.2). Default 0: decode at
+    once; a missing datagram that comes later still repairs the codes (``repaired``)."""
     reorder_frames: int = 256
     """A key datagram of the current stream at most this many frames behind the decoded
     position is a late datagram; further behind, it is taken as a restarted sender."""
@@ -85,8 +86,12 @@ class ReceiverCounters:
     """Frames that will never be decoded (gaps, undecodable deltas)."""
     duplicates: int = 0
     late: int = 0
+    repaired: int = 0
+    """Datagrams that came after their gap was given up and made the codes exact again."""
     restarts: int = 0
 
+
+_REPAIR_WINDOW = 64  # datagrams decoded after a gap while a late one may still repair it
 
 Resolved = list[tuple[Codes, bool, int]]
 """(codes, tracked, fresh mask) per frame: see ``protocol.apply_frames``."""
@@ -101,6 +106,54 @@ class _Unit:
     stream: StreamInfo | None
     resolve: Callable[[Codes | None], Resolved]
     arrived: float = 0.0
+
+
+class _Repair:
+    """What a late datagram of a given-up gap needs to repair the codes: the state before
+    the oldest open gap, the gaps' sequence numbers, and every datagram decoded since."""
+
+    def __init__(self) -> None:
+        self.holes: set[int] = set()
+        self._base: tuple[int, Codes, int] | None = None  # (ext, codes, fresh) before it
+        self._history: dict[int, _Unit] = {}
+
+    def clear(self) -> None:
+        self.holes.clear()
+        self._base = None
+        self._history.clear()
+
+    def open(self, first_missing: int, first_waiting: int, codes: Codes, fresh: int) -> None:
+        if self._base is None:
+            self._base = (first_missing, codes, fresh)
+        self.holes.update(range(first_missing, first_waiting))
+
+    def note(self, ext: int, unit: _Unit, fresh: int) -> None:
+        """A datagram was decoded; nothing left to repair once every code is exact."""
+        if self._base is None:
+            return
+        self._history[ext] = unit
+        if fresh == ALL_FRESH or len(self._history) > _REPAIR_WINDOW:
+            self.clear()
+
+    def fill(self, ext: int, unit: _Unit, next_ext: int) -> tuple[Codes, int] | None:
+        """The codes and exact-mask for the next frame with ``unit`` in its place."""
+        self.holes.discard(ext)
+        self._history[ext] = unit
+        if self._base is None:
+            return None
+        start, codes, fresh = self._base
+        for position in range(start, next_ext):
+            done = self._history.get(position)
+            if done is None:  # still missing
+                fresh = 0
+                continue
+            frames = done.resolve(codes)
+            for _, _, bits in frames:
+                fresh |= bits
+            codes = frames[-1][0]
+        if not self.holes:
+            self.clear()
+        return codes, fresh
 
 
 class ReceiverSession:
@@ -135,6 +188,7 @@ class ReceiverSession:
         self._anchor = (0, 0)  # (extended clock, timestamp_ms) of the last key datagram
         self._last_progress = 0.0
         self._pending: dict[int, _Unit] = {}
+        self._repair = _Repair()
         self._early: list[_Unit] = []  # before the first key datagram: order of arrival
         self._decoded: deque[int] = deque(maxlen=SEQ_MODULUS)
         self._key_clocks: deque[int] = deque(maxlen=16)
@@ -228,6 +282,9 @@ class ReceiverSession:
             self._restart(unit, now, events)
             return
         diff = _signed(stream.clock - self._next_clock, CLOCK_MODULUS)
+        if diff < 0 and not self._outage and self._ext(unit.seq) in self._repair.holes:
+            self._repair_with(unit, self._ext(unit.seq), events)
+            return
         if diff < 0:
             if stream.clock in self._key_clocks:
                 self._drop(DuplicateDropped(unit.seq), "duplicates", events)
@@ -285,6 +342,7 @@ class ReceiverSession:
         self._next_clock = clock
         self._reference = None
         self._outage = False
+        self._repair.clear()
         self._decoded.clear()
         self._note_key(stream, clock)
         self._apply(unit, ext, now, events)
@@ -308,7 +366,9 @@ class ReceiverSession:
             self._after_outage(unit, now, events)
             return
         ext = self._ext(unit.seq)
-        if ext < self._next_ext:
+        if ext in self._repair.holes:
+            self._repair_with(unit, ext, events)
+        elif ext < self._next_ext:
             if ext in self._decoded:
                 self._drop(DuplicateDropped(unit.seq), "duplicates", events)
             else:
@@ -333,18 +393,31 @@ class ReceiverSession:
         self._outage = False
         self._pending.clear()
         self._pending[ext] = unit
-        self._give_up_gap(now, events)
+        self._repair.clear()
+        self._give_up_gap(now, events, repairable=False)
 
-    def _give_up_gap(self, now: float, events: list[Event]) -> None:
+    def _give_up_gap(self, now: float, events: list[Event], *, repairable: bool = True) -> None:
         """Count the frames of the missing datagrams before the first waiting one as lost
-        and decode on from there: approximately, until every parameter is refreshed."""
+        and decode on from there: approximately, until every parameter is refreshed (or
+        the missing datagrams come after all, ``_repair_with``)."""
         first = min(self._pending)
+        if repairable and self._reference is not None and first - self._next_ext <= 32:
+            self._repair.open(self._next_ext, first, self._reference, self._fresh)
         missing = (first - self._next_ext) * self._per_datagram
         self._lose(missing, events)
         self._next_clock += missing
         self._fresh = 0
         self._next_ext = first
         self._drain(now, events)
+
+    def _repair_with(self, unit: _Unit, ext: int, events: list[Event]) -> None:
+        """A datagram of a given-up gap arrived: its frames stay lost, but the codes of the
+        frames to come are recomputed as if it had come in time (docs/protocol.md 4.2)."""
+        self._counts["repaired"] += 1
+        self._decoded.append(ext)
+        state = self._repair.fill(ext, unit, self._next_ext)
+        if state is not None:
+            self._reference, self._fresh = state
 
     def _expire(self, now: float, events: list[Event]) -> None:
         while self._pending:
@@ -384,6 +457,7 @@ class ReceiverSession:
             self._next_clock += 1
         if frames:
             self._reference = frames[-1][0]
+        self._repair.note(ext, unit, self._fresh)
         self._counts["frames_decoded"] += len(frames)
         self._per_datagram = max(1, unit.count)
         self._decoded.append(ext)

@@ -69,15 +69,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--key-interval",
         type=int,
         metavar="N",
-        help="frames between key datagrams (default: the sender's, 30); on an 800-baud line"
-        " each 21-byte key datagram delays it and the frame after it past 100 ms",
+        help="frames between key datagrams (default: the sender's: one second, 20 s on an"
+        " 800-baud line, where each 21-byte key datagram delays it and the frame after it"
+        " past 100 ms)",
     )
     parser.add_argument(
         "--rate-control",
         action=argparse.BooleanOptionalAction,
         default=True,
         help="the sender is told the link's baud and keeps each frame's delay under"
-        " max(80 ms, 0.9 frame intervals) by coarsening changes when the line is busy"
+        " max(70 ms, 0.8 frame intervals) by coarsening changes when the line is busy"
         " (default: on)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -174,9 +175,7 @@ class _Receiver(threading.Thread):
                 return
             now = time.time()
             events = (
-                self.session.poll(now)
-                if data is None
-                else self.session.receive_datagram(data, now)
+                self.session.poll(now) if data is None else self.session.receive_datagram(data, now)
             )
             for event in events:
                 if isinstance(event, FrameReceived):
@@ -338,6 +337,8 @@ def _figures(
         "datagrams": stats.offered,
         "link_lost": stats.lost,
         "receiver_lost": receiver.session.counters.lost,
+        "receiver_approximate": receiver.session.counters.approximate,
+        "receiver_repaired": receiver.session.counters.repaired,
         "loss": link.loss,
         "jitter_ms": link.jitter_s * 1000,
         "count_headers": link.count_headers,

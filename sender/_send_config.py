@@ -42,11 +42,12 @@ class SenderConfig:
     key: bytes | None = None
     """Pre-shared key: authenticate every datagram (truncated HMAC). Default none."""
     key_interval: int | None = None
-    """Frames between key datagrams (absolute codes; a loss costs at most this many
-    frames). Default 30 (``sender._wire.key_interval``)."""
+    """Frames between key datagrams (stream identity and absolute codes: a receiver can
+    join there; losses are repaired by the refresh slots). Default one second, 20 s on a
+    slow paced line (``sender._wire.key_interval``)."""
     link_baud: float | None = None
     """Rate control for a serial link of this many bits/s of UDP payload: keep each
-    frame's delay on it under max(80 ms, 0.9 frame intervals) by coarsening changes
+    frame's delay on it under max(70 ms, 0.8 frame intervals) by coarsening changes
     while it is busy (deadband, then slew limits: ``sender._wire.RateControl``).
     Default none: every frame exact."""
     queue_frames: int = 4

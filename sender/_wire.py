@@ -107,7 +107,7 @@ def key_interval(fps: float, link_baud: float | None = None, tag_bytes: int = 0)
     where a key datagram alone outlasts the latency budget (800 baud: 21 bytes = 210 ms).
 
     Keys are for receivers that join a running stream and to re-anchor the latency
-    estimate; losses are repaired by the refresh slots of every delta datagram within 10
+    estimate; losses are repaired by the refresh slots of the delta datagrams within 16
     datagrams (docs/protocol.md 4.3), so on a slow line rare keys cost little.
     """
     frames = max(1, round(fps))
@@ -138,12 +138,13 @@ class RateControl:
     burst of motion a few frames are coarsened until the line has caught up. When even a
     deadband of 8 code steps does not fit, the changes larger than 8 are *slew-limited*:
     each moves at most ``LIMITS[j]`` codes towards its target this frame (the last step,
-    0, holds the frame: a 4-byte datagram). The rest is not lost: the next frame's deltas
-    are taken from what was sent, so a limited change arrives over the next frames
-    instead of queueing behind a large datagram (on an 800-baud line a 10 fps delta
-    datagram is ~9 bytes = 90 ms, so one large frame would delay every frame after it).
-    The encoder asks for ``max(0.08, 0.9 / fps)`` s: a datagram off the line within 0.9
-    frame intervals never delays the next frame (90 ms at 10 fps, 80 ms at 30 fps).
+    0, keeps only the refresh slot's parameter exact); when even that does not fit, the
+    frame is sent as a 2-bit repeat frame (a 3-byte datagram, no refresh). The rest is not
+    lost: the next frame's deltas are taken from what was sent, so a limited change
+    arrives over the next frames instead of queueing behind a large datagram (on an
+    800-baud line a 10 fps delta datagram is ~8 bytes = 80 ms, so one large frame would
+    delay every frame after it). The encoder asks for ``latency_budget_s(fps)``: a
+    datagram off the line within 0.8 frame intervals never delays the next frame.
     """
 
     BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error
@@ -176,15 +177,17 @@ class RateControl:
         return candidate, refresh
 
     def _candidates(
-        self, before: npt.NDArray[np.int_], target: npt.NDArray[np.int_], slot: int
+        self, before: npt.NDArray[np.int_], target: npt.NDArray[np.int_], slot: int | None
     ) -> Iterator[npt.NDArray[np.int_]]:
         """Codes between ``before`` and ``target``, the closest to ``target`` first (largest
         code error; ties: the less coarse). Each holds the changes of at most a deadband
         (``BANDS``) and moves the others at most a slew limit (``LIMITS``, or all the way),
         so a small residual still converges when there is a little room. The parameter in
-        the refresh slot (``slot``) costs 8 bits whatever its value: it is always exact."""
+        the refresh slot (``slot``, if the datagram has one) costs 8 bits whatever its
+        value: it is always exact."""
         change = target - before
-        change[slot] = 0
+        if slot is not None:
+            change[slot] = 0
         size = np.abs(change)
         options = []
         for rank_band, band in enumerate(self.BANDS):
@@ -193,15 +196,14 @@ class RateControl:
                 step = np.clip(moved, -limit, limit)
                 error = int(np.abs(change - step).max(initial=0))
                 codes = before + step
-                codes[slot] = target[slot]
+                if slot is not None:
+                    codes[slot] = target[slot]
                 options.append((error, rank_band + rank_limit, codes))
         options.sort(key=lambda option: option[:2])
         for _, _, codes in options:
             yield codes
 
-    def _bits(
-        self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8], seq: int
-    ) -> int:
+    def _bits(self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8], seq: int) -> int:
         before = tuple(int(c) for c in previous)
         records = frame_records(before, [(tuple(int(c) for c in codes), True)], False, seq)
         return 8 * (len(encode_datagram(Datagram(seq=seq, frames=records))) + self.tag_bytes)

@@ -70,7 +70,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--key-interval",
         type=int,
         metavar="FRAMES",
-        help="frames between key datagrams (default 30): the most one loss can cost",
+        help="frames between key datagrams, which let a receiver join (default: one second;"
+        " 20 s with --link-baud on a line where a key outlasts the latency budget, e.g. 800)",
     )
     parser.add_argument(
         "--link-baud",

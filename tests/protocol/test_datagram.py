@@ -151,11 +151,14 @@ later = st.one_of(
 
 
 def with_refresh_slot(frames: list[FrameRecord], seq: int, code: int) -> list[FrameRecord]:
-    """The first delta frame of a delta datagram carries parameter seq % 10 absolute."""
+    """The first delta frame of a delta datagram carries parameter seq % 16 absolute (if
+    seq % 16 < 10)."""
     out = list(frames)
+    slot = refresh_index(seq)
+    if slot is None:
+        return out
     for index, frame in enumerate(out):
         if isinstance(frame, DeltaFrame):
-            slot = refresh_index(seq)
             deltas = tuple(0 if i == slot else d for i, d in enumerate(frame.deltas))
             out[index] = DeltaFrame(frame.shift, deltas, refresh=code)
             break
@@ -223,7 +226,8 @@ def test_delta_frame_applies_exactly_and_is_cheapest(
     slot = refresh_index(seq)
     frame = delta_frame(previous, current, slot)
     datagram = Datagram(seq=seq, frames=(frame,))
-    assert apply_frames(datagram, previous) == [(current, True, 1 << slot)]
+    fresh = 0 if slot is None else 1 << slot
+    assert apply_frames(datagram, previous) == [(current, True, fresh)]
     sizes = [
         len(
             encode_datagram(Datagram(seq=seq, frames=(DeltaFrame(k, frame.deltas, frame.refresh),)))
@@ -254,8 +258,14 @@ def test_frame_records_rebuild_the_frames_from_any_reference(
     for (got, _, bits), (want, _) in zip(apply_frames(datagram, wrong), frames, strict=True):
         fresh |= bits
         if fresh:
-            assert got[slot] == want[slot]
-    assert fresh == (1 << slot if any(isinstance(r, DeltaFrame) for r in records) else 0)
+            assert slot is not None and got[slot] == want[slot]
+    carried = slot is not None and any(isinstance(r, DeltaFrame) for r in records)
+    assert fresh == (1 << slot if carried and slot is not None else 0)
+
+
+def test_refresh_slots_rotate_over_sixteen_sequence_numbers() -> None:
+    assert [refresh_index(seq) for seq in range(32)] == [*range(10), *[None] * 6] * 2
+    assert refresh_index(127) is None and refresh_index(112) == 0
 
 
 def test_repeat_frame_is_two_bits_and_never_carries_the_refresh() -> None:

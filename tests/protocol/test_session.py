@@ -14,13 +14,13 @@ from session_pair import NEUTRAL_CODES, Faults, SessionPair, frames_received, lo
 
 from protocol import (
     KIND_FAP,
+    REFRESH_CYCLE,
     DatagramHeader,
     DatagramMalformed,
     DuplicateDropped,
     FrameReceived,
     FramesLost,
     LateDropped,
-    REFRESH_CYCLE,
     ProtocolError,
     RawDatagram,
     ReceiverConfig,
@@ -113,12 +113,13 @@ def test_refresh_slots_make_every_parameter_exact_within_one_cycle() -> None:
     assert FramesLost(first_clock=20, count=1) in events
     got = check_truthful(pair)
     assert len(got) == 59
-    # datagrams 21..30 refresh parameters 1..9, 0: exact again from clock 30 on
-    assert exact_clocks(got) == [*range(20), *range(30, 60)]
+    # datagrams 21..25 refresh parameters 5..9, 32..36 parameters 0..4: exact again at 36
+    assert exact_clocks(got) == [*range(20), *range(36, 60)]
     approximate = [f for f in got if not f.exact]
     sent_codes = [pair.frames_pushed[f.clock][0] for f in approximate]
     worst = max(
-        max(abs(a - b) for a, b in zip(f.codes, c)) for f, c in zip(approximate, sent_codes)
+        max(abs(a - b) for a, b in zip(f.codes, c, strict=True))
+        for f, c in zip(approximate, sent_codes, strict=True)
     )
     assert 0 < worst <= 3  # off by the lost frame's change (the walk moves <= 3 codes a frame)
     assert not pair.receiver.synchronised or got[-1].exact
@@ -151,15 +152,40 @@ def test_duplicates_are_dropped_and_counted() -> None:
     assert pair.receiver.counters.duplicates == 50
 
 
-def test_reordered_datagrams_wait_for_the_missing_one() -> None:
-    pair = SessionPair()
+def test_reordered_datagrams_wait_for_the_missing_one_within_the_window() -> None:
+    pair = SessionPair(receiver=ReceiverConfig(reorder_s=0.1))
     sent = pair.push(walk(60))
     # datagram 20 arrives after 21 and 22 (delayed by 2.5 frame periods): no loss
     events = pair.deliver(sent, Faults(delay={20: 2.5 / 30}))
     got = check_truthful(pair)
-    assert len(got) == 60
+    assert len(got) == 60 and all(f.exact for f in got)
     assert lost_count(events) == 0
     assert pair.receiver.counters.late == 0
+
+
+def test_a_reordered_datagram_repairs_the_codes_when_it_comes() -> None:
+    """Default: no waiting. 21 and 22 are shown at once (approximate), 20 is never shown,
+    and when it comes the codes are exact again without waiting for the refresh slots."""
+    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    sent = pair.push(walk(60))
+    events = pair.deliver(sent, Faults(delay={20: 2.5 / 30}))
+    got = check_truthful(pair)
+    assert FramesLost(first_clock=20, count=1) in events
+    assert [f.clock for f in got if not f.exact] == [21, 22]
+    assert len(got) == 59
+    counters = pair.receiver.counters
+    assert (counters.lost, counters.repaired, counters.late) == (1, 1, 0)
+
+
+def test_repair_after_several_gaps_and_a_refresh_in_between() -> None:
+    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    sent = pair.push(walk(80))
+    # 20 and 24 arrive late (after 26 and 27); 21..23 refresh parameters 5..7 meanwhile
+    pair.deliver(sent, Faults(delay={20: 0.2, 24: 0.1}))
+    got = check_truthful(pair)
+    assert pair.receiver.counters.repaired == 2
+    late_done = max(f.clock for f in got if not f.exact)
+    assert late_done < 28 and all(f.exact for f in got if f.clock > late_done)
 
 
 def test_a_datagram_that_comes_after_the_next_key_is_late() -> None:
@@ -183,7 +209,7 @@ def test_sequence_numbers_wrap_around() -> None:
     got = check_truthful(pair, base)
     assert got[0].clock >= base
     assert got[-1].clock > 1 << 24  # the extended clock does not wrap
-    assert sum(f.exact for f in got) > 0.8 * len(got)
+    assert sum(f.exact for f in got) > 0.7 * len(got)  # 2 % loss, each up to 16 inexact
 
 
 def test_sender_restart_is_reported() -> None:
@@ -222,7 +248,7 @@ def test_receiver_that_joins_late_starts_at_a_key() -> None:
 
 
 def test_delta_that_overtakes_the_first_key_is_decoded_after_it() -> None:
-    pair = SessionPair()
+    pair = SessionPair(receiver=ReceiverConfig(reorder_s=0.1))
     sent = pair.push(walk(10))
     events = pair.deliver(sent, Faults(delay={0: 0.08, 1: 0.08}))  # both startup keys late
     assert lost_count(events) == 0
@@ -275,7 +301,9 @@ def test_a_gap_is_given_up_after_the_reordering_window() -> None:
     assert events[0] == FramesLost(first_clock=10, count=1)
     assert [e.clock for e in frames_received(events)] == [11]
     assert not frames_received(events)[0].exact
-    assert receiver.receive_datagram(sent[10].data, 1.07) == [LateDropped(seq=10)]
+    assert receiver.receive_datagram(sent[10].data, 1.07) == []  # late, but it repairs
+    assert receiver.counters.repaired == 1
+    assert frames_received(receiver.receive_datagram(sent[12].data, 1.08))[0].exact
 
 
 def test_long_outage_of_exactly_one_sequence_cycle_is_placed_by_time() -> None:
@@ -287,7 +315,8 @@ def test_long_outage_of_exactly_one_sequence_cycle_is_placed_by_time() -> None:
     got = check_truthful(pair)
     assert FramesLost(first_clock=50, count=128) in events
     assert [f.clock for f in got] == [*range(50), *range(178, 400)]
-    assert exact_clocks(got) == [*range(50), *range(187, 400)]
+    # refreshes: 178 (seq 50: parameter 2), 179..185 (3..9), 192, 193 (0, 1): exact at 193
+    assert exact_clocks(got) == [*range(50), *range(193, 400)]
 
 
 def test_latency_estimate_on_one_clock() -> None:
@@ -299,7 +328,7 @@ def test_latency_estimate_on_one_clock() -> None:
 
 
 def test_latency_includes_waiting_for_a_reordered_datagram() -> None:
-    pair = SessionPair(latency=0.010)
+    pair = SessionPair(receiver=ReceiverConfig(reorder_s=0.2), latency=0.010)
     sent = pair.push(walk(10))
     events = pair.deliver(sent, Faults(delay={4: 0.1}))
     by_clock = {f.clock: f.latency_ms for f in frames_received(events)}

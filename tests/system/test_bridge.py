@@ -127,7 +127,7 @@ def expected_codes(packets: list[bytes]) -> list[tuple[int, ...]]:
 def check_stream(frames: list[FrameReceived], packets: list[bytes]) -> None:
     """Every tracked frame is one of the replayed packets, in replay order, most of them seen."""
     expected = expected_codes(packets)
-    tracked = [f for f in frames if f.tracked]
+    tracked = [f for f in frames if f.tracked and f.exact]  # after a loss: approximate
     assert tracked, "no tracked frame came through"
     # Match each frame to the earliest packet at or after the previous match (two packets
     # may quantise to the same codes); a frame with no such packet was never sent.

@@ -95,23 +95,7 @@ def test_link_bench_cli_json(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("baud", "fps"),
-    [
-        (2400, 30),
-        pytest.param(
-            800,
-            10,
-            marks=pytest.mark.xfail(
-                reason="the sender's rate control keeps delta datagrams <= 9 bytes (90 ms) on an"
-                " 800-baud line, but a key datagram is 21 bytes = 210 ms and delays the frame"
-                " after it too: 2 startup + 3 periodic keys in the 12-s clip put ~10 of 118"
-                " frames past 100 ms, p95 ~152 ms (p50 ~92); needs gradual refresh (format)",
-                strict=False,
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize(("baud", "fps"), [(2400, 30), (800, 10)])
 def test_link_targets_on_a_real_tracked_stream(baud: int, fps: int) -> None:
     """The issue's targets: every frame delivered, the queue not growing, p95 <= 100 ms."""
     from receiver.bench_link import tracked_recording

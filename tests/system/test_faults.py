@@ -29,11 +29,14 @@ def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
 
 def _record(
     daemon: ReceiverDaemon,
-) -> tuple[list[tuple[float, str, float]], list[tuple[float, int]]]:
-    """(render time, state, media time) per rendered frame; (arrival, clock) per decoded frame."""
-    renders: list[tuple[float, str, float]] = []
+) -> tuple[list[tuple[float, str, float, float]], list[tuple[float, int]]]:
+    """(render time, state, media time, playout delay) per rendered frame; (arrival, clock)
+    per decoded frame."""
+    renders: list[tuple[float, str, float, float]] = []
     decoded: list[tuple[float, int]] = []
-    daemon._on_render = lambda _frame, e: renders.append((time.monotonic(), e.state, e.media_time))
+    daemon._on_render = lambda _frame, e: renders.append(
+        (time.monotonic(), e.state, e.media_time, daemon.playout.delay_s)
+    )
     net = daemon.network
     assert net is not None
     original = net._frame
@@ -81,20 +84,28 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
     during = [r for r in renders if t_imp <= r[0] < t_clean]
     assert len(during) >= 0.9 * FPS * (t_clean - t_imp), "render rate fell under impairment"
     assert len({round(r[2], 3) for r in during}) > 20, "the face froze under impairment"
+    # decoding goes on through the losses (approximate until refreshed or repaired): the
+    # face is live, not held, for most of the impairment
+    states = {state: sum(r[1] == state for r in during) / len(during) for _, state, _, _ in during}
+    live = states.get("live", 0.0) + states.get("interpolated", 0.0)
+    assert live > 0.6, f"under impairment the face was live or interpolated only {states}"
     # after the loss ends (+ what was still in flight: jitter and reordering), the first
-    # frame decoded is on screen within one render period
+    # frame decoded is on screen within one render period once the jitter allowance that
+    # the playout adapted to under the 50 ms of jitter has passed
     settle = t_clean + impaired.jitter_s + impaired.reorder_s
     first_time, first_clock = next((t, c) for t, c in decoded if t > settle)
     shown = [r for r in renders if r[0] >= first_time]
     assert shown, "nothing rendered after the loss ended"
     on_time = [r for r in shown if r[2] >= first_clock / FPS - 1e-6 and r[1] == "live"]
-    assert on_time and on_time[0][0] - first_time <= 1.0 / FPS + 0.035
+    allowance = shown[0][3]
+    assert on_time and on_time[0][0] - first_time <= allowance + 1.0 / FPS + 0.035
     rate = len(during) / (t_clean - t_imp)
     print(
         f"impairment: {link.lost} lost, {link.duplicated} duplicated, {link.reordered} reordered;"
-        f" rendered {rate:.1f} fps under impairment; first decode after the loss"
-        f" {first_time - t_clean:.3f} s after it ended; on screen"
-        f" {on_time[0][0] - first_time:.3f} s later; stats {stats}"
+        f" rendered {rate:.1f} fps under impairment, states {states}; first decode"
+        f" after the loss {first_time - t_clean:.3f} s after it ended; on screen"
+        f" {on_time[0][0] - first_time:.3f} s later (jitter allowance {allowance:.3f} s);"
+        f" stats {stats}"
     )
 
 

@@ -8,8 +8,12 @@ one clip is 118 frames, too few for a 95th percentile that the start-up key data
 (two late frames each on an 800-baud line) don't decide alone. The
 path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession) paced in
 real time -> UDP -> ``LinkRelay`` (``--baud`` of UDP payload, serialisation and queueing,
-``--loss``, ``--jitter-ms``) -> UDP -> a ReceiverSession on loopback. Latency is the
-sender's capture timestamp to the decoded frame (one host, one clock).
+``--loss``, ``--jitter-ms``) -> UDP -> a ReceiverSession on loopback. Latency is each
+frame's own capture timestamp at the sender to the moment it is decoded (one host, one
+clock); ``latency_estimate_ms_*`` is what the receiver itself can tell from the key
+datagrams' timestamps (docs/protocol.md 4.4), which also carries the sender loop's timing
+jitter (on this 2-core VM a plain 30 Hz sleep loop wakes up to 20-35 ms late).
+``frames_over_100ms`` counts frames past the 100 ms target; ``latency_ms_max`` the worst.
 
 Prints {"baud", "fps", "frames_sent", "frames_delivered", "delivered_fps",
 "latency_ms_p50", "latency_ms_p95", "payload_bits_per_s", "max_queue_ms",
@@ -25,14 +29,14 @@ import hashlib
 import json
 import math
 import socket
-import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from receiver.linkemu import LinkConfig, LinkError, LinkRelay
+from receiver._bench_link_far import FarEnd, FarEndResult
+from receiver.linkemu import LinkConfig, LinkError
 
 __all__ = ["configure", "run", "run_link", "tracked_recording"]
 
@@ -78,7 +82,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="the sender is told the link's baud and keeps each frame's delay under"
-        " max(70 ms, 0.8 frame intervals) by coarsening changes when the line is busy"
+        " max(70 ms, 0.7 frame intervals) by coarsening changes when the line is busy"
         " (default: on)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -145,44 +149,6 @@ def _tracked_one(path: Path) -> Any:
     return recording
 
 
-class _Receiver(threading.Thread):
-    """A ReceiverSession on a loopback socket, recording what it decodes."""
-
-    def __init__(self, key: bytes | None) -> None:
-        super().__init__(name="bench-receiver", daemon=True)
-        from protocol import ReceiverSession
-        from protocol._auth import ReplayGuard
-
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.02)
-        self.guard = ReplayGuard(key, clock=time.time) if key else None
-        self.session = ReceiverSession(verifier=self.guard)
-        self.frames: dict[int, tuple[tuple[int, ...], float]] = {}
-        self.arrivals: dict[int, float] = {}
-        self.first_clock: int | None = None
-        self.stop = threading.Event()
-
-    def run(self) -> None:
-        from protocol import FrameReceived
-
-        while not self.stop.is_set():
-            try:
-                data: bytes | None = self.sock.recv(2048)
-            except TimeoutError:
-                data = None
-            except OSError:
-                return
-            now = time.time()
-            events = (
-                self.session.poll(now) if data is None else self.session.receive_datagram(data, now)
-            )
-            for event in events:
-                if isinstance(event, FrameReceived):
-                    self.frames[event.clock] = (event.codes, event.latency_ms)
-                    self.arrivals[event.clock] = now
-
-
 def _pct(values: list[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 2) if values else None
 
@@ -207,12 +173,9 @@ def run_link(
 
     factor = max(1, int(round(recording.fps / fps)))
     stream_fps = recording.fps / factor
-    receiver = _Receiver(key)
-    receiver.start()
     link = LinkConfig(
         baud=baud, count_headers=count_headers, loss=loss, jitter_s=jitter_ms / 1000.0, seed=seed
     )
-    relay = LinkRelay(receiver.sock.getsockname(), link).start()
     decimator = make_decimator(factor)
     encoder = make_encoder(
         stream_fps,
@@ -223,6 +186,7 @@ def run_link(
         clock=time.time,
         link_baud=baud if rate_control else None,
     )
+    far = FarEnd(link, key)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     params = recording.parameters()
     count = len(params) if seconds is None else min(len(params), int(seconds * recording.fps))
@@ -245,29 +209,21 @@ def run_link(
                 sent_values.append(values if ok else None)
                 sent_times.append(when)
                 for data in datagrams:
-                    sock.sendto(data, relay.address)
+                    sock.sendto(data, far.address)
                     payload += len(data)
         for data in encoder.flush(time.time()):
-            sock.sendto(data, relay.address)
+            sock.sendto(data, far.address)
             payload += len(data)
         duration = time.monotonic() - start
-        deadline = time.monotonic() + 3.0
-        while time.monotonic() < deadline:
-            if len(receiver.frames) >= len(sent_codes) and relay.model.next_deadline() is None:
-                break
-            time.sleep(0.02)
-        time.sleep(0.05)
+        seen = far.finish(len(sent_codes))
     finally:
         sock.close()
-        relay.close()
-        receiver.stop.set()
-        receiver.join(timeout=2)
-        receiver.sock.close()
+        far.close()
     result = _figures(
-        receiver,
-        relay,
+        seen,
         sent_codes,
         sent_values,
+        sent_times,
         payload,
         duration,
         baud,
@@ -275,7 +231,7 @@ def run_link(
         dequantise,
         link,
     )
-    result.update(_view_error(receiver, sent_times, sent_values))
+    result.update(_view_error(seen, sent_times, sent_values))
     rate = getattr(encoder, "rate", None)
     result["rate_control"] = rate is not None
     result["frames_coarsened"] = rate.coarsened if rate is not None else 0
@@ -285,10 +241,10 @@ def run_link(
 
 
 def _figures(
-    receiver: _Receiver,
-    relay: LinkRelay,
+    seen: FarEndResult,
     sent_codes: list[Any],
     sent_values: list[Any],
+    sent_times: list[float],
     payload: int,
     duration: float,
     baud: float,
@@ -296,20 +252,25 @@ def _figures(
     dequantise: Any,
     link: LinkConfig,
 ) -> dict[str, Any]:
-    delivered = receiver.frames
+    delivered = seen.frames
     clocks = sorted(delivered)
-    base = clocks[0] if clocks else 0
     errors, code_errors = [], []
-    for clock in clocks:
-        index = clock - base
+    for clock in clocks:  # the sender's frame clock starts at 0: frame i has clock i
+        index = clock
         if 0 <= index < len(sent_codes):
             got = np.array(delivered[clock][0], dtype=np.uint8)
             code_errors.append(int(np.abs(got.astype(int) - sent_codes[index].astype(int)).max()))
             if sent_values[index] is not None:
                 errors.append(float(np.abs(dequantise(got) - sent_values[index]).max()))
-    latencies = [delivered[c][1] for c in clocks]
+    # each frame's own capture timestamp to its arrival (one host, one clock); the
+    # receiver's estimate (from the last key datagram's timestamp and the nominal rate,
+    # docs/protocol.md 4.4) also carries the sender loop's jitter, and is reported beside
+    latencies = [
+        (seen.arrivals[c] - sent_times[c]) * 1000.0 for c in clocks if 0 <= c < len(sent_times)
+    ]
+    estimates = [delivered[c][1] for c in clocks]
     over = [value for value in latencies if value > LATENCY_TARGET_MS]
-    stats = relay.model.stats
+    stats = seen.link
     waits = stats.queue_delays_s
     quarter = max(1, len(waits) // 4)
     early, late = (
@@ -326,6 +287,8 @@ def _figures(
         "latency_ms_p95": _pct(latencies, 95),
         "latency_ms_max": round(max(latencies), 2) if latencies else None,
         "frames_over_100ms": len(over),
+        "latency_estimate_ms_p50": _pct(estimates, 50),
+        "latency_estimate_ms_p95": _pct(estimates, 95),
         "payload_bits_per_s": round(8 * payload / duration, 1) if duration > 0 else None,
         "max_queue_ms": round(stats.max_queue_s * 1000, 2),
         "param_error_max": round(max(errors), 5) if errors else None,
@@ -336,9 +299,9 @@ def _figures(
         "queue_growing": bool(late > early + 0.05),
         "datagrams": stats.offered,
         "link_lost": stats.lost,
-        "receiver_lost": receiver.session.counters.lost,
-        "receiver_approximate": receiver.session.counters.approximate,
-        "receiver_repaired": receiver.session.counters.repaired,
+        "receiver_lost": seen.counters["lost"],
+        "receiver_approximate": seen.counters["approximate"],
+        "receiver_repaired": seen.counters["repaired"],
         "loss": link.loss,
         "jitter_ms": link.jitter_s * 1000,
         "count_headers": link.count_headers,
@@ -347,7 +310,7 @@ def _figures(
 
 
 def _view_error(
-    receiver: _Receiver, sent_times: list[float], sent_values: list[Any]
+    seen: FarEndResult, sent_times: list[float], sent_values: list[Any]
 ) -> dict[str, float | None]:
     """What a viewer sees against what the face does: every 10 ms from the first arrival
     to the last frame sent, the codes of the newest frame that has arrived against those of
@@ -359,7 +322,7 @@ def _view_error(
         (t, quantise(v)) for t, v in zip(sent_times, sent_values, strict=True) if v is not None
     ]
     shown = sorted(
-        ((receiver.arrivals[c], receiver.frames[c][0]) for c in receiver.arrivals),
+        ((seen.arrivals[c], seen.frames[c][0]) for c in seen.arrivals),
         key=lambda item: item[0],
     )
     if not truth or not shown:

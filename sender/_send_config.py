@@ -47,7 +47,7 @@ class SenderConfig:
     slow paced line (``sender._wire.key_interval``)."""
     link_baud: float | None = None
     """Rate control for a serial link of this many bits/s of UDP payload: keep each
-    frame's delay on it under max(70 ms, 0.8 frame intervals) by coarsening changes
+    frame's delay on it under max(70 ms, 0.7 frame intervals) by coarsening changes
     while it is busy (deadband, then slew limits: ``sender._wire.RateControl``).
     Default none: every frame exact."""
     queue_frames: int = 4

@@ -119,11 +119,13 @@ def key_interval(fps: float, link_baud: float | None = None, tag_bytes: int = 0)
 
 
 def latency_budget_s(fps: float) -> float:
-    """The line delay RateControl keeps a frame under: max(70 ms, 0.8 frame intervals)
-    (80 ms at 10 fps, 70 ms at 15 and 30 fps). The rest of the 100 ms target is left for
-    what happens off the line: tracking, encoding, the kernel and the receiver's thread
-    (measured on a busy 2-core machine: 1-15 ms)."""
-    return max(0.07, 0.8 / fps)
+    """The line delay RateControl keeps a frame under: max(70 ms, 0.7 frame intervals)
+    (70 ms at 10, 15 and 30 fps). The rest of the 100 ms target is left for what happens
+    off the line: tracking, encoding, the kernel and the receiver's threads. On the 2-core
+    VM this was measured on, 1 % of thread wake-ups come 20-70 ms late (even under
+    SCHED_FIFO: the host's scheduling); with an 80 ms budget that put 4-12 % of the frames
+    of an 800-baud stream past 100 ms, with 70 ms 3-4 % (``inkface bench link``)."""
+    return max(0.07, 0.7 / fps)
 
 
 class RateControl:
@@ -142,9 +144,9 @@ class RateControl:
     frame is sent as a 2-bit repeat frame (a 3-byte datagram, no refresh). The rest is not
     lost: the next frame's deltas are taken from what was sent, so a limited change
     arrives over the next frames instead of queueing behind a large datagram (on an
-    800-baud line a 10 fps delta datagram is ~8 bytes = 80 ms, so one large frame would
+    800-baud line a 10 fps delta datagram is ~7 bytes = 70 ms, so one large frame would
     delay every frame after it). The encoder asks for ``latency_budget_s(fps)``: a
-    datagram off the line within 0.8 frame intervals never delays the next frame.
+    datagram off the line within 0.7 frame intervals never delays the next frame.
     """
 
     BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error

@@ -36,6 +36,7 @@ from ._events import (
     StreamStarted,
 )
 from ._params import PARAM_COUNT
+from ._repair import Repair, Resolved, Unit
 
 __all__ = ["BodyDecoder", "ReceiverConfig", "ReceiverCounters", "ReceiverSession", "Verifier"]
 
@@ -91,71 +92,6 @@ class ReceiverCounters:
     restarts: int = 0
 
 
-_REPAIR_WINDOW = 64  # datagrams decoded after a gap while a late one may still repair it
-
-Resolved = list[tuple[Codes, bool, int]]
-"""(codes, tracked, fresh mask) per frame: see ``protocol.apply_frames``."""
-
-
-@dataclass(slots=True)
-class _Unit:
-    """A parsed datagram waiting to be applied."""
-
-    seq: int
-    count: int
-    stream: StreamInfo | None
-    resolve: Callable[[Codes | None], Resolved]
-    arrived: float = 0.0
-
-
-class _Repair:
-    """What a late datagram of a given-up gap needs to repair the codes: the state before
-    the oldest open gap, the gaps' sequence numbers, and every datagram decoded since."""
-
-    def __init__(self) -> None:
-        self.holes: set[int] = set()
-        self._base: tuple[int, Codes, int] | None = None  # (ext, codes, fresh) before it
-        self._history: dict[int, _Unit] = {}
-
-    def clear(self) -> None:
-        self.holes.clear()
-        self._base = None
-        self._history.clear()
-
-    def open(self, first_missing: int, first_waiting: int, codes: Codes, fresh: int) -> None:
-        if self._base is None:
-            self._base = (first_missing, codes, fresh)
-        self.holes.update(range(first_missing, first_waiting))
-
-    def note(self, ext: int, unit: _Unit, fresh: int) -> None:
-        """A datagram was decoded; nothing left to repair once every code is exact."""
-        if self._base is None:
-            return
-        self._history[ext] = unit
-        if fresh == ALL_FRESH or len(self._history) > _REPAIR_WINDOW:
-            self.clear()
-
-    def fill(self, ext: int, unit: _Unit, next_ext: int) -> tuple[Codes, int] | None:
-        """The codes and exact-mask for the next frame with ``unit`` in its place."""
-        self.holes.discard(ext)
-        self._history[ext] = unit
-        if self._base is None:
-            return None
-        start, codes, fresh = self._base
-        for position in range(start, next_ext):
-            done = self._history.get(position)
-            if done is None:  # still missing
-                fresh = 0
-                continue
-            frames = done.resolve(codes)
-            for _, _, bits in frames:
-                fresh |= bits
-            codes = frames[-1][0]
-        if not self.holes:
-            self.clear()
-        return codes, fresh
-
-
 class ReceiverSession:
     """Datagrams in (with the time they arrived), events out, in frame-clock order.
 
@@ -187,9 +123,9 @@ class ReceiverSession:
         self._outage = False  # nothing decoded for half a sequence cycle: seq is ambiguous
         self._anchor = (0, 0)  # (extended clock, timestamp_ms) of the last key datagram
         self._last_progress = 0.0
-        self._pending: dict[int, _Unit] = {}
-        self._repair = _Repair()
-        self._early: list[_Unit] = []  # before the first key datagram: order of arrival
+        self._pending: dict[int, Unit] = {}
+        self._repair = Repair()
+        self._early: list[Unit] = []  # before the first key datagram: order of arrival
         self._decoded: deque[int] = deque(maxlen=SEQ_MODULUS)
         self._key_clocks: deque[int] = deque(maxlen=16)
 
@@ -229,7 +165,7 @@ class ReceiverSession:
 
     # -- parsing
 
-    def _parse(self, data: bytes) -> _Unit:
+    def _parse(self, data: bytes) -> Unit:
         raw = split_datagram(data)
         if self._verifier is not None:
             self._authenticate(data, raw)
@@ -239,7 +175,7 @@ class ReceiverSession:
             def resolve(reference: Codes | None) -> Resolved:
                 return apply_frames(datagram, reference)
 
-            return _Unit(datagram.seq, len(datagram.frames), datagram.stream, resolve)
+            return Unit(datagram.seq, len(datagram.frames), datagram.stream, resolve)
         decoder = self._decoders.get(raw.header.kind)
         if decoder is None:
             raise ProtocolError(
@@ -256,7 +192,7 @@ class ReceiverSession:
         for codes, _, _ in frames:
             if len(codes) != PARAM_COUNT or not all(0 <= c <= 255 for c in codes):
                 raise ProtocolError(f"body decoder gave codes {codes}, expected ten in 0..255")
-        return _Unit(raw.header.seq, raw.header.count, raw.stream, lambda _reference: frames)
+        return Unit(raw.header.seq, raw.header.count, raw.stream, lambda _reference: frames)
 
     def _authenticate(self, data: bytes, raw: RawDatagram) -> None:
         assert self._verifier is not None
@@ -271,7 +207,7 @@ class ReceiverSession:
 
     # -- key datagrams
 
-    def _on_key(self, unit: _Unit, now: float, events: list[Event]) -> None:
+    def _on_key(self, unit: Unit, now: float, events: list[Event]) -> None:
         stream = unit.stream
         assert stream is not None
         if self.stream_id is None:
@@ -305,7 +241,7 @@ class ReceiverSession:
         self._lose(diff, events)
         self._resync(unit, self._next_clock + diff, now, events, fresh=False)
 
-    def _restart(self, unit: _Unit, now: float, events: list[Event]) -> None:
+    def _restart(self, unit: Unit, now: float, events: list[Event]) -> None:
         stream = unit.stream
         assert stream is not None and self.stream_id is not None
         self._counts["restarts"] += 1
@@ -315,7 +251,7 @@ class ReceiverSession:
         self._resync(unit, stream.clock, now, events, fresh=True)
 
     def _resync(
-        self, unit: _Unit, clock: int, now: float, events: list[Event], *, fresh: bool
+        self, unit: Unit, clock: int, now: float, events: list[Event], *, fresh: bool
     ) -> None:
         """Decode from key datagram ``unit`` on, its first frame at extended ``clock``.
 
@@ -354,7 +290,7 @@ class ReceiverSession:
 
     # -- delta datagrams
 
-    def _on_delta(self, unit: _Unit, now: float, events: list[Event]) -> None:
+    def _on_delta(self, unit: Unit, now: float, events: list[Event]) -> None:
         if self.stream_id is None:
             self._early.append(unit)
             if len(self._early) > self.config.max_pending:
@@ -383,7 +319,7 @@ class ReceiverSession:
             if len(self._pending) > self.config.max_pending:
                 self._give_up_gap(now, events)
 
-    def _after_outage(self, unit: _Unit, now: float, events: list[Event]) -> None:
+    def _after_outage(self, unit: Unit, now: float, events: list[Event]) -> None:
         """The first datagram after a long silence: its place is estimated from the time
         that passed at the stream's rate (the sequence number alone is ambiguous)."""
         fps = self.fps or 1.0
@@ -410,7 +346,7 @@ class ReceiverSession:
         self._next_ext = first
         self._drain(now, events)
 
-    def _repair_with(self, unit: _Unit, ext: int, events: list[Event]) -> None:
+    def _repair_with(self, unit: Unit, ext: int, events: list[Event]) -> None:
         """A datagram of a given-up gap arrived: its frames stay lost, but the codes of the
         frames to come are recomputed as if it had come in time (docs/protocol.md 4.2)."""
         self._counts["repaired"] += 1
@@ -445,7 +381,7 @@ class ReceiverSession:
         while self._next_ext in self._pending:
             self._apply(self._pending.pop(self._next_ext), self._next_ext, now, events)
 
-    def _apply(self, unit: _Unit, ext: int, now: float, events: list[Event]) -> None:
+    def _apply(self, unit: Unit, ext: int, now: float, events: list[Event]) -> None:
         frames = unit.resolve(self._reference)  # a delta is only applied with a reference
         for codes, tracked, fresh in frames:
             self._fresh |= fresh

@@ -120,7 +120,7 @@ class ReceiverSession:
         self._reference: Codes | None = None
         self._fresh = 0  # bit i: parameter i is exact (ALL_FRESH when in step with the sender)
         self._per_datagram = 1  # frames in the last decoded datagram (gap -> lost frames)
-        self._outage = False  # nothing decoded for half a sequence cycle: seq is ambiguous
+        self._outage = False  # nothing decoded for a quarter cycle: seq may be ambiguous
         self._anchor = (0, 0)  # (extended clock, timestamp_ms) of the last key datagram
         self._last_progress = 0.0
         self._pending: dict[int, Unit] = {}
@@ -320,24 +320,25 @@ class ReceiverSession:
                 self._give_up_gap(now, events)
 
     def _after_outage(self, unit: Unit, now: float, events: list[Event]) -> None:
-        """The first datagram after a long silence: its place is estimated from the time
-        that passed at the stream's rate (the sequence number alone is ambiguous)."""
+        """A delta datagram after a long silence: its sequence number may be a whole cycle
+        off. It is placed (and decoded like any other) only when the time that passed at
+        the stream's rate agrees; else it waits, like every delta datagram until then, for
+        a key datagram, whose clock counts the frames that were lost."""
         fps = self.fps or 1.0
-        expected = self._next_ext - 1 + (now - self._last_progress) * fps / self._per_datagram
-        ext = round(expected) + _signed(unit.seq - round(expected), SEQ_MODULUS)
-        ext = max(ext, self._next_ext)
+        elapsed = (now - self._last_progress) * fps / self._per_datagram
+        expected = round(self._next_ext - 1 + elapsed)
+        ext = self._ext(unit.seq)
+        if expected + _signed(unit.seq - expected, SEQ_MODULUS) != ext:
+            return
         self._outage = False
-        self._pending.clear()
-        self._pending[ext] = unit
-        self._repair.clear()
-        self._give_up_gap(now, events, repairable=False)
+        self._on_delta(unit, now, events)
 
-    def _give_up_gap(self, now: float, events: list[Event], *, repairable: bool = True) -> None:
+    def _give_up_gap(self, now: float, events: list[Event]) -> None:
         """Count the frames of the missing datagrams before the first waiting one as lost
         and decode on from there: approximately, until every parameter is refreshed (or
         the missing datagrams come after all, ``_repair_with``)."""
         first = min(self._pending)
-        if repairable and self._reference is not None and first - self._next_ext <= 32:
+        if self._reference is not None:
             self._repair.open(self._next_ext, first, self._reference, self._fresh)
         missing = (first - self._next_ext) * self._per_datagram
         self._lose(missing, events)

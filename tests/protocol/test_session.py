@@ -306,17 +306,38 @@ def test_a_gap_is_given_up_after_the_reordering_window() -> None:
     assert frames_received(receiver.receive_datagram(sent[12].data, 1.08))[0].exact
 
 
-def test_long_outage_of_exactly_one_sequence_cycle_is_placed_by_time() -> None:
-    """128 lost datagrams bring the same sequence number back: the time that passed says
-    how many were missed, so the frames after the outage come at their own clocks."""
+def test_long_outage_of_exactly_one_sequence_cycle_never_misdecodes() -> None:
+    """128 lost datagrams bring the same sequence number back: the time that passed does
+    not agree with it, so the deltas wait for the next key datagram."""
     pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
     sent = pair.push(walk(400))
     events = pair.deliver(sent, Faults(drop=set(range(50, 178))))
     got = check_truthful(pair)
-    assert FramesLost(first_clock=50, count=128) in events
-    assert [f.clock for f in got] == [*range(50), *range(178, 400)]
-    # refreshes: 178 (seq 50: parameter 2), 179..185 (3..9), 192, 193 (0, 1): exact at 193
-    assert exact_clocks(got) == [*range(50), *range(193, 400)]
+    assert [f.clock for f in got] == list(range(50))  # no key after the outage: nothing decodes
+    assert not any(isinstance(e, FrameReceived) and e.clock >= 50 for e in events)
+
+
+def test_after_a_long_outage_the_next_key_datagram_counts_what_was_lost() -> None:
+    pair = SessionPair(SenderConfig(key_interval=100, stream_id=1))
+    sent = pair.push(walk(400))
+    events = pair.deliver(sent, Faults(drop=set(range(50, 178))))
+    got = check_truthful(pair)
+    first_key_after = next(s.first_clock for s in sent[178:] if decode_datagram(s.data).is_key)
+    assert FramesLost(first_clock=50, count=first_key_after - 50) in events
+    assert [f.clock for f in got] == [*range(50), *range(first_key_after, 400)]
+    assert all(f.exact for f in got)
+
+
+def test_a_sender_that_pauses_goes_on_where_it_stopped() -> None:
+    """1.5 s without datagrams and nothing lost (a stalled camera): the time that passed
+    agrees with the next sequence number, so decoding goes on at once, exactly."""
+    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    first = pair.push(walk(40))
+    later = pair.push(walk(40, seed=1), start=1.5)
+    pair.deliver(first + later)
+    got = check_truthful(pair)
+    assert [f.clock for f in got] == list(range(80)) and all(f.exact for f in got)
+    assert pair.receiver.counters.lost == 0
 
 
 def test_latency_estimate_on_one_clock() -> None:

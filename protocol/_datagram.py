@@ -372,8 +372,10 @@ def _write_frame(writer: BitWriter, frame: FrameRecord, index: int, slot: int | 
                 _write_rice(writer, _zigzag(delta), frame.shift + RICE_BASE[i])
     elif isinstance(frame, RepeatFrame):
         writer.write(0b10, 2)
-    else:
+    elif isinstance(frame, HeldFrame):
         writer.write(0, 1)
+    else:
+        raise ProtocolError(f"frame {index} is a {type(frame).__name__}, not a frame record")
 
 
 def _check_refresh(frame: DeltaFrame, index: int, slot: int | None) -> None:

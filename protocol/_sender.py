@@ -131,11 +131,6 @@ class SenderSession:
         return self._seq
 
     @property
-    def previous_codes(self) -> Codes:
-        """Codes of the last frame put into a datagram (neutral at the start of a stream)."""
-        return self._previous
-
-    @property
     def key_due(self) -> bool:
         """Whether the next datagram flushed will be a key datagram (section 4.1)."""
         return (

@@ -408,17 +408,6 @@ def _check_records(frames: tuple[FrameRecord, ...], key: bool) -> None:
             )
 
 
-def _refresh_slots(frames: tuple[FrameRecord, ...], key: bool, seq: int) -> list[int | None]:
-    """Per record: the refresh parameter if it is the datagram's first delta frame."""
-    slots: list[int | None] = [None] * len(frames)
-    if not key and refresh_index(seq) is not None:
-        for index, frame in enumerate(frames):
-            if isinstance(frame, DeltaFrame):
-                slots[index] = refresh_index(seq)
-                break
-    return slots
-
-
 def _read_frame(reader: BitReader, index: int, key: bool, slot: int | None) -> FrameRecord:
     if index == 0 and key:
         tracked = bool(reader.read(1, "frame 0 tracked"))
@@ -445,10 +434,12 @@ def encode_datagram(datagram: Datagram) -> bytes:
     count = len(datagram.frames)
     _check("count", count, 1, MAX_FRAMES_PER_DATAGRAM)
     _check_records(datagram.frames, datagram.is_key)
-    slots = _refresh_slots(datagram.frames, datagram.is_key, datagram.seq)
     writer = BitWriter()
+    slot = None if datagram.is_key else refresh_index(datagram.seq)
     for index, frame in enumerate(datagram.frames):
-        _write_frame(writer, frame, index, slots[index])
+        _write_frame(writer, frame, index, slot if isinstance(frame, DeltaFrame) else None)
+        if isinstance(frame, DeltaFrame):
+            slot = None  # only the first delta frame carries the refresh slot
     header = DatagramHeader(
         kind=KIND_PARAMETERS,
         auth=datagram.auth_tag is not None,

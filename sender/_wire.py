@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from protocol import (
     NEUTRAL,
+    PARAM_COUNT,
     Datagram,
     SenderSession,
     encode_datagram,
@@ -30,7 +31,9 @@ from protocol._auth import Signer
 from protocol._datagram import (
     AUTH_TAG_BYTES,
     CLOCK_MODULUS,
+    HEADER_BYTES,
     SEQ_MODULUS,
+    STREAM_BLOCK_BYTES,
     TIMESTAMP_MODULUS,
     StreamInfo,
 )
@@ -98,7 +101,8 @@ def frames_per_datagram(fps: float, authenticated: bool) -> int:
     return 2 if 12 < fps <= 20 else 3
 
 
-KEY_DATAGRAM_BYTES = 21  # header 2 + stream block 8 + key frame 11 (docs/protocol.md 3.7)
+KEY_DATAGRAM_BYTES = HEADER_BYTES + STREAM_BLOCK_BYTES + (1 + 8 * PARAM_COUNT + 7) // 8
+"""21: header, stream block, one key frame (docs/protocol.md 3.7)."""
 SLOW_LINE_KEY_S = 20.0
 
 

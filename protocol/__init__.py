@@ -6,6 +6,7 @@ docs/protocol.md is the normative description.
 
 from __future__ import annotations
 
+from ._auth import KEY_FILE_LIMIT, load_key
 from ._datagram import (
     AUTH_TAG_BYTES,
     KIND_FAP,
@@ -54,7 +55,7 @@ from ._fap import (
     faps_from_parameters,
     parameters_from_faps,
 )
-from ._fap_file import FapSequence, format_fap, parse_fap, read_fap, write_fap
+from ._fap_file import FAP_FILE_LIMIT, FapSequence, format_fap, parse_fap, read_fap, write_fap
 from ._fap_packet import (
     FAP_STEPS,
     STREAM_FAPS,
@@ -75,7 +76,14 @@ from ._fap_recording import (
     recording_calibration,
     recording_from_fap,
 )
-from ._files import FileError, check_output, read_input, write_atomic
+from ._files import (
+    FileError,
+    InputRefused,
+    check_not_input,
+    check_output,
+    read_input,
+    write_atomic,
+)
 from ._osf import OSF_PORT, OSF_RECORD_SIZE, OsfRecord, decode_osf, encode_osf
 from ._params import (
     EYES_SLICE,
@@ -91,12 +99,18 @@ from ._params import (
     quantise,
 )
 from ._recording import (
+    EXTRA_LIMIT,
+    IFP_FILE_LIMIT,
     IFP_MAGIC,
+    MAX_FPS,
+    MAX_GAP_MS,
+    MIN_FPS,
     RecordedFrame,
     Recording,
     RecordingDecoder,
     RecordingEncoder,
     RecordingEnd,
+    RecordingExtra,
     RecordingHeader,
     RecordingItem,
     RecordingTruncated,
@@ -134,6 +148,8 @@ __all__ = [
     # errors
     "InkfaceError",
     "FileError",
+    "InputRefused",
+    "check_not_input",
     "check_output",
     "read_input",
     "write_atomic",
@@ -179,12 +195,18 @@ __all__ = [
     "Decimator",
     "decimate",
     # recordings
+    "EXTRA_LIMIT",
+    "IFP_FILE_LIMIT",
     "IFP_MAGIC",
+    "MAX_FPS",
+    "MAX_GAP_MS",
+    "MIN_FPS",
     "RecordedFrame",
     "Recording",
     "RecordingDecoder",
     "RecordingEncoder",
     "RecordingEnd",
+    "RecordingExtra",
     "RecordingHeader",
     "RecordingItem",
     "RecordingTruncated",
@@ -197,6 +219,7 @@ __all__ = [
     "AU",
     "DEFAULT_CALIBRATION",
     "FAP_COUNT",
+    "FAP_FILE_LIMIT",
     "FAP_NAMES",
     "FAP_STEPS",
     "FAP_UNITS",
@@ -226,6 +249,9 @@ __all__ = [
     "recording_calibration",
     "recording_from_fap",
     "write_fap",
+    # authentication (the key file; the tags are the sessions' business)
+    "KEY_FILE_LIMIT",
+    "load_key",
     # bridges: OpenSeeFace and VMC
     "OSF_PORT",
     "OSF_RECORD_SIZE",

@@ -19,9 +19,11 @@ import hmac
 import math
 from collections.abc import Callable
 
-__all__ = ["AUTH_WINDOW_S", "Signer", "ReplayGuard", "auth_tag", "load_key"]
+__all__ = ["AUTH_WINDOW_S", "KEY_FILE_LIMIT", "Signer", "ReplayGuard", "auth_tag", "load_key"]
 
 AUTH_WINDOW_S = 2.0
+KEY_FILE_LIMIT = 64 * 2**10
+"""Largest key file read (bytes): a key is 16 bytes or more, typically 32 hex digits."""
 _CONTEXT = b"inkface-auth-v1"
 _TAG_BYTES = 4
 _WINDOWS = (0, -1, 1, -2)  # offsets tried, most likely first

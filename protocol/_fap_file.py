@@ -18,12 +18,16 @@ from ._errors import ProtocolError
 from ._fap import FAP_COUNT
 from ._files import read_input, write_atomic
 
-__all__ = ["FapSequence", "format_fap", "parse_fap", "read_fap", "write_fap"]
+__all__ = ["FAP_FILE_LIMIT", "FapSequence", "format_fap", "parse_fap", "read_fap", "write_fap"]
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
 VALUE_LIMIT: Final = 2**31 - 1
+FAP_FILE_LIMIT: Final = 32 * 2**20
+"""Largest .fap file ``read_fap`` reads (bytes): at least 80,000 frames with every FAP set."""
+FPS_RANGE: Final = (1.0, 1000.0)
+"""Frame rates a sequence may have (as a recording's, protocol.MIN_FPS..MAX_FPS)."""
 _EXTRA: Final = {1: 4, 2: 6}  # a masked FAP 1 (viseme) takes 4 numbers, FAP 2 (expression) 6
 _INT = re.compile(r"[+-]?\d+\Z")
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\Z")
@@ -67,8 +71,11 @@ class FapSequence:
                 )
         set_(self, "values", np.where(self.mask, self.values, 0))
         self.values[:, :2] = 0
-        if not np.isfinite(self.fps) or self.fps <= 0:
-            raise ProtocolError(f"FAP sequence fps is {self.fps!r}, it must be > 0")
+        low, high = FPS_RANGE
+        if not (np.isfinite(self.fps) and low <= self.fps <= high):
+            raise ProtocolError(
+                f"FAP sequence fps is {self.fps!r}, it must be a number in {low:g}..{high:g}"
+            )
         if self.first_frame < 0:
             raise ProtocolError(f"FAP sequence first frame is {self.first_frame}, it must be >= 0")
         if not re.fullmatch(r"\S+", self.version):
@@ -141,9 +148,10 @@ def _header(line: int, text: str) -> _Header:
         raise ProtocolError(
             f"line {line}: header version is {version[:40]!r}, not a number like 2.1"
         )
-    if not _NUMBER.match(fps_text) or not 0 < float(fps_text) < 1e6:
+    low, high = FPS_RANGE
+    if not _NUMBER.match(fps_text) or not low <= float(fps_text) <= high:
         raise ProtocolError(
-            f"line {line}: header fps is {fps_text[:40]!r}, expected a number > 0 (and < 1e6)"
+            f"line {line}: header fps is {fps_text[:40]!r}, expected a number in {low:g}..{high:g}"
         )
     if not _INT.match(count_text) or len(count_text) > 12 or int(count_text) < 0:
         raise ProtocolError(
@@ -280,8 +288,12 @@ def format_fap(sequence: FapSequence) -> str:
 
 
 def read_fap(path: str | os.PathLike[str]) -> FapSequence:
-    """Read a ``.fap`` file; ProtocolError (prefixed with the path) when it is malformed."""
-    data = read_input(path, "FAP file")
+    """Read a ``.fap`` file; ProtocolError (prefixed with the path) when it is malformed.
+
+    Read through ``read_input`` with FAP_FILE_LIMIT: a device, a FIFO or a larger file is
+    refused.
+    """
+    data = read_input(path, "FAP file", limit=FAP_FILE_LIMIT)
     try:
         return parse_fap(data)
     except ProtocolError as error:

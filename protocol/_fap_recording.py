@@ -1,7 +1,8 @@
 """.fap sequences <-> .ifp recordings (the ten parameters as 8-bit codes).
 
 This file knows how a FapSequence becomes a Recording and back, keeping the FAPs we do
-not use in the recording's metadata; it knows nothing about text layout or time.
+not use in the recording's extra data (per frame, so never in the 64 KiB header); it
+knows nothing about text layout or time.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ._fap import (
     faps_from_parameters,
     parameters_from_faps,
 )
-from ._fap_file import FapSequence, read_fap
+from ._fap_file import VALUE_LIMIT, FapSequence, read_fap
 from ._params import NEUTRAL, quantise
 from ._recording import Recording
 
@@ -34,7 +35,9 @@ __all__ = [
 ]
 
 META_FAP: Final = "fap"
-"""Recording metadata key: header fields, calibration and the unused FAPs of a .fap import."""
+"""Recording metadata key: the header fields and calibration of a .fap import; and
+recording extra key: its unused FAPs (an import before issue 22 kept them in the
+metadata, under ``"extra"``; they are read from there too)."""
 
 _UNUSED: Final = tuple(n for n in range(1, FAP_COUNT + 1) if n not in PARAMETER_FAPS)
 
@@ -90,19 +93,31 @@ def recording_from_fap(
         "version": sequence.version,
         "name": sequence.name,
         "first_frame": sequence.first_frame,
-        "extra": _extra(sequence),
     }
     if adjust is None:  # an adjusted import pairs with its adjust, not with this alone
         meta["calibration"] = calibration.to_metadata()
     metadata: dict[str, object] = {"source": source or f"fap:{sequence.name}", META_FAP: meta}
-    return Recording(fps=float(sequence.fps), codes=codes, tracked=tracked, metadata=metadata)
+    return Recording(
+        fps=float(sequence.fps),
+        codes=codes,
+        tracked=tracked,
+        metadata=metadata,
+        extra={META_FAP: _extra(sequence)},
+    )
 
 
 def read_fap_recording(
     path: str | os.PathLike[str], calibration: FaceCalibration | None = None
 ) -> Recording:
-    """Read a ``.fap`` file as a Recording (what ``inkface render``/``receive`` use for .fap)."""
-    return recording_from_fap(read_fap(path), calibration, source=os.fspath(path))
+    """Read a ``.fap`` file as a Recording (what ``inkface render``/``receive`` use for .fap).
+
+    ProtocolError naming the file when it is malformed or cannot be a recording.
+    """
+    sequence = read_fap(path)
+    try:
+        return recording_from_fap(sequence, calibration, source=os.fspath(path))
+    except ProtocolError as error:
+        raise ProtocolError(f"{os.fspath(path)}: {error}") from None
 
 
 def _stored(recording: Recording) -> Mapping[str, object] | None:
@@ -127,7 +142,7 @@ def _restore(
     if not isinstance(extra, Mapping):
         return viseme, expression
     try:
-        numbers = [int(n) for n in extra["faps"]]
+        numbers = [_whole(n, "fap.extra.faps") for n in extra["faps"]]
         columns = [n - 1 for n in numbers]
         if any(n in PARAMETER_FAPS or not 1 <= n <= FAP_COUNT for n in numbers):
             raise ValueError(f"FAP numbers {numbers}")
@@ -136,7 +151,7 @@ def _restore(
         stored = np.frombuffer(extra["values"], dtype="<i4").reshape(frames, len(columns))
         viseme = np.frombuffer(extra["viseme"], dtype="<i4").reshape(frames, 4).astype(np.int64)
         expression = np.frombuffer(extra["expression"], "<i4").reshape(frames, 6).astype(np.int64)
-    except (KeyError, TypeError, ValueError) as error:
+    except (KeyError, TypeError, ValueError, OverflowError) as error:
         raise ProtocolError(f"recording metadata 'fap.extra' is malformed: {error}") from None
     sequence_mask[:, columns] = mask
     values[:, columns] = np.where(mask, stored, 0)
@@ -166,15 +181,44 @@ def fap_from_recording(
     tracked = np.asarray(recording.tracked, dtype=np.bool_)
     mask[~tracked] = False
     meta = _stored(recording) or {}
-    viseme, expression = _restore(mask, values, meta.get("extra"), frames)
-    header_name = name if name is not None else str(meta.get("name", "inkface"))
+    extra = recording.extra.get(META_FAP, meta.get("extra"))
+    viseme, expression = _restore(mask, values, extra, frames)
     return FapSequence(
         fps=float(recording.fps),
         mask=mask,
         values=np.where(mask, values, 0),
-        name=header_name,
-        version=str(meta.get("version", "2.1")),
-        first_frame=int(meta.get("first_frame", 0)),  # type: ignore[call-overload]
+        name=name if name is not None else _text(meta, "name", "inkface"),
+        version=_text(meta, "version", "2.1"),
+        first_frame=_first_frame(meta, frames),
         viseme=viseme,
         expression=expression,
     )
+
+
+def _whole(value: object, field: str) -> int:
+    """``value`` if it is an int (not a bool); ValueError naming ``field`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{field} holds {value!r:.40}, not an integer")
+    return value
+
+
+def _text(meta: Mapping[str, object], key: str, default: str) -> str:
+    value = meta.get(key, default)
+    if not isinstance(value, str):
+        raise ProtocolError(
+            f"recording metadata 'fap.{key}' is {type(value).__name__} {value!r:.40}, "
+            "it must be a string"
+        )
+    return value
+
+
+def _first_frame(meta: Mapping[str, object], frames: int) -> int:
+    """The stored first frame number: an integer such that every frame number fits a .fap."""
+    value = meta.get("first_frame", 0)
+    highest = VALUE_LIMIT - max(frames - 1, 0)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= highest:
+        raise ProtocolError(
+            f"recording metadata 'fap.first_frame' is {value!r:.40}, "
+            f"it must be an integer in 0..{highest}"
+        )
+    return value

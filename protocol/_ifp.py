@@ -1,8 +1,8 @@
-"""The .ifp byte stream, sans-IO: RecordingEncoder (bytes out) and RecordingDecoder (bytes in).
+"""The .ifp byte stream, sans-IO: its layout, its items and RecordingEncoder (bytes out).
 
 This file knows the .ifp byte layout (docs/protocol.md section 6); it knows nothing about
 files, pipes or the Recording value, so a pipe (``inkface play --stdout | inkface receive
---stdin``) and a file use the same code.
+--stdin``) and a file use the same code. The decoder, bytes in, is _ifp_decoder.py.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import struct
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Final
 
 import msgpack
 import numpy as np
@@ -22,29 +22,43 @@ from ._errors import ProtocolError
 from ._params import PARAM_COUNT
 
 __all__ = [
+    "EXTRA_LIMIT",
     "IFP_MAGIC",
     "IFP_VERSION",
+    "MAX_FPS",
+    "MAX_GAP_MS",
+    "MIN_FPS",
     "UNITS",
     "RecordedFrame",
-    "RecordingDecoder",
     "RecordingEncoder",
     "RecordingEnd",
+    "RecordingExtra",
     "RecordingHeader",
     "RecordingItem",
     "RecordingTruncated",
     "check_fps",
+    "gap_error",
 ]
 
 IFP_MAGIC: Final = b"\x89IFP\r\n\x1a\n"
 IFP_VERSION: Final = 1
 TAG_UNTRACKED: Final = 0x00
 TAG_TRACKED: Final = 0x01
+TAG_EXTRA: Final = 0xFE
 TAG_END: Final = 0xFF
-_PREAMBLE = len(IFP_MAGIC) + 3  # magic, version u8, header length u16
-_FRAME = struct.Struct(">B10sI")  # tag, ten codes, time in ms
-_END = struct.Struct(">BII")  # tag, frame count, CRC-32
-_MAX_TIME_MS: Final = 0xFFFFFFFF
-_MAX_FPS: Final = 1000.0
+PREAMBLE = len(IFP_MAGIC) + 3  # magic, version u8, header length u16
+FRAME_RECORD = struct.Struct(">B10sI")  # tag, ten codes, time in ms
+EXTRA_RECORD = struct.Struct(">BI")  # tag, length of the msgpack map that follows
+END_RECORD = struct.Struct(">BII")  # tag, frame count, CRC-32
+MAX_TIME_MS: Final = 0xFFFFFFFF
+MIN_FPS: Final = 1.0
+"""Lowest nominal frame rate of a recording (frames per second)."""
+MAX_FPS: Final = 1000.0
+"""Highest nominal frame rate of a recording (frames per second)."""
+MAX_GAP_MS: Final = 60_000
+"""Longest time between two frames (and from the start to the first frame), in ms."""
+EXTRA_LIMIT: Final = 48 * 2**20
+"""Longest extra record body (bytes): room for the unused FAPs of any readable .fap file."""
 
 
 UNITS: Final = "inkface-params-1"
@@ -52,14 +66,24 @@ UNITS: Final = "inkface-params-1"
 
 
 def check_fps(fps: object) -> float:
-    """``fps`` as a float; ProtocolError unless it is a number in (0, 1000]."""
+    """``fps`` as a float; ProtocolError unless it is a number in 1..1000."""
     if (
         isinstance(fps, bool)
         or not isinstance(fps, int | float)
-        or not (math.isfinite(fps) and 0 < fps <= _MAX_FPS)
+        or not (math.isfinite(fps) and MIN_FPS <= fps <= MAX_FPS)
     ):
-        raise ProtocolError(f"recording fps is {fps!r}, it must be a number in (0, {_MAX_FPS:g}]")
+        raise ProtocolError(
+            f"recording fps is {fps!r}, it must be a number in {MIN_FPS:g}..{MAX_FPS:g}"
+        )
     return float(fps)
+
+
+def gap_error(index: int, ms: int, last_ms: int) -> ProtocolError:
+    after = "the previous frame" if index else "the start"
+    return ProtocolError(
+        f"frame {index} field time_ms is {ms}, {ms - last_ms} ms after {after}; "
+        f"the longest gap is {MAX_GAP_MS} ms"
+    )
 
 
 # --- stream items ------------------------------------------------------------------------
@@ -82,6 +106,13 @@ class RecordedFrame:
 
 
 @dataclass(frozen=True, slots=True)
+class RecordingExtra:
+    """The extra record: bulk data kept with the recording but not in its header."""
+
+    data: dict[str, object]
+
+
+@dataclass(frozen=True, slots=True)
 class RecordingEnd:
     """The end record: ``frames`` whole frames, CRC checked."""
 
@@ -96,27 +127,51 @@ class RecordingTruncated:
     partial_bytes: int
 
 
-RecordingItem = RecordingHeader | RecordedFrame | RecordingEnd | RecordingTruncated
+RecordingItem = RecordingHeader | RecordedFrame | RecordingExtra | RecordingEnd | RecordingTruncated
 
 
 # --- encoder -----------------------------------------------------------------------------
 
 
-def _check_metadata(metadata: Mapping[str, object]) -> bytes:
+def _check_metadata(metadata: Mapping[str, object], what: str = "metadata") -> bytes:
+    if not all(isinstance(key, str) for key in metadata):
+        raise ProtocolError(f"recording {what} must be a map with str keys")
     try:
         packed: bytes = msgpack.packb(dict(metadata), use_bin_type=True)
     except (TypeError, ValueError, OverflowError) as error:
-        raise ProtocolError(f"recording metadata is not msgpack-able: {error}") from None
+        raise ProtocolError(f"recording {what} is not msgpack-able: {error}") from None
     return packed
 
 
-class RecordingEncoder:
-    """Bytes of an .ifp stream, piece by piece: ``header()``, ``frame(...)`` each, ``end()``."""
+def _extra_body(extra: Mapping[str, object] | None) -> bytes:
+    """The extra record's body (b"" for none: no record is written)."""
+    if not extra:
+        return b""
+    body = _check_metadata(extra, "extra data")
+    if len(body) > EXTRA_LIMIT:
+        raise ProtocolError(
+            f"recording extra data is {len(body)} bytes, the limit is {EXTRA_LIMIT}"
+        )
+    return body
 
-    def __init__(self, fps: float, metadata: Mapping[str, object] | None = None) -> None:
+
+class RecordingEncoder:
+    """Bytes of an .ifp stream, piece by piece: ``header()``, ``frame(...)`` each, ``end()``.
+
+    ``extra``: bulk data (a map with str keys, e.g. per-frame side data) that ``end()``
+    writes in the extra record before the end record; none by default.
+    """
+
+    def __init__(
+        self,
+        fps: float,
+        metadata: Mapping[str, object] | None = None,
+        extra: Mapping[str, object] | None = None,
+    ) -> None:
         self.fps = check_fps(fps)
         self._metadata = dict(metadata or {})
         _check_metadata(self._metadata)
+        self._extra = _extra_body(extra)
         self._crc = 0
         self._frames = 0
         self._last_ms = 0
@@ -149,191 +204,23 @@ class RecordingEncoder:
             )
         seconds = self._frames / self.fps if time is None else float(time)
         ms = round(seconds * 1000.0) if math.isfinite(seconds) else -1
-        if not self._last_ms <= ms <= _MAX_TIME_MS:
+        if not self._last_ms <= ms <= MAX_TIME_MS:
             raise ProtocolError(
                 f"frame {self._frames} time is {seconds!r} s, it must be "
-                f"{self._last_ms / 1000:g}..{_MAX_TIME_MS / 1000:g} s (non-decreasing)"
+                f"{self._last_ms / 1000:g}..{MAX_TIME_MS / 1000:g} s (non-decreasing)"
             )
+        if ms - self._last_ms > MAX_GAP_MS:
+            raise gap_error(self._frames, ms, self._last_ms)
         self._last_ms = ms
         self._frames += 1
         tag = TAG_TRACKED if tracked else TAG_UNTRACKED
-        return self._emit(_FRAME.pack(tag, bytes(array.astype(np.uint8)), ms))
+        return self._emit(FRAME_RECORD.pack(tag, bytes(array.astype(np.uint8)), ms))
 
     def end(self) -> bytes:
         if self._state != "frames":
             raise ProtocolError(f"recording end written in state {self._state!r}")
         self._state = "done"
-        return _END.pack(TAG_END, self._frames, self._crc)
-
-
-# --- decoder -----------------------------------------------------------------------------
-
-
-def _describe(data: bytes) -> str:
-    return " ".join(f"{b:02x}" for b in data[: len(IFP_MAGIC)])
-
-
-def _parse_header(body: bytes) -> RecordingHeader:
-    try:
-        header: Any = msgpack.unpackb(body, raw=False, strict_map_key=True)
-    except (ValueError, TypeError, msgpack.UnpackException) as error:
-        raise ProtocolError(f"recording header is not valid msgpack: {error}") from None
-    if not isinstance(header, dict):
-        raise ProtocolError(
-            f"recording header is a msgpack {type(header).__name__}, it must be a map"
-        )
-    keys = set(header)
-    expected = {"fps", "units", "metadata"}
-    if keys != expected:
-        raise ProtocolError(
-            f"recording header keys are {sorted(map(str, keys))}, they must be {sorted(expected)}"
-        )
-    try:
-        fps = check_fps(header["fps"])
-    except ProtocolError as error:
-        raise ProtocolError(f"{error} (header field fps)") from None
-    if header["units"] != UNITS:
-        raise ProtocolError(
-            f"recording header field units is {header['units']!r:.80}, "
-            f"this reader reads only {UNITS!r}"
-        )
-    metadata = header["metadata"]
-    if not isinstance(metadata, dict) or not all(isinstance(key, str) for key in metadata):
-        raise ProtocolError(
-            f"recording header field metadata is {type(metadata).__name__} {metadata!r:.60}, "
-            "it must be a map with str keys"
-        )
-    return RecordingHeader(fps=fps, metadata=metadata)
-
-
-class RecordingDecoder:
-    """Incremental .ifp decoder: ``feed(chunk)`` -> items; ``close()`` at end of input.
-
-    ProtocolError for anything that is not a well-formed .ifp stream (naming field, value
-    and limit). A stream that stops early is not an error: ``close()`` returns a
-    RecordingTruncated item after every whole frame.
-    """
-
-    def __init__(self) -> None:
-        self._buffer = bytearray()
-        self._pos = 0  # read position in _buffer
-        self._offset = 0  # stream offset of _buffer[_pos]
-        self._crc = 0
-        self._frames = 0
-        self._last_ms = 0
-        self.header: RecordingHeader | None = None
-        self.finished = False
-
-    def feed(self, data: bytes) -> list[RecordingItem]:
-        """Decode what ``data`` completes; the items, in stream order."""
-        self._buffer += data
-        items: list[RecordingItem] = []
-        try:
-            while (item := self._next()) is not None:
-                items.append(item)
-        finally:
-            del self._buffer[: self._pos]
-            self._pos = 0
-        return items
-
-    def close(self) -> list[RecordingItem]:
-        """End of input. [RecordingTruncated] if the end record never came, else []."""
-        if self.header is None:
-            got = bytes(self._buffer)
-            if len(got) < len(IFP_MAGIC):
-                raise ProtocolError(
-                    f"not an .ifp recording: {len(got)} bytes, "
-                    f"the shortest .ifp is {_PREAMBLE + _END.size + 1}"
-                )
-            raise ProtocolError(f"recording ends inside its header after {len(got)} bytes")
-        if self.finished:
-            return []
-        return [RecordingTruncated(frames=self._frames, partial_bytes=self._left)]
-
-    @property
-    def _left(self) -> int:
-        return len(self._buffer) - self._pos
-
-    def _take(self, size: int) -> bytes:
-        chunk = bytes(self._buffer[self._pos : self._pos + size])
-        self._pos += size
-        self._offset += size
-        return chunk
-
-    def _next(self) -> RecordingItem | None:
-        if self.finished:
-            if self._left:
-                raise ProtocolError(
-                    f"recording has {self._left} byte(s) after its end record "
-                    f"at offset {self._offset}"
-                )
-            return None
-        if self.header is None:
-            return self._read_header()
-        if not self._left:
-            return None
-        tag = self._buffer[self._pos]
-        if tag == TAG_END:
-            return self._read_end()
-        if tag not in (TAG_TRACKED, TAG_UNTRACKED):
-            raise ProtocolError(
-                f"record tag at offset {self._offset} is 0x{tag:02x}, "
-                "it must be 0x00 (untracked), 0x01 (tracked) or 0xff (end)"
-            )
-        if self._left < _FRAME.size:
-            return None
-        raw = self._take(_FRAME.size)
-        _, codes, ms = _FRAME.unpack(raw)
-        if ms < self._last_ms:
-            raise ProtocolError(
-                f"frame {self._frames} field time_ms is {ms}, it must be >= {self._last_ms} "
-                "(the previous frame's time)"
-            )
-        self._crc = zlib.crc32(raw, self._crc)
-        self._last_ms = ms
-        frame = RecordedFrame(
-            index=self._frames, codes=tuple(codes), tracked=tag == TAG_TRACKED, time=ms / 1000.0
-        )
-        self._frames += 1
-        return frame
-
-    def _read_header(self) -> RecordingItem | None:
-        got = bytes(self._buffer[: len(IFP_MAGIC)])
-        if not IFP_MAGIC.startswith(got):
-            raise ProtocolError(
-                f"not an .ifp recording: it starts with {_describe(got)}, "
-                f"an .ifp starts with {_describe(IFP_MAGIC)}"
-            )
-        if len(self._buffer) < _PREAMBLE:
-            return None
-        version, length = struct.unpack(">BH", self._buffer[len(IFP_MAGIC) : _PREAMBLE])
-        if version != IFP_VERSION:
-            raise ProtocolError(
-                f"recording field version is {version}, this reader reads only {IFP_VERSION}"
-            )
-        if length == 0:
-            raise ProtocolError("recording field header_length is 0, it must be 1..65535")
-        if len(self._buffer) < _PREAMBLE + length:
-            return None
-        raw = self._take(_PREAMBLE + length)
-        self.header = _parse_header(raw[_PREAMBLE:])
-        self._crc = zlib.crc32(raw)
-        return self.header
-
-    def _read_end(self) -> RecordingItem | None:
-        if self._left < _END.size:
-            return None
-        offset = self._offset
-        _, count, crc = _END.unpack(self._take(_END.size))
-        if count != self._frames:
-            raise ProtocolError(
-                f"end record at offset {offset} field frame_count is {count}, "
-                f"the recording holds {self._frames} frames"
-            )
-        if crc != self._crc:
-            raise ProtocolError(
-                f"end record at offset {offset} field crc32 is {crc:08x}, "
-                f"the bytes before it give {self._crc:08x}"
-            )
-        self.finished = True
-        return RecordingEnd(frames=count)
+        extra = b""
+        if self._extra:
+            extra = self._emit(EXTRA_RECORD.pack(TAG_EXTRA, len(self._extra)) + self._extra)
+        return extra + END_RECORD.pack(TAG_END, self._frames, self._crc)

@@ -68,13 +68,16 @@ def peer(text: str) -> tuple[str, int | None]:
 
 
 def read_key(path: Path | None) -> bytes | None:
-    """The pre-shared key in a key file (``protocol._auth.load_key`` rules)."""
+    """The pre-shared key in a key file (``protocol.load_key`` rules).
+
+    Read through ``protocol.read_input`` with KEY_FILE_LIMIT: a device, a FIFO or a larger
+    file is refused with one line naming the file.
+    """
     if path is None:
         return None
-    from protocol import InkfaceError, read_input
-    from protocol._auth import load_key
+    from protocol import KEY_FILE_LIMIT, InkfaceError, load_key, read_input
 
-    data = read_input(path, "key file")
+    data = read_input(path, "key file", limit=KEY_FILE_LIMIT)
     try:
         return load_key(data)
     except InkfaceError as error:

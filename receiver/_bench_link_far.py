@@ -1,10 +1,16 @@
-"""The far end of ``inkface bench link``: the link emulator and a receiver, in a process of
+"""The far end of ``inkface bench link``: the emulated line and a receiver, in a process of
 their own, as on another machine.
 
-In one process the sender's real-time loop, the relay and the receiver share one GIL and
+In one process the sender's real-time loop, the line and the receiver share one GIL and
 wake each other late: on a 2-core VM that put 50-90 ms hiccups into a 100 ms latency
-budget. This file knows how to run the far end and bring back what it saw; the figures
-are computed by ``receiver.bench_link``.
+budget. Here one thread is the line's end and the receiver: each datagram enters the line
+model (``receiver.linkemu.LinkModel``) at its kernel receive timestamp, i.e. when the
+sender sent it, and the thread sleeps until the line delivers it, then decodes it, as a
+receiver on the far side of a real line wakes when the bytes come in. A relay thread in
+between (``LinkRelay``) would add two wake-ups of its own (reading, forwarding) that no
+real line has: on a loaded 2-core machine each comes up to 100 ms late. This file knows
+how to run the far end and bring back what it saw; the figures are computed by
+``receiver.bench_link``.
 """
 
 from __future__ import annotations
@@ -21,12 +27,13 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from protocol import InkfaceError
-from receiver.linkemu import LinkConfig, LinkRelay, LinkStats
+from receiver.linkemu import LinkConfig, LinkModel, LinkStats, enable_timestamps, receive_stamped
 
 __all__ = ["FarEnd", "FarEndResult"]
 
 _START_S = 60.0  # a cold interpreter importing numpy on a loaded machine
 _DRAIN_S = 3.0  # after the sender is done: what is still on the line arrives
+_IDLE_S = 0.02  # the receiver's poll period when nothing is on the line
 
 
 @dataclass(frozen=True)
@@ -41,16 +48,19 @@ class FarEndResult:
 
 
 class _Receiver(threading.Thread):
-    """A ReceiverSession on a loopback socket, recording what it decodes."""
+    """The line's far end and a ReceiverSession on one loopback socket, recording what it
+    decodes."""
 
-    def __init__(self, key: bytes | None) -> None:
+    def __init__(self, link: LinkConfig, key: bytes | None) -> None:
         super().__init__(name="bench-receiver", daemon=True)
         from protocol import ReceiverSession
         from protocol._auth import ReplayGuard
 
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.02)
+        self.sock.setblocking(False)
+        enable_timestamps(self.sock)
+        self.line = LinkModel(link)
         self.guard = ReplayGuard(key, clock=time.time) if key else None
         self.session = ReceiverSession(verifier=self.guard)
         self.frames: dict[int, tuple[tuple[int, ...], float]] = {}
@@ -58,47 +68,63 @@ class _Receiver(threading.Thread):
         self.stop = threading.Event()
 
     def run(self) -> None:
-        from protocol import FrameReceived
-
         while not self.stop.is_set():
+            deadline = self.line.next_deadline()
+            wait = _IDLE_S if deadline is None else deadline - time.monotonic()
             try:
-                data: bytes | None = self.sock.recv(2048)
-            except TimeoutError:
-                data = None
+                readable, _, _ = select.select([self.sock], [], [], min(max(wait, 0.0), _IDLE_S))
+                if readable:
+                    self._offer()
             except OSError:
                 return
-            now = time.time()
-            events = (
-                self.session.poll(now) if data is None else self.session.receive_datagram(data, now)
-            )
-            for event in events:
-                if isinstance(event, FrameReceived):
-                    self.frames[event.clock] = (event.codes, event.latency_ms)
-                    self.arrivals[event.clock] = now
+            self._deliver()
+
+    def _offer(self) -> None:
+        """Every datagram waiting in the socket onto the line, at the time it was sent."""
+        for _ in range(256):
+            try:
+                data, sent = receive_stamped(self.sock, 2048)
+            except BlockingIOError:
+                return
+            self.line.offer(data, sent)
+
+    def _deliver(self) -> None:
+        """Decode what the line has delivered by now (or let the session time out gaps)."""
+        from protocol import FrameReceived
+
+        due = self.line.poll(time.monotonic())
+        now = time.time()
+        events = [e for data in due for e in self.session.receive_datagram(data, now)]
+        for event in events or self.session.poll(now):
+            if isinstance(event, FrameReceived):
+                self.frames[event.clock] = (event.codes, event.latency_ms)
+                self.arrivals[event.clock] = now
+
+    @property
+    def idle(self) -> bool:
+        return self.line.next_deadline() is None
 
 
 def _serve(link: LinkConfig, key: bytes | None, commands: BinaryIO, replies: BinaryIO) -> None:
-    receiver = _Receiver(key)
+    receiver = _Receiver(link, key)
     receiver.start()
-    relay = LinkRelay(receiver.sock.getsockname(), link).start()
     try:
-        pickle.dump(relay.address, replies)
+        pickle.dump(receiver.sock.getsockname()[:2], replies)
         replies.flush()
         expected = int(pickle.load(commands))  # the sender is done: this many frames went out
         deadline = time.monotonic() + _DRAIN_S
         while time.monotonic() < deadline:
-            if len(receiver.frames) >= expected and relay.model.next_deadline() is None:
+            if len(receiver.frames) >= expected and receiver.idle:
                 break
             time.sleep(0.02)
         time.sleep(0.05)
     finally:
-        relay.close()
         receiver.stop.set()
         receiver.join(timeout=2)
         receiver.sock.close()
     counters = asdict(receiver.session.counters)
     pickle.dump(
-        FarEndResult(receiver.frames, receiver.arrivals, counters, relay.model.stats), replies
+        FarEndResult(receiver.frames, receiver.arrivals, counters, receiver.line.stats), replies
     )
     replies.flush()
 

@@ -6,13 +6,18 @@ one 27 s stream (each tracked once, cached), or one ``--video``, or ``--input RE
 the built-in sample video when there is no shared data. A long stream matters at 10 fps:
 one clip is 118 frames, too few for a 95th percentile that the start-up key datagrams
 (two late frames each on an 800-baud line) don't decide alone. The
-path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession) paced in
-real time -> UDP -> ``LinkRelay`` (``--baud`` of UDP payload, serialisation and queueing,
-``--loss``, ``--jitter-ms``) -> UDP -> a ReceiverSession on loopback. Latency is each
-frame's own capture timestamp at the sender to the moment it is decoded (one host, one
-clock); ``latency_estimate_ms_*`` is what the receiver itself can tell from the key
-datagrams' timestamps (docs/protocol.md 4.4), which also carries the sender loop's timing
-jitter (on this 2-core VM a plain 30 Hz sleep loop wakes up to 20-35 ms late).
+path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession, rate
+control) paced in real time -> UDP on loopback -> the far end, another process: the line
+(``receiver.linkemu.LinkModel``: ``--baud`` of UDP payload, serialisation and queueing,
+``--loss``, ``--jitter-ms``; each datagram enters it at its kernel receive timestamp) and a
+ReceiverSession in one thread that wakes when the line delivers (``_bench_link_far``).
+Latency is each frame's own capture timestamp at the sender to the moment it is decoded
+(one host, one clock): the line's delay plus what the sender's and the receiver's
+processes add, scheduling included; ``latency_estimate_ms_*`` is what the receiver itself
+can tell from the key datagrams' timestamps (docs/protocol.md 4.4), which also carries the
+sender loop's timing jitter (on this 2-core VM a plain 30 Hz sleep loop wakes up to
+20-35 ms late). At 800 baud each key datagram (21 bytes, 210 ms) makes two frames late:
+itself and the one behind it, 6 of the 273 frames of the default stream (2.2 %).
 ``frames_over_100ms`` counts frames past the 100 ms target; ``latency_ms_max`` the worst.
 
 Prints {"baud", "fps", "frames_sent", "frames_delivered", "delivered_fps",
@@ -30,6 +35,7 @@ import json
 import math
 import socket
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -187,13 +193,61 @@ def run_link(
         link_baud=baud if rate_control else None,
     )
     far = FarEnd(link, key)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sent = _stream(recording, seconds, decimator, encoder, far.address)
+        seen = far.finish(len(sent.codes))
+    finally:
+        far.close()
+    result = _figures(seen, sent, baud, stream_fps, dequantise, link)
+    result.update(_view_error(seen, sent.times, sent.values))
+    rate = getattr(encoder, "rate", None)
+    result["rate_control"] = rate is not None
+    result["frames_coarsened"] = rate.coarsened if rate is not None else 0
+    session = getattr(encoder, "session", None)
+    result["key_interval"] = session.config.key_interval if session is not None else None
+    return result
+
+
+@dataclass
+class _Sent:
+    """What the sender sent, frame by frame (index = frame clock)."""
+
+    codes: list[Any] = field(default_factory=list)
+    values: list[Any] = field(default_factory=list)
+    times: list[float] = field(default_factory=list)
+    payload: int = 0
+    duration: float = 0.0
+    behind_keys: set[int] = field(default_factory=set)
+    """Frames of key datagrams and of the datagram right after each (on a slow line both
+    wait for the key's 21 bytes)."""
+    _unsent: list[int] = field(default_factory=list)
+    _after_key: bool = False
+
+    def frame(self, codes: Any, values: Any, when: float) -> None:
+        self._unsent.append(len(self.codes))
+        self.codes.append(codes)
+        self.values.append(values)
+        self.times.append(when)
+
+    def datagrams(self, datagrams: list[bytes]) -> None:
+        from protocol import split_datagram
+
+        for data in datagrams:
+            self.payload += len(data)
+            key = split_datagram(data).header.key
+            if key or self._after_key:
+                self.behind_keys.update(self._unsent)
+            self._after_key, self._unsent = key, []
+
+
+def _stream(
+    recording: Any, seconds: float | None, decimator: Any, encoder: Any, to: tuple[str, int]
+) -> _Sent:
+    """Play ``recording`` in real time through ``decimator`` and ``encoder`` to ``to``."""
     params = recording.parameters()
     count = len(params) if seconds is None else min(len(params), int(seconds * recording.fps))
-    sent_values: list[Any] = []
-    sent_codes: list[Any] = []
-    sent_times: list[float] = []
-    payload = 0
+    sent = _Sent()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     start = time.monotonic()
     try:
         for i in range(count):
@@ -205,98 +259,40 @@ def run_link(
                 params[i] if tracked else None, tracked, time.time()
             ):
                 codes, datagrams = encoder.encode(values, ok, when)
-                sent_codes.append(codes)
-                sent_values.append(values if ok else None)
-                sent_times.append(when)
+                sent.frame(codes, values if ok else None, when)
                 for data in datagrams:
-                    sock.sendto(data, far.address)
-                    payload += len(data)
-        for data in encoder.flush(time.time()):
-            sock.sendto(data, far.address)
-            payload += len(data)
-        duration = time.monotonic() - start
-        seen = far.finish(len(sent_codes))
+                    sock.sendto(data, to)
+                sent.datagrams(datagrams)
+        datagrams = encoder.flush(time.time())
+        for data in datagrams:
+            sock.sendto(data, to)
+        sent.datagrams(datagrams)
+        sent.duration = time.monotonic() - start
     finally:
         sock.close()
-        far.close()
-    result = _figures(
-        seen,
-        sent_codes,
-        sent_values,
-        sent_times,
-        payload,
-        duration,
-        baud,
-        stream_fps,
-        dequantise,
-        link,
-    )
-    result.update(_view_error(seen, sent_times, sent_values))
-    rate = getattr(encoder, "rate", None)
-    result["rate_control"] = rate is not None
-    result["frames_coarsened"] = rate.coarsened if rate is not None else 0
-    session = getattr(encoder, "session", None)
-    result["key_interval"] = session.config.key_interval if session is not None else None
-    return result
+    return sent
 
 
 def _figures(
     seen: FarEndResult,
-    sent_codes: list[Any],
-    sent_values: list[Any],
-    sent_times: list[float],
-    payload: int,
-    duration: float,
+    sent: _Sent,
     baud: float,
     fps: float,
     dequantise: Any,
     link: LinkConfig,
 ) -> dict[str, Any]:
-    delivered = seen.frames
-    clocks = sorted(delivered)
-    errors, code_errors = [], []
-    for clock in clocks:  # the sender's frame clock starts at 0: frame i has clock i
-        index = clock
-        if 0 <= index < len(sent_codes):
-            got = np.array(delivered[clock][0], dtype=np.uint8)
-            code_errors.append(int(np.abs(got.astype(int) - sent_codes[index].astype(int)).max()))
-            if sent_values[index] is not None:
-                errors.append(float(np.abs(dequantise(got) - sent_values[index]).max()))
-    # each frame's own capture timestamp to its arrival (one host, one clock); the
-    # receiver's estimate (from the last key datagram's timestamp and the nominal rate,
-    # docs/protocol.md 4.4) also carries the sender loop's jitter, and is reported beside
-    latencies = [
-        (seen.arrivals[c] - sent_times[c]) * 1000.0 for c in clocks if 0 <= c < len(sent_times)
-    ]
-    estimates = [delivered[c][1] for c in clocks]
-    over = [value for value in latencies if value > LATENCY_TARGET_MS]
-    stats = seen.link
-    waits = stats.queue_delays_s
-    quarter = max(1, len(waits) // 4)
-    early, late = (
-        float(np.mean(waits[:quarter])) if waits else 0.0,
-        float(np.mean(waits[-quarter:])) if waits else 0.0,
-    )
+    duration, stats = sent.duration, seen.link
     return {
         "baud": baud,
         "fps": round(fps, 3),
-        "frames_sent": len(sent_codes),
-        "frames_delivered": len(delivered),
-        "delivered_fps": round(len(delivered) / duration, 2) if duration > 0 else None,
-        "latency_ms_p50": _pct(latencies, 50),
-        "latency_ms_p95": _pct(latencies, 95),
-        "latency_ms_max": round(max(latencies), 2) if latencies else None,
-        "frames_over_100ms": len(over),
-        "latency_estimate_ms_p50": _pct(estimates, 50),
-        "latency_estimate_ms_p95": _pct(estimates, 95),
-        "payload_bits_per_s": round(8 * payload / duration, 1) if duration > 0 else None,
+        "frames_sent": len(sent.codes),
+        "frames_delivered": len(seen.frames),
+        "delivered_fps": round(len(seen.frames) / duration, 2) if duration > 0 else None,
+        **_latency(seen, sent),
+        "payload_bits_per_s": round(8 * sent.payload / duration, 1) if duration > 0 else None,
         "max_queue_ms": round(stats.max_queue_s * 1000, 2),
-        "param_error_max": round(max(errors), 5) if errors else None,
-        "param_error_p95": round(float(np.percentile(errors, 95)), 5) if errors else None,
-        "code_error_max": max(code_errors) if code_errors else None,
-        "queue_ms_first_quarter": round(early * 1000, 2),
-        "queue_ms_last_quarter": round(late * 1000, 2),
-        "queue_growing": bool(late > early + 0.05),
+        **_accuracy(seen, sent, dequantise),
+        **_queue_trend(stats.queue_delays_s),
         "datagrams": stats.offered,
         "link_lost": stats.lost,
         "receiver_lost": seen.counters["lost"],
@@ -306,6 +302,56 @@ def _figures(
         "jitter_ms": link.jitter_s * 1000,
         "count_headers": link.count_headers,
         "duration_s": round(duration, 2),
+    }
+
+
+def _latency(seen: FarEndResult, sent: _Sent) -> dict[str, Any]:
+    """Each frame's own capture timestamp to its decoding (one host, one clock); the
+    receiver's estimate (from the last key datagram's timestamp and the nominal rate,
+    docs/protocol.md 4.4) also carries the sender loop's jitter, and is reported beside.
+    ``frames_over_100ms_behind_keys``: how many of the late frames are a key datagram's or
+    the next datagram's (the rest: the line's queue, or the processes' scheduling)."""
+    clocks = [c for c in sorted(seen.frames) if 0 <= c < len(sent.times)]
+    latencies = [(seen.arrivals[c] - sent.times[c]) * 1000.0 for c in clocks]
+    over = [c for c, value in zip(clocks, latencies, strict=True) if value > LATENCY_TARGET_MS]
+    estimates = [seen.frames[c][1] for c in sorted(seen.frames)]
+    return {
+        "latency_ms_p50": _pct(latencies, 50),
+        "latency_ms_p95": _pct(latencies, 95),
+        "latency_ms_max": round(max(latencies), 2) if latencies else None,
+        "frames_over_100ms": len(over),
+        "frames_over_100ms_behind_keys": len(sent.behind_keys.intersection(over)),
+        "latency_estimate_ms_p50": _pct(estimates, 50),
+        "latency_estimate_ms_p95": _pct(estimates, 95),
+    }
+
+
+def _accuracy(seen: FarEndResult, sent: _Sent, dequantise: Any) -> dict[str, Any]:
+    """Decoded codes against the codes sent (0: the link lost nothing of what was sent)
+    and the parameters they stand for against the tracked values (coarsening included)."""
+    errors, code_errors = [], []
+    for clock, (codes, _) in sorted(seen.frames.items()):  # frame i has clock i
+        if 0 <= clock < len(sent.codes):
+            got = np.array(codes, dtype=np.uint8)
+            code_errors.append(int(np.abs(got.astype(int) - sent.codes[clock].astype(int)).max()))
+            if sent.values[clock] is not None:
+                errors.append(float(np.abs(dequantise(got) - sent.values[clock]).max()))
+    return {
+        "param_error_max": round(max(errors), 5) if errors else None,
+        "param_error_p95": round(float(np.percentile(errors, 95)), 5) if errors else None,
+        "code_error_max": max(code_errors) if code_errors else None,
+    }
+
+
+def _queue_trend(waits: list[float]) -> dict[str, Any]:
+    """The line's queueing delay in the first and the last quarter of the datagrams."""
+    quarter = max(1, len(waits) // 4)
+    early = float(np.mean(waits[:quarter])) if waits else 0.0
+    late = float(np.mean(waits[-quarter:])) if waits else 0.0
+    return {
+        "queue_ms_first_quarter": round(early * 1000, 2),
+        "queue_ms_last_quarter": round(late * 1000, 2),
+        "queue_growing": bool(late > early + 0.05),
     }
 
 

@@ -52,6 +52,7 @@ BENCHES: dict[str, tuple[str, str]] = {
         "bits per second of a real tracked stream at 30/15/10 fps",
     ),
     "link": ("receiver.bench_link", "a tracked stream through an emulated slow link"),
+    "receive": ("receiver.bench_receive", "the live receiver beside busy processes"),
     "morph": ("receiver.bench_morph", "fast-path warp error, mapping and reference-frame cost"),
     "render": ("receiver.bench_render", "GL ms per 640x480 frame vs the numpy reference"),
     "tracker": (

@@ -38,6 +38,12 @@ STATS_KEYS = (
     "render_ms_p95",
     "latency_ms_p50",
     "latency_ms_p95",
+    "display_latency_ms_p50",
+    "display_latency_ms_p95",
+    "render_fps",
+    "degraded",
+    "repeated_frames",
+    "input_backlog_max",
 )
 
 
@@ -103,6 +109,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="PROFILE",
         help="training profile: per-part training points replacing the art set's",
     )
+    parser.add_argument(
+        "--status",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a live status line on standard error (default: when it is a terminal)",
+    )
+    parser.add_argument(
+        "--degrade",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="when the CPU is short, render fewer frames, then smaller ones, and step back"
+        " up when it can (default: on; UDP input)",
+    )
 
 
 def _sources(args: argparse.Namespace) -> int:
@@ -122,6 +141,10 @@ def _check_numbers(args: argparse.Namespace) -> None:
     ):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ReceiveError(f"{option} is {value:g}, it must be a positive number")
+    from protocol import MAX_FPS, MIN_FPS
+
+    if not MIN_FPS <= args.fps <= MAX_FPS:
+        raise ReceiveError(f"--fps is {args.fps:g}, it must be {MIN_FPS:g}..{MAX_FPS:g}")
 
 
 def _peer(host: str, port: int | None, family: int) -> tuple[str, int | None]:
@@ -152,11 +175,14 @@ def run(args: argparse.Namespace) -> int:
             "--stdin reads an .ifp stream: pipe one in "
             "(inkface play REC.ifp --stdout | inkface receive --stdin ...)"
         )
-    from protocol import check_output
+    from protocol import check_not_input, check_output
     from receiver.sinks import parse_size
 
     if args.stats_json is not None:
         check_output(args.stats_json, "stats file")
+        check_not_input(args.stats_json, (args.input, args.training, args.key_file), "stats file")
+    if args.sink not in ("window", "null", "-"):
+        check_not_input(args.sink, (args.input, args.training, args.key_file), "sink")
     _check_numbers(args)
     listen = None if args.listen is None else _listen_address(args.listen)
     family = socket.AF_INET6 if listen is not None and ":" in listen[0] else socket.AF_INET
@@ -177,8 +203,12 @@ def run(args: argparse.Namespace) -> int:
         peers=peers,
         key=read_key(args.key_file),
         training=args.training,
+        status=sys.stderr.isatty() if args.status is None else args.status,
+        degrade=args.degrade,
     )
     daemon = ReceiverDaemon(config)
+    if daemon.address is not None:
+        print(f"inkface receive: listening on {show(daemon.address)}", file=sys.stderr)
     with stop_on_signals(daemon.stop):
         stats = daemon.run()
     if args.sink != "-":

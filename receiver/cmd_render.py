@@ -12,7 +12,8 @@ A window is paced to real time; files are written as fast as the renderer goes.
 Everything that can fail from outside (unreadable recording, unknown art set, a sink
 that can't open, a bad training profile) fails before the first frame with one line.
 Output files appear whole at the end, or not at all (an interrupted render leaves the old
-file in place).
+file in place). An output that is one of the inputs (the recording, the training
+profile, the background image, the art set's folder) is refused before anything is read.
 
 Per-user training (issue 9): ``--training PROFILE`` applies the profile to the art set
 (``receiver.training.apply_training``) before rendering, as ``inkface receive`` does.
@@ -33,7 +34,7 @@ from typing import IO, Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from protocol import InkfaceError, Recording
+from protocol import MAX_FPS, MIN_FPS, InkfaceError, Recording, check_not_input
 
 from .artset import ArtSet
 from .sinks import Sink, SinkClosed, open_sink, parse_size
@@ -250,12 +251,22 @@ class _ProgressBar:
         self.stream.flush()
 
 
+_NOT_FILES = ("-", "window", "null")  # sinks that are not a path
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    if args.fps is not None and not (math.isfinite(args.fps) and MIN_FPS <= args.fps <= MAX_FPS):
+        raise RenderError(f"--fps {args.fps:g} must be in {MIN_FPS:g}..{MAX_FPS:g}")
+    if args.output not in _NOT_FILES:
+        inputs = (args.recording, args.training, args.background, args.artset)
+        check_not_input(args.output, inputs, "render output")
+
+
 def run(args: argparse.Namespace) -> int:
     from .artset import load_artset
 
     size = parse_size(args.size)
-    if args.fps is not None and not (0 < args.fps <= 1000 and math.isfinite(args.fps)):
-        raise RenderError(f"--fps {args.fps:g} must be in (0, 1000]")
+    _check_flags(args)
     if args.frames is not None and args.frames < 0:
         raise RenderError(f"--frames {args.frames} must be >= 0")
     background = parse_background(args.background)

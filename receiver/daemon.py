@@ -29,9 +29,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL
+from protocol import NEUTRAL, InkfaceError
 from receiver._addr import show
 from receiver._inputs import NetworkInput, fap_body_decoder, interpolate_at, recording_frames
+from receiver.clocked_sink import ClockedSink, is_clockable
+from receiver.pacing import GovernorConfig, RenderGovernor
 from receiver.playout import Playout, PlayoutConfig
 
 __all__ = [
@@ -87,6 +89,12 @@ class ReceiverConfig:
     """Jitter buffer policy; default: PlayoutConfig at the stream's fps."""
     idle_exit_s: float | None = None
     """Network input: stop after this long without any datagram once one came."""
+    degrade: bool = True
+    """Network input: when frames cost more than the CPU allows, render fewer (30 -> 15
+    -> 10 fps), then smaller (scaled up), and step back up when it can
+    (``receiver.pacing``). Default on."""
+    status: bool = False
+    """Show a one-line live status on standard error, rewritten every second."""
     input_format: str = "ours"
     """What arrives over UDP: our datagrams ("ours"), OpenSeeFace packets ("osf") or VMC
     (OSC) blendshapes ("vmc"); the last two through ``sender.bridges``."""
@@ -101,11 +109,25 @@ class ReceiverStats:
     render_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
     latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
     display_latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    display_samples: deque[tuple[float, float]] = field(
+        default_factory=lambda: deque(maxlen=100_000)
+    )
+    """(monotonic time shown, display latency ms) of each shown frame, for trends."""
     input_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
     input_cpu_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
+    rendered_at: deque[float] = field(default_factory=lambda: deque(maxlen=256))
+    """Monotonic times the recent frames finished rendering (the recent render rate)."""
     prefiltered: int = 0
     started: float = field(default_factory=time.monotonic)
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _recent_rate(times: deque[float], now: float, span: float = 3.0) -> float:
+    """Events per second over the last ``span`` seconds (0 when none)."""
+    recent = [t for t in times if now - t <= span]
+    if len(recent) < 2:
+        return 0.0
+    return round((len(recent) - 1) / max(recent[-1] - recent[0], 1e-9), 2)
 
 
 def _pct(values: deque[float] | list[float], q: float) -> float | None:
@@ -131,10 +153,20 @@ class ReceiverDaemon:
         self._sink = sink
         self.playout = Playout(config.playout or PlayoutConfig(frame_interval_s=1 / 30))
         self.network = NetworkInput(config, self.playout, self.stats) if config.listen else None
+        self.governor = RenderGovernor(
+            GovernorConfig(fps=config.fps, allow_scale=config.degrade and _scalable(renderer))
+        )
+        if not config.degrade:
+            self.governor.levels = self.governor.levels[:1]
+        self._live_sink: ClockedSink | None = None
+        self._end_at: float | None = None
         self._stream_counts: dict[str, int] = {}
         self._last_stats_write = 0.0
+        self._stats_failed = False
 
-    def stop(self) -> None:
+    def stop(self, at: float | None = None) -> None:
+        """End the run; ``at`` (monotonic): where a live video file ends (default: now)."""
+        self._end_at = at
         self._stop.set()
 
     @property
@@ -151,6 +183,8 @@ class ReceiverDaemon:
             from receiver.sinks import open_sink
 
             sink = open_sink(self.config.sink, self.config.size, self.config.fps)
+        if self.network is not None and is_clockable(sink):
+            sink = self._live_sink = ClockedSink(sink)  # the file keeps real time
         ok = False
         try:
             renderer.render(NEUTRAL, 0)  # warm up (shaders, caches) before the clock starts
@@ -161,7 +195,9 @@ class ReceiverDaemon:
                 self._run_stream(renderer, sink)
             ok = True
         finally:
-            if self._sink is None:
+            if self._live_sink is not None and ok:
+                self._live_sink.close(self._end_at)
+            elif self._sink is None or self._live_sink is not None:
                 if ok:
                     sink.close()
                 else:
@@ -190,50 +226,73 @@ class ReceiverDaemon:
         return self._stop.is_set() or (frames is not None and self.stats.rendered >= frames)
 
     def _run_network(self, renderer: Any, sink: Any) -> None:
+        """Render ticks at the governor's rate; the input thread fills the playout."""
         from receiver.sinks import SinkClosed
 
         net = self.network
         assert net is not None
-        period = 1.0 / self.config.fps
+        live = _LiveRender(renderer, self.config.size, self.governor)
         start = time.monotonic()
         next_tick = start
-        budget = self.config.input_budget * period
-        spent = 0.0  # input time since the last tick
-        while not self._done():
-            now = time.monotonic()
-            if self.config.duration_s is not None and now - start >= self.config.duration_s:
-                break
-            idle = self.config.idle_exit_s
-            if idle is not None and math.isfinite(net.last_any) and now - net.last_any > idle:
-                break
-            if now < next_tick:
-                if spent >= budget:  # a flood: leave the rest of the period to rendering
-                    time.sleep(next_tick - now)
-                elif net.wait(min(next_tick - now, 0.05)):
-                    t0, c0 = time.perf_counter(), time.thread_time()
-                    net.drain(min(next_tick, time.monotonic() + budget - spent))
-                    took = time.perf_counter() - t0
-                    spent += took
-                    self.stats.input_ms.append(took * 1000.0)
-                    self.stats.input_cpu_ms.append((time.thread_time() - c0) * 1000.0)
-                continue
-            spent = 0.0
-            if net.fps and abs(self.playout.config.frame_interval_s - 1 / net.fps) > 1e-9:
-                self._retime(net.fps)
-            net.poll()
-            expression = self.playout.expression_at(now)
-            try:
-                self._render(renderer, sink, expression.params, expression)
-            except SinkClosed:
-                break
-            net.shown(expression.media_time, time.monotonic())
-            next_tick += period
-            late = time.monotonic() - next_tick
-            if late > period:
-                skipped = int(late // period)
-                self.stats.dropped_ticks += skipped
-                next_tick += skipped * period
-            self._write_stats()
+        net.start(1.0 / self.config.fps)
+        try:
+            while not self._done() and not self._expired(start):
+                if net.error is not None:
+                    raise net.error
+                now = time.monotonic()
+                if now < next_tick:
+                    self._stop.wait(min(next_tick - now, 0.05))
+                    continue
+                with net.lock:
+                    if net.fps and abs(self.playout.config.frame_interval_s - 1 / net.fps) > 1e-9:
+                        self._retime(net.fps)
+                    net.poll()
+                    expression = self.playout.expression_at(now)
+                try:
+                    cost = self._render_live(live, sink, expression)
+                except SinkClosed:
+                    break
+                done = time.monotonic()
+                with net.lock:
+                    net.shown(expression.media_time, done)
+                self.governor.observe(cost, done)
+                next_tick = self._next_tick(next_tick, done)
+                self._write_stats()
+        finally:
+            net.stop()
+            live.release()
+
+    def _expired(self, start: float) -> bool:
+        net = self.network
+        assert net is not None
+        now = time.monotonic()
+        if self.config.duration_s is not None and now - start >= self.config.duration_s:
+            return True
+        idle = self.config.idle_exit_s
+        return idle is not None and math.isfinite(net.last_any) and now - net.last_any > idle
+
+    def _render_live(self, live: _LiveRender, sink: Any, expression: Any) -> float:
+        """Render the expression at the governor's level into the sink; its cost (s)."""
+        start = time.perf_counter()
+        frame = live.render(expression.params, self.stats.rendered)
+        self.stats.render_ms.append((time.perf_counter() - start) * 1000.0)
+        if self._live_sink is None or self.network is None or self.network.locked is not None:
+            sink.write(frame)  # a file starts with the stream, not before it
+        self.stats.rendered += 1
+        self.stats.rendered_at.append(time.monotonic())
+        if self._on_render is not None:
+            self._on_render(frame, expression)
+        return time.perf_counter() - start
+
+    def _next_tick(self, tick: float, now: float) -> float:
+        """The next tick at the governor's period; ticks already past are skipped."""
+        period = self.governor.level.period
+        tick += period
+        if now - tick > 0.25 * period:  # late: never render back to back to catch up
+            skipped = int((now - tick) // period) + 1
+            self.stats.dropped_ticks += skipped
+            tick += skipped * period
+        return tick
 
     def _retime(self, fps: float) -> None:
         """The stream's fps became known: playout at that frame interval."""
@@ -307,18 +366,34 @@ class ReceiverDaemon:
             rendered=s.rendered,
             dropped_ticks=s.dropped_ticks,
             render_fps=round(s.rendered / elapsed, 2),
+            render_fps_recent=_recent_rate(s.rendered_at, time.monotonic()),
             render_ms_p50=_pct(s.render_ms, 50),
             render_ms_p95=_pct(s.render_ms, 95),
             latency_ms_p50=_pct(s.latency_ms, 50),
             latency_ms_p95=_pct(s.latency_ms, 95),
             display_latency_ms_p50=_pct(s.display_latency_ms, 50),
             display_latency_ms_p95=_pct(s.display_latency_ms, 95),
+            display_latency_ms_max=(
+                round(max(s.display_latency_ms), 3) if s.display_latency_ms else None
+            ),
             input_ms_max=round(max(s.input_ms), 3) if s.input_ms else None,
             input_cpu_ms_max=round(max(s.input_cpu_ms), 3) if s.input_cpu_ms else None,
             playout_delay_ms=round(self.playout.delay_s * 1000, 1),
             playout_jumps=self.playout.counters.jumps,
             elapsed_s=round(elapsed, 3),
+            degraded=self.governor.degraded,
+            degrade_changes=self.governor.changes,
+            repeated_frames=self._live_sink.repeated if self._live_sink is not None else 0,
         )
+        if self._live_sink is not None:
+            out["video_frames"] = self._live_sink.frames_written
+        if self.network is not None:
+            out.update(
+                listen=show(self.network.address),
+                input_backlog_max=self.network.backlog_max,
+                input_delay_ms_max=round(self.network.input_delay_ms_max, 3),
+                receive_buffer_bytes=self.network.receive_buffer,
+            )
         if self.network is not None and self.network.locked is not None:
             out["peer"] = show(self.network.locked)
         out.update(s.extra)
@@ -326,13 +401,53 @@ class ReceiverDaemon:
 
     def _write_stats(self, final: bool = False) -> None:
         path = self.config.stats_json
-        if path is None:
+        if path is None and not self.config.status:
             return
         now = time.monotonic()
         if not final and now - self._last_stats_write < 1.0:
             return
         self._last_stats_write = now
-        write_json_atomic(path, self.snapshot(), durable=final)
+        snapshot = self.snapshot()
+        if self.config.status:
+            _show_status(snapshot, final)
+        if path is None:
+            return
+        try:
+            write_json_atomic(path, snapshot, durable=final)
+        except InkfaceError as error:  # the session matters more than its stats file
+            if not self._stats_failed:
+                logger.warning("%s; the session goes on", error)
+            self._stats_failed = True
+        else:
+            self._stats_failed = False
+
+
+def status_line(stats: dict[str, Any]) -> str:
+    """One line for a terminal: what a user watching a live receiver wants to see."""
+
+    def ms(key: str) -> str:
+        value = stats.get(key)
+        return "-" if value is None else f"{value:.0f}"
+
+    degraded = ",".join(stats.get("degraded") or []) or "no"
+    return (
+        f"frames {stats.get('frames_decoded', 0)} lost {stats.get('lost', 0)} | "
+        f"render {stats.get('render_fps_recent', stats.get('render_fps', 0)):.1f} fps "
+        f"{ms('render_ms_p50')} ms | latency {ms('display_latency_ms_p50')}/"
+        f"{ms('display_latency_ms_p95')} ms | degraded {degraded} | "
+        f"repeated {stats.get('repeated_frames', 0)} | backlog {stats.get('input_backlog_max', 0)}"
+    )
+
+
+def _show_status(stats: dict[str, Any], final: bool) -> None:
+    import sys
+
+    line = status_line(stats)
+    if sys.stderr.isatty():  # one line, rewritten in place
+        sys.stderr.write(f"\r\x1b[K{line}" + ("\n" if final else ""))
+    else:
+        sys.stderr.write(f"inkface receive: {line}\n")
+    sys.stderr.flush()
 
 
 def write_json_atomic(path: Path, data: dict[str, Any], *, durable: bool = False) -> None:
@@ -381,6 +496,37 @@ def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None
         raise
 
 
+def _scalable(renderer: Any) -> bool:
+    """Whether the renderer can make a smaller copy of itself (the last degradation step)."""
+    return renderer is None or callable(getattr(renderer, "scaled", None))
+
+
+class _LiveRender:
+    """The live loop's renderer at the governor's level: the full-size renderer, or a
+    smaller one (made on first use, kept) whose frames are scaled up to the output."""
+
+    def __init__(self, renderer: Any, size: tuple[int, int], governor: RenderGovernor) -> None:
+        self.renderer, self.size, self.governor = renderer, size, governor
+        self._smaller: dict[float, Any] = {}
+
+    def render(self, params: npt.NDArray[np.float64], index: int) -> npt.NDArray[np.uint8]:
+        scale = self.governor.level.scale
+        if scale >= 1.0:
+            frame: npt.NDArray[np.uint8] = self.renderer.render(params, index)
+            return frame
+        if scale not in self._smaller:
+            self._smaller[scale] = self.renderer.scaled(scale)
+        import cv2
+
+        small = self._smaller[scale].render(params, index)
+        return np.asarray(cv2.resize(small, self.size, interpolation=cv2.INTER_LINEAR))
+
+    def release(self) -> None:
+        for renderer in self._smaller.values():
+            renderer.release()
+        self._smaller.clear()
+
+
 class _OwnedRenderer:
     """A GL Renderer together with the context made for it; ``release`` frees both."""
 
@@ -391,6 +537,18 @@ class _OwnedRenderer:
     def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
         frame: npt.NDArray[np.uint8] = self._renderer.render(params, frame_index)
         return frame
+
+    def scaled(self, scale: float) -> Any:
+        """A renderer on the same context drawing ``scale`` of the size and the canvas
+        (even sides); the caller releases it."""
+        from receiver import gl
+
+        width, height = self.size
+        size = (max(2, round(width * scale / 2) * 2), max(2, round(height * scale / 2) * 2))
+        inner = self._renderer
+        return gl.Renderer(
+            self._ctx, inner.artset, size, training=None, canvas_scale=scale, cache=True
+        )
 
     def release(self) -> None:
         if self._ctx is not None:

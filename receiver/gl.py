@@ -131,6 +131,7 @@ class _PartGL:
         part: Part,
         mapping: PartMapping,
         tables: WarpTables,
+        scale: float = 1.0,
     ) -> None:
         self.part = part
         self.mapping = mapping
@@ -139,7 +140,7 @@ class _PartGL:
         width, height = part.size
         self.size = (width, height)
         region = part.region
-        self.viewport = (region.x, region.y, width, height)
+        self.viewport = tuple(round(v * scale) for v in (region.x, region.y, width, height))
         layers = np.stack([premultiply(d.image) for d in part.drawings])
         self.texture = ctx.texture_array((width, height, len(part.drawings)), 4, layers.tobytes())
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -198,6 +199,9 @@ class Renderer:
         ``{"eyes": (D_eyes, 4), "mouths": (D_mouths, 3)}`` in physical units (a user's
         training profile, issue 9); a part not named keeps its own mapping.
     grid, alphas, cache: passed to ``WarpTables.build`` (the defaults are the reference's).
+    canvas_scale: the canvas (parts and head) is drawn at this fraction of the art set's
+        resolution (0 < s <= 1; 1 = the reference). The live receiver's cheapest level
+        uses 0.5 together with a smaller output: a quarter of the pixels in every pass.
 
     Every GL object is made here; ``render`` makes none. ``release()`` frees them
     (idempotent); the context itself belongs to the caller.
@@ -214,8 +218,12 @@ class Renderer:
         grid: tuple[int, int] = (32, 32),
         alphas: int = 17,
         cache: bool | str = True,
+        canvas_scale: float = 1.0,
     ) -> None:
         width, height = int(size[0]), int(size[1])
+        if not 0.0 < canvas_scale <= 1.0:
+            raise RendererError(f"canvas scale {canvas_scale!r} must be in (0, 1]")
+        self.canvas_scale = float(canvas_scale)
         if not (1 <= width <= 16384 and 1 <= height <= 16384):
             raise RendererError(f"output size {width}x{height} is out of range (1..16384 per side)")
         self.ctx = ctx
@@ -271,7 +279,7 @@ class Renderer:
             else:
                 mapping = part.mapping
             tables = WarpTables.build(part, grid=grid, alphas=alphas, cache=cache)
-            part_gl = _PartGL(ctx, self._part_program, part, mapping, tables)
+            part_gl = _PartGL(ctx, self._part_program, part, mapping, tables, self.canvas_scale)
             self._parts.append(part_gl)
             self._objects.append(part_gl)
 
@@ -282,11 +290,23 @@ class Renderer:
             texture = self._keep(
                 ctx.texture((canvas_w, canvas_h), 4, premultiply(head.image).tobytes())
             )
-            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            scaled = self.canvas_scale < 1.0
+            texture.filter = (
+                (moderngl.LINEAR, moderngl.LINEAR)
+                if scaled
+                else (
+                    moderngl.NEAREST,
+                    moderngl.NEAREST,
+                )
+            )
             texture.repeat_x = False
             texture.repeat_y = False
             self._heads.append(texture)
-        self._canvas = self._keep(ctx.texture((canvas_w, canvas_h), 4))
+        self._canvas_pixels = (
+            max(1, round(canvas_w * self.canvas_scale)),
+            max(1, round(canvas_h * self.canvas_scale)),
+        )
+        self._canvas = self._keep(ctx.texture(self._canvas_pixels, 4))
         self._canvas.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._canvas.repeat_x = False
         self._canvas.repeat_y = False
@@ -403,8 +423,7 @@ class Renderer:
             program["weights"] = part.weights
             part.texture.use(0)
             part.vao.render(moderngl.TRIANGLE_STRIP)
-        canvas_w, canvas_h = self._canvas_size
-        ctx.viewport = (0, 0, canvas_w, canvas_h)
+        ctx.viewport = (0, 0, *self._canvas_pixels)
         quad = self._quad_program
         quad["source_size"] = self._canvas_size
         quad["target_size"] = self._canvas_size

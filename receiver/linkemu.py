@@ -16,6 +16,11 @@ After the line: loss (probability ``loss``), extra delay uniform in
 reordering (probability ``reorder``: held back ``reorder_s``), duplication
 (probability ``duplicate``: a second copy ``duplicate_s`` later). A datagram that would
 wait longer than ``max_queue_s`` is dropped at the tail and counted.
+
+A datagram enters the line when the kernel received it (``receive_stamped``: the
+socket's receive timestamp, on loopback the moment it was sent), not when the relay's
+thread got round to reading it: on a busy machine that thread wakes tens of ms late, and
+a real line does not wait for anybody's scheduler.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ import heapq
 import logging
 import select
 import socket
+import struct
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -39,11 +46,43 @@ __all__ = [
     "LinkStats",
     "LinkRelay",
     "UDP_IPV4_HEADER_BYTES",
+    "enable_timestamps",
+    "receive_stamped",
 ]
 
 logger = logging.getLogger(__name__)
 
 UDP_IPV4_HEADER_BYTES = 28
+
+_SO_TIMESTAMPNS = 35  # Linux (asm-generic); Python's socket module does not name it
+_TIMESPEC = struct.Struct("@ll")
+
+
+def enable_timestamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram ``sock`` receives (Linux ``SO_TIMESTAMPNS``);
+    False where it can't (then ``receive_stamped`` falls back to the time of reading)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def receive_stamped(sock: socket.socket, size: int = 65536) -> tuple[bytes, float]:
+    """One datagram from ``sock`` and when it arrived, in ``time.monotonic()`` seconds: the
+    kernel's receive timestamp when ``enable_timestamps`` is on, else now. Raises what
+    ``recvmsg`` raises (``BlockingIOError`` on an empty non-blocking socket)."""
+    data, ancillary, _, _ = sock.recvmsg(size, socket.CMSG_SPACE(_TIMESPEC.size))
+    now = time.monotonic()
+    for level, kind, payload in ancillary:
+        stamped = level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS
+        if stamped and len(payload) >= _TIMESPEC.size:
+            seconds, nanoseconds = _TIMESPEC.unpack_from(payload)
+            age = time.time() - (seconds + nanoseconds * 1e-9)
+            return data, now - max(age, 0.0)
+    return data, now
 
 
 class LinkError(InkfaceError, ValueError):
@@ -186,6 +225,7 @@ class LinkRelay:
         self._in = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._in.bind(listen)
         self._in.setblocking(False)
+        enable_timestamps(self._in)
         self._out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._out.bind((listen[0], 0))
         self._stop = threading.Event()
@@ -225,10 +265,9 @@ class LinkRelay:
                 deadline = self.model.next_deadline()
             timeout = 0.05 if deadline is None else min(0.05, max(0.0, deadline - time.monotonic()))
             readable, _, _ = select.select([self._in], [], [], timeout)
-            now = time.monotonic()
             with self._lock:
                 if readable:
-                    self._drain(now)
+                    self._drain()
                 due = self.model.poll(time.monotonic())
             for data in due:
                 try:
@@ -236,15 +275,13 @@ class LinkRelay:
                 except OSError as error:  # receiver gone: keep relaying
                     logger.debug("linkemu: send failed: %s", error)
 
-    def _drain(self, now: float) -> None:
+    def _drain(self) -> None:
         for _ in range(256):
             try:
-                data = self._in.recv(65536)
-            except (BlockingIOError, InterruptedError):
+                data, arrived = receive_stamped(self._in)
+            except OSError:  # BlockingIOError: drained
                 return
-            except OSError:
-                return
-            self.model.offer(data, now)
+            self.model.offer(data, arrived)
 
     def close(self) -> None:
         self._stop.set()

@@ -292,6 +292,9 @@ class VideoSink(Sink):
         if self.path.is_dir():
             raise SinkError(f"cannot write video {self.path}: it is a folder")
         parent = _check_parent(self.path, "video")
+        rate = Fraction(self.fps).limit_denominator(1001)
+        if rate <= 0:
+            raise SinkError(f"cannot write video {self.path}: frame rate {self.fps:g} is too low")
         try:
             fd, temp_name = tempfile.mkstemp(
                 prefix=f".{self.path.name}.", suffix=".tmp", dir=parent
@@ -300,7 +303,6 @@ class VideoSink(Sink):
             raise SinkError(f"cannot write video {self.path}: {error.strerror or error}") from None
         os.close(fd)
         self._temp = Path(temp_name)
-        rate = Fraction(self.fps).limit_denominator(1001)
         try:
             self._container: Any = av.open(str(self._temp), mode="w", format=container_format)
             stream: Any = self._container.add_stream(codec, rate=rate)

@@ -48,10 +48,13 @@ class SenderConfig:
     link_baud: float | None = None
     """Rate control for a serial link of this many bits/s of UDP payload: keep each
     frame's delay on it under max(70 ms, 0.7 frame intervals) by coarsening changes
-    while it is busy (deadband, then slew limits: ``sender._wire.RateControl``).
+    while it is busy (deadband, then slew limits: ``sender._rate.RateControl``).
     Default none: every frame exact."""
-    queue_frames: int = 4
-    """Capture -> tracker queue bound (frames); the oldest is dropped when full."""
+    queue_frames: int = 2
+    """Capture -> tracker queue bound (frames); the oldest is dropped when full. Default 2:
+    under overload each queued frame adds a frame period of latency (4 frames measured
+    138 ms capture-to-tracked p50 beside two busy processes, 2 frames 77 ms), and the
+    frames dropped are filled in the stream between their neighbours."""
     max_frames: int | None = None
     """Stop after this many source frames. Default: the whole source."""
     status: bool = False

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import secrets
-from collections.abc import Iterator
 from typing import Any, Protocol
 
 import numpy as np
@@ -19,12 +18,8 @@ import numpy.typing as npt
 from protocol import (
     NEUTRAL,
     PARAM_COUNT,
-    Datagram,
     SenderSession,
-    encode_datagram,
-    frame_records,
     quantise,
-    refresh_index,
 )
 from protocol import SenderConfig as SessionConfig
 from protocol._auth import Signer
@@ -37,6 +32,7 @@ from protocol._datagram import (
     TIMESTAMP_MODULUS,
     StreamInfo,
 )
+from sender._rate import RateControl, latency_budget_s
 
 __all__ = [
     "Decimator",
@@ -120,106 +116,6 @@ def key_interval(fps: float, link_baud: float | None = None, tag_bytes: int = 0)
         if key_s > latency_budget_s(fps) + 1e-9:
             frames = max(1, round(fps * SLOW_LINE_KEY_S))
     return frames
-
-
-def latency_budget_s(fps: float) -> float:
-    """The line delay RateControl keeps a frame under: max(70 ms, 0.7 frame intervals)
-    (70 ms at 10, 15 and 30 fps). The rest of the 100 ms target is left for what happens
-    off the line: tracking, encoding, the kernel and the receiver's threads. On the 2-core
-    VM this was measured on, 1 % of thread wake-ups come 20-70 ms late (even under
-    SCHED_FIFO: the host's scheduling); with an 80 ms budget that put 4-12 % of the frames
-    of an 800-baud stream past 100 ms, with 70 ms 3-4 % (``inkface bench link``)."""
-    return max(0.07, 0.7 / fps)
-
-
-class RateControl:
-    """Keeps each frame's delay on a serial link of ``baud`` under ``max_latency_s``.
-
-    The sender mirrors the link as a serial line (the receiver's side of the line is the
-    same model as ``receiver.linkemu``): a datagram waits for the ones before it, then
-    takes bits/baud. Before a frame is sent, the smallest *deadband* is chosen such that
-    the frame's datagram would arrive within ``max_latency_s``: code changes of at most
-    the deadband are held at the previous frame's codes (fewer, smaller deltas). With room
-    on the line the deadband is 0 and the stream is exact; after a key datagram or a
-    burst of motion a few frames are coarsened until the line has caught up. When even a
-    deadband of 8 code steps does not fit, the changes larger than 8 are *slew-limited*:
-    each moves at most ``LIMITS[j]`` codes towards its target this frame (the last step,
-    0, keeps only the refresh slot's parameter exact); when even that does not fit, the
-    frame is sent as a 2-bit repeat frame (a 3-byte datagram, no refresh). The rest is not
-    lost: the next frame's deltas are taken from what was sent, so a limited change
-    arrives over the next frames instead of queueing behind a large datagram (on an
-    800-baud line a 10 fps delta datagram is ~7 bytes = 70 ms, so one large frame would
-    delay every frame after it). The encoder asks for ``latency_budget_s(fps)``: a
-    datagram off the line within 0.7 frame intervals never delays the next frame.
-    """
-
-    BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error
-    LIMITS = (32, 16, 8, 4, 2, 1, 0)  # then: changes > 8 move at most this far per frame
-
-    def __init__(self, baud: float, max_latency_s: float = 0.08, tag_bytes: int = 0) -> None:
-        self.baud, self.max_latency_s, self.tag_bytes = baud, max_latency_s, tag_bytes
-        self._line_free = -np.inf
-        self.coarsened = 0
-
-    def choose(
-        self,
-        previous: npt.NDArray[np.uint8],
-        exact: npt.NDArray[np.uint8],
-        now: float,
-        seq: int = 0,
-    ) -> tuple[npt.NDArray[np.uint8], bool]:
-        """The codes to send for ``exact`` in delta datagram ``seq`` after ``previous``, and
-        whether the frame carries the refresh slot (False: a 2-bit repeat frame)."""
-        backlog = max(0.0, self._line_free - now)
-        slot = refresh_index(seq)
-        candidate, refresh = exact, True
-        for option in self._candidates(previous.astype(int), exact.astype(int), slot):
-            candidate = option.astype(np.uint8)
-            if backlog + self._bits(previous, candidate, seq) / self.baud <= self.max_latency_s:
-                break
-        else:
-            candidate, refresh = previous.copy(), False  # hold: a repeat frame
-        self.coarsened += int(not np.array_equal(candidate, exact))
-        return candidate, refresh
-
-    def _candidates(
-        self, before: npt.NDArray[np.int_], target: npt.NDArray[np.int_], slot: int | None
-    ) -> Iterator[npt.NDArray[np.int_]]:
-        """Codes between ``before`` and ``target``, the closest to ``target`` first (largest
-        code error; ties: the less coarse). Each holds the changes of at most a deadband
-        (``BANDS``) and moves the others at most a slew limit (``LIMITS``, or all the way),
-        so a small residual still converges when there is a little room. The parameter in
-        the refresh slot (``slot``, if the datagram has one) costs 8 bits whatever its
-        value: it is always exact."""
-        change = target - before
-        if slot is not None:
-            change[slot] = 0
-        size = np.abs(change)
-        options = []
-        for rank_band, band in enumerate(self.BANDS):
-            moved = np.where(size > band, change, 0)
-            for rank_limit, limit in enumerate((256, *self.LIMITS)):
-                step = np.clip(moved, -limit, limit)
-                error = int(np.abs(change - step).max(initial=0))
-                codes = before + step
-                if slot is not None:
-                    codes[slot] = target[slot]
-                options.append((error, rank_band + rank_limit, codes))
-        options.sort(key=lambda option: option[:2])
-        for _, _, codes in options:
-            yield codes
-
-    def _bits(self, previous: npt.NDArray[np.uint8], codes: npt.NDArray[np.uint8], seq: int) -> int:
-        before = tuple(int(c) for c in previous)
-        records = frame_records(before, [(tuple(int(c) for c in codes), True)], False, seq)
-        return 8 * (len(encode_datagram(Datagram(seq=seq, frames=records))) + self.tag_bytes)
-
-    def idle(self, now: float) -> bool:
-        """Whether the line is free at ``now`` (nothing of ours still on it)."""
-        return self._line_free <= now
-
-    def sent(self, data: bytes, now: float) -> None:
-        self._line_free = max(now, self._line_free) + 8 * len(data) / self.baud
 
 
 class _OursEncoder:

@@ -13,10 +13,12 @@ Steps:
 2. Pick the frames. The head comes from the most *neutral* frame (nearest the median
    expression, in standardised eye + mouth parameters). By default the mouth drawings
    (6) and the eye drawings (4) are chosen by farthest-point sampling in the standardised
-   mouth (k = 3) and eye (k = 4) parameter spaces, starting from the neutral frame, so they
-   span the user's tracked expressions (skipping implausible frames: mistracked, or the
-   head pitched so far that the crop would miss the feature); ``--mouth-frames`` /
-   ``--eye-frames`` / ``--head-frame`` choose them by frame index instead (0-based decode order).
+   mouth (k = 3) and eye (k = 4) parameter spaces, starting from the neutral frame and
+   taking the extremes of each parameter first, so they span the user's tracked expressions
+   (skipping implausible frames: mistracked, or the head pitched so far that the crop would
+   miss the feature; an expression the face holds is never taken for mistracking);
+   ``--mouth-frames`` / ``--eye-frames`` / ``--head-frame`` choose them by frame index
+   instead (0-based decode order).
 3. Align: each chosen frame is warped by the similarity that puts its pupils on the
    canvas pupils (IPD ``IPD`` px, horizontal, midpoint at ``PUPILS``), so head roll, scale
    and position drop out.
@@ -62,6 +64,8 @@ from .capture import open_source
 from .tracker import FaceTracker, Features
 
 MAX_DRAWINGS = 32  # per part; more only slows the renderer
+_FAR = 3.5  # robust standard deviations: beyond, a frame must be held to be picked
+_HOLD = 3  # consecutive frames: an expression held this long is no tracking error
 
 __all__ = ["FromVideoError", "build_from_video", "configure", "run"]
 
@@ -374,13 +378,18 @@ def _most_neutral(samples: list[_Sample]) -> _Sample:
 def _plausible(samples: list[_Sample], part: slice) -> list[bool]:
     """Which samples may be picked for a part: farthest-point sampling loves outliers, and
     the outliers of a tracked video are mostly mistracked frames or a pitched head (whose
-    crop would miss the feature). Kept: every parameter of the part within 3.5 robust
-    standard deviations (median, MAD) of the video's, and the mouth centre within 0.2 IPD
-    of its usual place relative to the pupils."""
+    crop would miss the feature). Skipped: a frame with a parameter of the part more than
+    3.5 robust standard deviations (median, MAD) from the video's that the face does not
+    *hold* (``_held``), and a frame whose mouth centre is more than 0.2 IPD from its usual
+    place relative to the pupils. Holding is what tells an expression from a tracking error:
+    the MAD measures the resting face, so a wide-open mouth held for a third of the video
+    lies 5-6 MADs out, as far as a mouth corner that slips onto the cheek for a few frames."""
     values = np.stack([s.params[part] for s in samples])
     median = np.median(values, axis=0)
     mad = 1.4826 * np.median(np.abs(values - median), axis=0)
-    z = np.abs(values - median) / np.where(mad > 1e-9, mad, np.inf)
+    scale = np.where(mad > 1e-9, mad, np.inf)
+    near = np.all(np.abs(values - median) <= _FAR * scale, axis=1)
+    held = _held(np.array([s.index for s in samples]), values, scale)
     offsets = []
     for sample in samples:
         f = sample.features
@@ -389,28 +398,57 @@ def _plausible(samples: list[_Sample], part: slice) -> list[bool]:
         offsets.append((centre - PUPILS) / IPD)
     offset = np.stack(offsets)
     shift = np.hypot(*(offset - np.median(offset, axis=0)).T)
-    return [
-        bool(a) and bool(b) for a, b in zip(np.all(z <= 3.5, axis=1), shift <= 0.2, strict=True)
-    ]
+    return [bool(ok) for ok in (near | held) & (shift <= 0.2)]
+
+
+def _held(
+    index: npt.NDArray[np.int_], values: npt.NDArray[np.float64], scale: npt.NDArray[np.float64]
+) -> npt.NDArray[np.bool_]:
+    """(n,) which samples lie in a run of ``_HOLD`` consecutive frames (``index``, decode
+    order) over which every parameter (``values``, (n, k)) varies by at most ``scale`` (k,)."""
+    count = len(index)
+    if count < _HOLD:
+        return np.zeros(count, bool)
+    windows = np.lib.stride_tricks.sliding_window_view(values, _HOLD, axis=0)  # (n-H+1, k, H)
+    steady = np.all(np.ptp(windows, axis=2) <= scale, axis=1)
+    steady &= index[_HOLD - 1 :] - index[: count - _HOLD + 1] == _HOLD - 1
+    return np.convolve(steady.astype(int), np.ones(_HOLD, int))[:count] > 0
 
 
 def _spread(samples: list[_Sample], start: _Sample, part: slice, count: int) -> list[_Sample]:
     """``count`` samples by farthest-point sampling in the part's standardised space,
-    starting from ``start``, among the plausible samples (``_plausible``)."""
+    starting from ``start``, among the plausible samples (``_plausible``): first among the
+    extremes (the lowest and highest plausible value of each parameter), then among all.
+    The renderer maps an expression outside the training points' hull to the nearest hull
+    point, so the extremes go in first: closed to wide open, pursed to a smile."""
     points = _standardised(samples, part)
     allowed = np.array(_plausible(samples, part))
     allowed[samples.index(start)] = True
+    candidates = np.flatnonzero(allowed)
+    extremes = candidates[
+        np.unique(np.concatenate([points[candidates].argmin(0), points[candidates].argmax(0)]))
+    ]
     picked = [samples.index(start)]
-    distance = np.sum((points - points[picked[0]]) ** 2, axis=1)
-    distance[~allowed] = -1.0
-    while len(picked) < min(count, int(allowed.sum())):
-        nxt = int(np.argmax(distance))
-        if distance[nxt] <= 1e-12:
-            break
-        picked.append(nxt)
-        distance = np.minimum(distance, np.sum((points - points[nxt]) ** 2, axis=1))
-        distance[~allowed] = -1.0
+    for pool in (extremes, candidates):
+        picked = _farthest(points, pool, picked, count)
     return [samples[i] for i in picked]
+
+
+def _farthest(
+    points: npt.NDArray[np.float64], pool: npt.NDArray[np.int_], picked: list[int], count: int
+) -> list[int]:
+    """``picked`` (indices into ``points``) grown to ``count`` by farthest-point sampling
+    among ``pool``; it stops early when every point of the pool is already covered."""
+    picked = list(picked)
+    candidates = points[pool]
+    distance = np.min([np.sum((candidates - points[i]) ** 2, axis=1) for i in picked], axis=0)
+    while len(picked) < count:
+        best = int(np.argmax(distance))
+        if distance[best] <= 1e-12:
+            break
+        picked.append(int(pool[best]))
+        distance = np.minimum(distance, np.sum((candidates - candidates[best]) ** 2, axis=1))
+    return picked
 
 
 def _quote(text: str) -> str:

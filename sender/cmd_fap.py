@@ -1,7 +1,8 @@
 """``inkface fap import|export``: MPEG-4 ``.fap`` files <-> ``.ifp`` recordings.
 
 A thin shell over protocol's FAP conversion: it reads and writes files and applies a
-tracker profile when one is given; it knows no FAP or file-format details itself.
+tracker profile when one is given; it knows no FAP or file-format details itself. An
+output that is one of the inputs is refused before anything is read.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from protocol import (
     NEUTRAL_ON_GRID,
     PARAMETERS,
     FaceCalibration,
+    check_not_input,
     fap_from_recording,
     read_fap,
     read_recording,
@@ -127,6 +129,7 @@ def _profile(path: Path | None) -> tuple[FaceCalibration | None, _ProfileMap | N
 
 
 def _import(args: argparse.Namespace) -> int:
+    check_not_input(args.output, (args.fap, args.profile), "recording")
     calibration, mapping = _profile(args.profile)
     sequence = read_fap(args.fap)
     recording = recording_from_fap(
@@ -149,6 +152,7 @@ def _print_ranges(params: FloatArray) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
+    check_not_input(args.output, (args.recording, args.profile), "FAP file")
     calibration, mapping = _profile(args.profile)
     recording = read_recording(args.recording)
     if recording.truncated:

@@ -123,7 +123,11 @@ def play_stream(
     speed: float = 1.0,
     stop: threading.Event | None = None,
 ) -> int:
-    """Write ``recording`` as an .ifp stream to the binary file ``out``, paced; frames written."""
+    """Write ``recording`` as an .ifp stream to the binary file ``out``, paced; frames written.
+
+    The stream has no extra record (``recording.extra``, e.g. a .fap import's unused FAPs):
+    a receiver draws the codes and has no use for it.
+    """
     from protocol import RecordingEncoder
 
     stop = stop or threading.Event()

@@ -140,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
         what = "VMC frames" if config.output == "vmc" else "frames"
         print(
             f"inkface send: {s['frames_sent']} {what} in {s['datagrams']} datagrams, "
-            f"{s['tracked']}/{s['source_frames']} source frames tracked, {s['dropped']} dropped",
+            f"face in {s['tracked']}/{s['tracker_frames']} tracked frames; of "
+            f"{s['source_frames']} captured, {s['dropped']} dropped for lack of CPU",
             file=sys.stderr,
         )
     return 0

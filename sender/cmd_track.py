@@ -23,7 +23,16 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol import InkfaceError, Recording, check_output, write_atomic, write_recording
+from protocol import (
+    MAX_FPS,
+    MIN_FPS,
+    InkfaceError,
+    Recording,
+    check_not_input,
+    check_output,
+    write_atomic,
+    write_recording,
+)
 
 from .capture import open_source
 from .profile import Profile, calibrate, load_profile, save_profile
@@ -80,7 +89,11 @@ def measurements_csv(measurements: list[Measurement]) -> str:
 
 
 def _check_outputs(args: argparse.Namespace) -> Profile | None:
-    """Check every output before any work; the profile to use if ``--profile`` exists."""
+    """Check every output before any work; the profile to use if ``--profile`` exists.
+
+    An output that is an input (the source, an existing profile) is refused.
+    """
+    inputs = (args.source, args.profile)
     for path, what in (
         (args.output, "recording"),
         (args.measurements, "measurements"),
@@ -88,10 +101,11 @@ def _check_outputs(args: argparse.Namespace) -> Profile | None:
     ):
         if path is not None:
             check_output(path, what)
+            check_not_input(path, inputs, what)
     if args.max_frames < 0:
         raise TrackError(f"--max-frames is {args.max_frames}, it must be 0 (all) or more")
-    if args.fps is not None and not 0.5 <= args.fps <= 1000.0:
-        raise TrackError(f"--fps is {args.fps:g}, it must be 0.5..1000")
+    if args.fps is not None and not MIN_FPS <= args.fps <= MAX_FPS:
+        raise TrackError(f"--fps is {args.fps:g}, it must be {MIN_FPS:g}..{MAX_FPS:g}")
     if args.profile is None:
         return None
     if args.profile.exists():
@@ -103,6 +117,12 @@ def _check_outputs(args: argparse.Namespace) -> Profile | None:
 def run(args: argparse.Namespace) -> int:
     profile = _check_outputs(args)
     source = open_source(args.source, fps=args.fps)
+    if not MIN_FPS <= source.fps <= MAX_FPS:
+        source.close()
+        raise TrackError(
+            f"{source.description} runs at {source.fps:g} fps; a recording holds "
+            f"{MIN_FPS:g}..{MAX_FPS:g}"
+        )
     tracker = FaceTracker(TrackerConfig(), profile=profile)
     measurements: list[Measurement] = []
     overlay = None

@@ -3,8 +3,11 @@
 ``SenderPipeline`` is the sans-IO core (measurements in, datagrams out, time passed
 in); ``SenderDaemon`` is the shell: a capture thread feeding a bounded queue (the oldest
 frame is dropped, and counted, when tracking falls behind), a tracking thread, and the
-network loop on the calling thread, which decimates, encodes and sends. SIGINT/SIGTERM
-(or ``stop()``) end it cleanly; the end of a file source flushes and ends it.
+network loop on the calling thread, which decimates, encodes and sends. A file source is
+paced in real time, as a camera would be; a frame the tracker had no time for is
+``dropped``, never "no face", and its slot in the stream is filled from its neighbours so
+the stream clock keeps source time. SIGINT/SIGTERM (or ``stop()``) end it cleanly; the
+end of a file source flushes and ends it.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from protocol import InkfaceError
 from sender import _wire as wire
 
 from ._send_config import SenderConfig, SendError
+from ._send_pipeline import SenderPipeline
 
 __all__ = [
     "SendError",
@@ -43,20 +47,46 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(slots=True)
 class SenderStats:
+    """A run's counts. Every source frame is either dropped or run through the tracker:
+    ``source_frames == dropped + tracked + untracked`` once ``run()`` has returned."""
+
     source_frames: int = 0
-    dropped: int = 0  # frames dropped because tracking fell behind
+    """Frames captured (read from the source)."""
+    dropped: int = 0
+    """Frames the tracker had no time for (the bounded queue dropped them, or they were
+    still queued at a stop): not counted as untracked; their stream slots are filled."""
     tracked: int = 0
+    """Frames the tracker ran on and found the face in."""
+    untracked: int = 0
+    """Frames the tracker ran on and found no face in."""
+    filled: int = 0
+    """Stream frames sent for dropped source frames (``fill_frame``: interpolated)."""
     frames_sent: int = 0
     datagrams: int = 0
     payload_bytes: int = 0
     started: float = field(default_factory=time.monotonic)
 
+    @property
+    def tracker_frames(self) -> int:
+        """Frames the tracker ran on (``tracked + untracked``)."""
+        return self.tracked + self.untracked
+
+    @property
+    def tracked_fraction(self) -> float | None:
+        """Frames with a face / frames the tracker ran on (None before the first)."""
+        return self.tracked / self.tracker_frames if self.tracker_frames else None
+
     def as_dict(self) -> dict[str, Any]:
         elapsed = max(time.monotonic() - self.started, 1e-9)
+        fraction = self.tracked_fraction
         return {
             "source_frames": self.source_frames,
             "dropped": self.dropped,
             "tracked": self.tracked,
+            "untracked": self.untracked,
+            "tracker_frames": self.tracker_frames,
+            "tracked_fraction": None if fraction is None else round(fraction, 4),
+            "filled": self.filled,
             "frames_sent": self.frames_sent,
             "datagrams": self.datagrams,
             "payload_bytes": self.payload_bytes,
@@ -64,70 +94,14 @@ class SenderStats:
         }
 
 
-class SenderPipeline:
-    """Measurements at the source rate -> datagrams at the stream rate (sans-IO).
-
-    ``feed(params, tracked, capture_time)``: params (10,) physical (ignored when not
-    tracked), capture_time in seconds on the clock the receiver compares with
-    (``time.time()`` for one-host latency). Returns the datagrams to send now.
-    ``vmc``: a ``sender._wire.VmcEncoder`` that makes VMC bundles instead of our stream
-    (``--output vmc``), after the same decimation.
-    """
-
-    def __init__(
-        self,
-        source_fps: float,
-        fps: int = 30,
-        fmt: str = "ours",
-        key: bytes | None = None,
-        clock: Callable[[], float] | None = None,
-        link_baud: float | None = None,
-        key_interval: int | None = None,
-        *,
-        vmc: wire.VmcEncoder | None = None,
-    ) -> None:
-        self.factor = max(1, int(round(source_fps / fps)))
-        self.fps = source_fps / self.factor
-        self._decimator = wire.make_decimator(self.factor)
-        self._vmc = vmc  # given: VMC bundles instead of our stream (fmt, key, ... unused)
-        self._encoder: wire.Encoder = vmc or wire.make_encoder(
-            self.fps, fmt, key, clock=clock, link_baud=link_baud, keys=key_interval
-        )
-        self.codes: list[npt.NDArray[np.uint8]] = []
-        self.tracked: list[bool] = []
-
-    @property
-    def frames_sent(self) -> int:
-        """Stream frames sent (VMC: the tracked ones, one Apply each)."""
-        return len(self.codes) if self._vmc is None else self._vmc.frames_sent
-
-    def feed(self, params: FloatArray | None, tracked: bool, capture_time: float) -> list[bytes]:
-        out = self._decimator.push(params, tracked, capture_time)
-        datagrams: list[bytes] = []
-        for frame_params, frame_tracked, frame_time in out:
-            codes, sent = self._encoder.encode(frame_params, frame_tracked, frame_time)
-            self.codes.append(codes)
-            self.tracked.append(frame_tracked)
-            datagrams.extend(sent)
-        return datagrams
-
-    def flush(self, now: float) -> list[bytes]:
-        datagrams: list[bytes] = []
-        for frame_params, frame_tracked, frame_time in self._decimator.flush():
-            codes, sent = self._encoder.encode(frame_params, frame_tracked, frame_time)
-            self.codes.append(codes)
-            self.tracked.append(frame_tracked)
-            datagrams.extend(sent)
-        datagrams.extend(self._encoder.flush(now))
-        return datagrams
-
-
-def resolve_source(spec: str) -> str:
-    """``sample`` (when no such file exists) -> the built-in sample video's path."""
+def resolve_source(spec: str, *, progress: Callable[[int, int], None] | None = None) -> str:
+    """``sample`` (when no such file exists) -> the built-in sample video's path, rendered
+    into the cache on first use (``progress(done, total)`` told of each frame: pass a
+    ``sender.sample_video.ProgressLine`` to show it; default: quiet)."""
     if spec == "sample" and not Path(spec).exists():
         from sender.sample_video import sample_video_path
 
-        return str(sample_video_path())
+        return str(sample_video_path(progress=progress))
     return spec
 
 
@@ -142,6 +116,7 @@ class SenderDaemon:
         config: SenderConfig,
         *,
         on_frame: Callable[[int, npt.NDArray[np.uint8], float], None] | None = None,
+        progress: Callable[[int, int], None] | None = None,
     ) -> None:
         from sender.capture import open_source
 
@@ -150,7 +125,7 @@ class SenderDaemon:
         self._stop = threading.Event()
         self._first_done = threading.Event()
         self._on_frame = on_frame
-        spec = resolve_source(config.source)
+        spec = resolve_source(config.source, progress=progress)
         self._live = spec.strip().isdigit()
         self.source = open_source(spec)
         self.tracker = _make_tracker(config.profile)
@@ -178,12 +153,14 @@ class SenderDaemon:
         self._results_cv = threading.Condition()
         self._sock = _udp_socket(config.to)
         self._capture_error: InkfaceError | None = None
+        self._track_error: BaseException | None = None
         self._last_status = 0.0
         self._tracking_ok = False
 
     # ----------------------------------------------------------------- control
     def stop(self) -> None:
         self._stop.set()
+        self._first_done.set()  # capture may be waiting for the tracker's first frame
         with self._frames_cv:
             self._frames_cv.notify_all()
         with self._results_cv:
@@ -204,13 +181,22 @@ class SenderDaemon:
             self.stop()
             capture.join(timeout=5)
             track.join(timeout=5)
+            self._count_unqueued()
             self.source.close()
             self._sock.close()
-            if self._capture_error is None:
+            if self._capture_error is None and self._track_error is None:
                 self._write_recording()
         if self._capture_error is not None:
             raise self._capture_error
+        if self._track_error is not None:
+            raise SendError(f"tracking failed: {self._track_error}") from self._track_error
         return self.stats
+
+    def _count_unqueued(self) -> None:
+        """Frames still queued for the tracker at a stop were dropped too."""
+        with self._frames_cv:
+            self.stats.dropped += sum(1 for item in self._frames if item is not _END)
+            self._frames.clear()
 
     # ----------------------------------------------------------------- threads
     def _capture(self) -> None:
@@ -225,12 +211,14 @@ class SenderDaemon:
                     # when it is done, so a file source doesn't start out behind
                     self._first_done.wait(10.0)
                     start = time.monotonic() - 1 / fps
+                late = 0.0
                 if self.realtime and not self._live:
                     delay = start + index / fps - time.monotonic()
                     if delay > 0 and self._stop.wait(delay):
                         break
+                    late = max(0.0, -delay)  # decoding fell behind: the frame was due then
                 self.stats.source_frames += 1
-                self._enqueue((index, frame, time.time()))
+                self._enqueue((index, frame, time.time() - late))
         except Exception as error:  # noqa: BLE001 - a broken source ends the run
             message = f"capture stopped after {self.stats.source_frames} frames: {error}"
             self._capture_error = SendError(message)
@@ -249,6 +237,13 @@ class SenderDaemon:
             self._frames_cv.notify_all()
 
     def _track(self) -> None:
+        try:
+            self._track_frames()
+        except BaseException as error:  # noqa: BLE001 - re-raised by run()
+            self._track_error = error
+            self._deliver(_END)
+
+    def _track_frames(self) -> None:
         while True:
             with self._frames_cv:
                 while not self._frames and not self._stop.is_set():
@@ -263,9 +258,13 @@ class SenderDaemon:
             index, frame, captured = item
             measurement = self.tracker.update(frame)
             self._first_done.set()
+            if measurement.tracked:
+                self.stats.tracked += 1
+            else:
+                self.stats.untracked += 1
             if self._on_frame is not None:
                 self._on_frame(index, frame, captured)
-            self._deliver((measurement, captured))
+            self._deliver((index, measurement, captured))
         self._deliver(_END)
 
     def _deliver(self, item: Any) -> None:
@@ -283,12 +282,11 @@ class SenderDaemon:
                 item = self._results.popleft()
             if item is _END:
                 break
-            measurement, captured = item
+            index, measurement, captured = item
             tracked = bool(measurement.tracked)
             self._tracking_ok = tracked
-            self.stats.tracked += tracked
             params = np.asarray(measurement.parameters, dtype=np.float64) if tracked else None
-            self._send(self.pipeline.feed(params, tracked, captured))
+            self._send(self.pipeline.feed(params, tracked, captured, index=index))
             self._status()
         self._send(self.pipeline.flush(time.time()))
         self.stats.frames_sent = self.pipeline.frames_sent
@@ -303,6 +301,7 @@ class SenderDaemon:
             self.stats.datagrams += 1
             self.stats.payload_bytes += len(data)
         self.stats.frames_sent = self.pipeline.frames_sent
+        self.stats.filled = self.pipeline.filled
 
     def _status(self, final: bool = False) -> None:
         if not self.config.status:
@@ -315,9 +314,11 @@ class SenderDaemon:
 
         s = self.stats.as_dict()
         elapsed = max(now - self.stats.started, 1e-9)
+        fraction = self.stats.tracked_fraction
         line = (
             f"\rinkface send: {self.stats.source_frames / elapsed:5.1f} fps | tracking "
-            f"{'ok  ' if self._tracking_ok else 'lost'} | {s['payload_bits_per_s']:7.0f} bit/s | "
+            f"{'ok  ' if self._tracking_ok else 'lost'} (face in {100 * (fraction or 0):3.0f} %) | "
+            f"{s['payload_bits_per_s']:7.0f} bit/s | "
             f"{self.stats.frames_sent} frames sent | {self.stats.dropped} dropped"
         )
         sys.stderr.write(line + ("\n" if final else ""))

@@ -7,15 +7,22 @@ no clock), so the same version writes the same frames; the video is generated on
 into a cache folder (``sample_video_path()``) and never committed. ``truth(t)`` gives
 the ten parameters the drawing was made from, measured with the protocol's own
 geometry (``sender.landmarks.parameters_from_geometry``), eyelids at the pupil column.
+Rendering the full video takes from seconds to a minute: ``write_sample_video`` and
+``sample_video_path`` take a ``progress(done, total)`` callback (``ProgressLine`` draws
+one on a terminal) and otherwise only log, at INFO, every quarter.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import sys
 import tempfile
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import cv2
 import numpy as np
@@ -33,6 +40,8 @@ __all__ = [
     "truth",
     "write_sample_video",
     "sample_video_path",
+    "Progress",
+    "ProgressLine",
 ]
 
 logger = logging.getLogger(__name__)
@@ -46,6 +55,9 @@ _SEED = 20000607
 
 Image = npt.NDArray[np.uint8]
 Points = npt.NDArray[np.float64]
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: frames rendered so far, of ``total``; (total, total) once
+the file is in place."""
 
 # Colours, BGR.
 _SKIN = np.array([128, 165, 222], np.float32)
@@ -514,32 +526,104 @@ def write_sample_video(
     seconds: float = SECONDS,
     fps: int = FPS,
     size: tuple[int, int] = SIZE,
+    *,
+    progress: Progress | None = None,
 ) -> Path:
-    """Render the sample video to ``path`` (H.264 mp4, yuv420p), atomically."""
+    """Render the sample video to ``path`` (H.264 mp4, yuv420p), atomically: into a
+    temporary file beside it, renamed into place when complete (an interrupted run
+    leaves no ``path``). ``progress``: called after each frame (``Progress``); default:
+    a log line at INFO every quarter."""
     import av
 
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
+    report = progress or _LoggedProgress(target)
     painter = _Painter(size)
-    fd, tmp = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp.mp4", dir=target.parent)
+    total = int(round(seconds * fps))
+    fd, tmp = tempfile.mkstemp(prefix=target.name + ".", suffix=_TMP_SUFFIX, dir=target.parent)
     os.close(fd)
     try:
+        report(0, total)
         with av.open(tmp, "w", format="mp4") as container:
             stream = container.add_stream("libx264", rate=fps)
             stream.width, stream.height = size
             stream.pix_fmt = "yuv420p"
             stream.options = {"crf": "18", "preset": "fast", "threads": "1"}
-            for index in range(int(round(seconds * fps))):
+            for index in range(total):
                 frame = av.VideoFrame.from_ndarray(
                     painter.frame(pose_at(index / fps), index), format="bgr24"
                 )
                 container.mux(stream.encode(frame))
+                if index + 1 < total:
+                    report(index + 1, total)
             container.mux(stream.encode(None))
+        _fsync(tmp)
+        os.chmod(tmp, 0o644)  # mkstemp made it private; a cache is readable like any file
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    report(total, total)
     return target
+
+
+_TMP_SUFFIX = ".tmp.mp4"
+_STALE_S = 600.0  # a render in progress writes its temporary file every frame
+
+
+def _fsync(path: str) -> None:
+    with open(path, "rb") as file:
+        os.fsync(file.fileno())
+
+
+def _remove_stale(target: Path) -> None:
+    """Temporary files left beside ``target`` by a killed render (none is in progress:
+    a live one was written to within the last ten minutes)."""
+    for tmp in target.parent.glob(f"{target.name}.*{_TMP_SUFFIX}"):
+        try:
+            if time.time() - tmp.stat().st_mtime > _STALE_S:
+                tmp.unlink()
+        except OSError:
+            pass
+
+
+class ProgressLine:
+    """A ``Progress`` callback that draws on ``stream`` (default: standard error):
+    one updating line ("label:  40 %") on a terminal, else a plain line at 0, 25, 50,
+    75 and 100 %. For the CLI; a library caller passes its own callback or none."""
+
+    def __init__(self, label: str, stream: TextIO | None = None) -> None:
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._shown = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        percent = 100 if total <= 0 else min(100, 100 * done // total)
+        step = percent if self.tty else percent // 25 * 25
+        if step <= self._shown:
+            return
+        self._shown = step
+        if self.tty:
+            end = "\n" if step == 100 else ""
+            self.stream.write(f"\r{self.label}: {step:3d} % ({done}/{total} frames){end}")
+        else:
+            self.stream.write(f"{self.label}: {step} %\n")
+        self.stream.flush()
+
+
+class _LoggedProgress:
+    """The default ``Progress``: quiet unless logging says otherwise (INFO, quarters)."""
+
+    def __init__(self, target: Path) -> None:
+        self.target = target
+        self._shown = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        step = 100 if total <= 0 else min(100, 100 * done // total) // 25 * 25
+        if step > self._shown:
+            self._shown = step
+            logger.info("rendering the sample face video to %s: %d %%", self.target, step)
 
 
 def _cache_dir() -> Path:
@@ -547,11 +631,14 @@ def _cache_dir() -> Path:
     return Path(root) / "inkface" / "sample"
 
 
-def sample_video_path(cache_dir: str | os.PathLike[str] | None = None) -> Path:
-    """The sample video's path, rendering it first (a few seconds) if it isn't cached."""
+def sample_video_path(
+    cache_dir: str | os.PathLike[str] | None = None, *, progress: Progress | None = None
+) -> Path:
+    """The sample video's path, rendering it first (seconds to a minute, ``progress``
+    told of each frame: see ``write_sample_video``) if it isn't cached."""
     folder = Path(cache_dir) if cache_dir is not None else _cache_dir()
     path = folder / f"inkface-sample-v{VERSION}.mp4"
     if not path.is_file():
-        logger.info("rendering the sample face video to %s", path)
-        write_sample_video(path)
+        _remove_stale(path)
+        write_sample_video(path, progress=progress)
     return path

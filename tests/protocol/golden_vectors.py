@@ -161,7 +161,33 @@ def recordings() -> dict[str, tuple[bytes, str]]:
     frames = _frame(1, NEUTRAL_CODES, 0) + _frame(1, MOVED, 33) + _frame(0, MOVED, 67)
     body = head + frames
     good = body + struct.pack(">BII", 0xFF, 3, zlib.crc32(body))
+    extra_map = msgpack.packb({"test": b"\x01\x02"}, use_bin_type=True)
+    extra = b"\xfe" + struct.pack(">I", len(extra_map)) + extra_map  # the extra record
+    with_extra = body + extra
+    gap = head + _frame(1, NEUTRAL_CODES, 0) + _frame(1, MOVED, 0xFFFFFFFF)
+    slow_header = msgpack.packb(
+        {"fps": 0.0001, "units": "inkface-params-1", "metadata": {"source": "test"}}
+    )
+    slow = b"\x89IFP\r\n\x1a\n" + struct.pack(">BH", 1, len(slow_header)) + slow_header
+    extra_frame = head + frames[:30] + extra + frames[30:]
     return {
+        "rec_small_extra.ifp": (
+            with_extra + struct.pack(">BII", 0xFF, 3, zlib.crc32(with_extra)),
+            "",
+        ),
+        "rec_small_invalid_gap.ifp": (
+            gap + struct.pack(">BII", 0xFF, 2, zlib.crc32(gap)),
+            "frame 1 field time_ms is 4294967295, 4294967295 ms after the previous frame; "
+            "the longest gap is 60000 ms",
+        ),
+        "rec_small_invalid_fps.ifp": (
+            slow + frames + struct.pack(">BII", 0xFF, 3, zlib.crc32(slow + frames)),
+            "recording fps is 0.0001, it must be a number in 1..1000",
+        ),
+        "rec_small_invalid_extra_frame.ifp": (
+            extra_frame + struct.pack(">BII", 0xFF, 3, zlib.crc32(extra_frame)),
+            "follows the extra record",
+        ),
         "rec_small.ifp": (good, ""),
         "rec_small_truncated.ifp": (body[:-8], "truncated"),
         "rec_small_invalid_crc.ifp": (good[:-1] + bytes([good[-1] ^ 1]), "field crc32"),

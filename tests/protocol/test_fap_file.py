@@ -34,7 +34,7 @@ INVALID = {
     "invalid_short_mask.fap": "line 2: mask has 40 entries, expected 68",
     "invalid_frame_gap.fap": "line 5: frame number 2, expected 1 (frame numbers count up by 1)",
     "invalid_no_header.fap": "line 1: expected the header '<version> <name> <fps> <frame count>'",
-    "invalid_header_fps.fap": "line 1: header fps is 'zero', expected a number > 0",
+    "invalid_header_fps.fap": "line 1: header fps is 'zero', expected a number in 1..1000",
     "invalid_mask_entry.fap": "line 2: mask entry 3 is 'x', expected 0 or 1",
     "invalid_high_level_count.fap": "line 3: frame 0 has 4 values, the mask on line 2 calls for 5",
 }

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,7 @@ from protocol import (
     NEUTRAL,
     PARAMETERS,
     FaceCalibration,
+    FapSequence,
     ProtocolError,
     Recording,
     fap_from_recording,
@@ -22,6 +25,7 @@ from protocol import (
     read_fap,
     read_fap_recording,
     read_recording,
+    recording_from_bytes,
     recording_from_fap,
     write_fap,
     write_recording,
@@ -185,3 +189,155 @@ def test_malformed_metadata_is_a_protocol_error() -> None:
     )
     with pytest.raises(ProtocolError, match="recording metadata 'fap.extra' is malformed"):
         fap_from_recording(broken)
+
+
+# --- issue 22: any length, metadata checked, output = input ------------------------------
+
+
+def _long_sequence(frames: int = 1000) -> FapSequence:
+    """A .fap longer than the old ~362-frame limit, with unused FAPs and visemes set."""
+    rng = np.random.default_rng(22)
+    mask = np.zeros((frames, 68), bool)
+    values = np.zeros((frames, 68), np.int64)
+    mask[:, [18, 19, 22, 23, 50]] = True  # FAPs 19, 20 (used), 23, 24 (gaze: unused), 51
+    values[:, [18, 19, 22, 23, 50]] = rng.integers(-300, 300, (frames, 5))
+    mask[::7, 0] = True  # a viseme now and then
+    viseme = np.zeros((frames, 4), np.int64)
+    viseme[::7] = [3, 5, 40, 0]
+    mask[100:110] = False  # no face
+    return FapSequence(25.0, mask, values, name="long", first_frame=1, viseme=viseme)
+
+
+def test_a_long_fap_imports_exports_and_plays(
+    tmp_path: Path, capsysbinary: pytest.CaptureFixture[bytes]
+) -> None:
+    # was: "recording header is 72505 bytes, the limit is 65535" beyond ~362 frames
+    original = _long_sequence()
+    source, rec, back = tmp_path / "long.fap", tmp_path / "long.ifp", tmp_path / "back.fap"
+    write_fap(source, original)
+    assert main(["fap", "import", str(source), "-o", str(rec)]) == 0
+    assert main(["fap", "export", str(rec), "-o", str(back)]) == 0
+    exported = read_fap(back)
+    assert len(exported) == 1000 and exported.first_frame == 1 and exported.name == "long"
+    assert np.array_equal(exported.mask[:, UNUSED], original.mask[:, UNUSED])
+    assert np.array_equal(exported.values[:, UNUSED], original.values[:, UNUSED])
+    visemes = original.mask[:, 0]  # meaningful only where FAP 1 is set
+    assert np.array_equal(exported.viseme[visemes], original.viseme[visemes])
+    recording = read_recording(rec)
+    assert "extra" not in recording.metadata["fap"]  # type: ignore[operator]
+    assert set(recording.extra) == {"fap"}
+    capsysbinary.readouterr()
+    assert main(["play", str(source), "--stdout", "--speed", "0"]) == 0
+    streamed = recording_from_bytes(capsysbinary.readouterr().out)
+    assert np.array_equal(streamed.codes, recording.codes) and not streamed.truncated
+
+
+def test_an_import_from_before_issue_22_still_exports_its_unused_faps(tmp_path: Path) -> None:
+    original = _long_sequence(50)
+    new = recording_from_fap(original)
+    meta = dict(new.metadata["fap"])  # type: ignore[call-overload]
+    meta["extra"] = new.extra["fap"]  # where an old import kept them: in the header
+    old = Recording(new.fps, new.codes, new.tracked, {**new.metadata, "fap": meta})
+    write_recording(tmp_path / "old.ifp", old)
+    exported = fap_from_recording(read_recording(tmp_path / "old.ifp"))
+    assert np.array_equal(exported.values[:, UNUSED], original.values[:, UNUSED])
+
+
+@pytest.mark.parametrize(
+    ("value", "shown"),
+    [("x", "'x'"), (float("nan"), "nan"), (float("inf"), "inf"), (-1, "-1"), (True, "True")],
+)
+def test_export_checks_first_frame_before_use(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], value: object, shown: str
+) -> None:
+    # was: a traceback from int(meta["first_frame"]) in _fap_recording.py
+    recording = read_fap_recording(DATA / "valid_minimal.fap")
+    meta = dict(recording.metadata["fap"])  # type: ignore[call-overload]
+    meta["first_frame"] = value
+    bad = Recording(recording.fps, recording.codes, recording.tracked, {"fap": meta})
+    write_recording(tmp_path / "bad.ifp", bad)
+    assert main(["fap", "export", str(tmp_path / "bad.ifp"), "-o", str(tmp_path / "o.fap")]) == 2
+    err = capsys.readouterr().err
+    limit = 2**31 - 1 - (len(recording) - 1)
+    assert err == (
+        f"inkface: error: recording metadata 'fap.first_frame' is {shown}, "
+        f"it must be an integer in 0..{limit}\n"
+    )
+    assert not (tmp_path / "o.fap").exists()
+
+
+def test_export_checks_name_version_and_extra_types() -> None:
+    recording = read_fap_recording(DATA / "valid_minimal.fap")
+    for key, value, fragment in [
+        ("name", 5, "'fap.name' is int 5, it must be a string"),
+        ("version", 2.1, "'fap.version' is float 2.1, it must be a string"),
+    ]:
+        meta = {**recording.metadata["fap"], key: value}  # type: ignore[dict-item]
+        bad = Recording(recording.fps, recording.codes, recording.tracked, {"fap": meta})
+        with pytest.raises(ProtocolError, match=re.escape(fragment)):
+            fap_from_recording(bad)
+    extra = {**recording.extra["fap"], "faps": [float("inf")]}  # type: ignore[dict-item]
+    bad = Recording(recording.fps, recording.codes, recording.tracked, extra={"fap": extra})
+    with pytest.raises(ProtocolError, match="'fap.extra' is malformed: .*inf, not an integer"):
+        fap_from_recording(bad)
+
+
+@pytest.mark.parametrize("action", ["import", "export"])
+def test_output_that_is_the_input_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], action: str
+) -> None:
+    # was: `fap import g.fap -o g.fap` and `fap export r.ifp -o r.ifp` destroyed the input
+    path = tmp_path / ("g.fap" if action == "import" else "r.ifp")
+    if action == "import":
+        path.write_bytes((DATA / "valid_minimal.fap").read_bytes())
+    else:
+        write_recording(path, _tracked_like())
+    before = path.read_bytes()
+    assert main(["fap", action, str(path), "-o", str(tmp_path / "." / path.name)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("inkface: error: refusing to write ") and err.count("\n") == 1
+    assert f"it is the input {path}" in err
+    assert path.read_bytes() == before and sorted(os.listdir(tmp_path)) == [path.name]
+
+
+def test_fap_frame_rate_outside_1_to_1000_names_the_file(tmp_path: Path) -> None:
+    # was: 0.0001 fps imported (render then divided by zero); 2000 fps failed without the file
+    for fps in ("0.0001", "2000"):
+        path = tmp_path / f"fps{fps}.fap"
+        path.write_text(f"2.1 x {fps} 0\n")
+        with pytest.raises(ProtocolError) as info:
+            read_fap_recording(path)
+        assert str(info.value) == (
+            f"{path}: line 1: header fps is '{fps}', expected a number in 1..1000"
+        )
+    with pytest.raises(ProtocolError, match="fps is 0.5, it must be a number in 1..1000"):
+        FapSequence(0.5, np.zeros((0, 68), bool), np.zeros((0, 68), np.int64))
+
+
+def test_fap_import_of_a_device_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # was: `fap import /dev/zero` read until MemoryError
+    assert main(["fap", "import", "/dev/zero", "-o", str(tmp_path / "z.ifp")]) == 2
+    assert capsys.readouterr().err == (
+        "inkface: error: FAP file /dev/zero is a character device, not a regular file: "
+        "a FAP file is read only from a regular file of at most 32 MiB\n"
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_extra_record_holds_the_unused_faps_of_any_readable_fap_file() -> None:
+    """The limits fit together: the largest .fap read_fap takes imports and reads back."""
+    import msgpack
+
+    from protocol import EXTRA_LIMIT, FAP_FILE_LIMIT, IFP_FILE_LIMIT
+
+    def extra_bytes(frames: int) -> int:
+        sequence = FapSequence(25.0, np.zeros((frames, 68), bool), np.zeros((frames, 68)))
+        return len(msgpack.packb(recording_from_fap(sequence).extra, use_bin_type=True))
+
+    per_frame = (extra_bytes(2000) - extra_bytes(1000)) / 1000
+    most_frames = FAP_FILE_LIMIT // 136  # a frame is at least a 68-entry mask line (136 bytes)
+    largest = extra_bytes(1000) + per_frame * (most_frames - 1000)
+    assert largest <= EXTRA_LIMIT
+    assert largest + 15 * most_frames + 65_546 + 9 <= IFP_FILE_LIMIT

@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+import os
 import stat
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from protocol import (
+    FAP_FILE_LIMIT,
+    IFP_FILE_LIMIT,
     FileError,
     InkfaceError,
+    InputRefused,
+    ProtocolError,
     Recording,
+    check_not_input,
     check_output,
     read_fap,
     read_input,
@@ -90,3 +97,85 @@ def test_write_failure_mid_way_leaves_the_old_file(tmp_path: Path) -> None:
 def test_file_error_is_still_an_os_error(tmp_path: Path) -> None:
     with pytest.raises(OSError, match="does not exist"):
         read_input(tmp_path / "gone", "thing")
+
+
+# --- the bounded reader (issue 22) --------------------------------------------------------
+
+
+def test_read_input_refuses_a_character_device() -> None:
+    # was: /dev/zero read until MemoryError
+    with pytest.raises(InputRefused) as info:
+        read_input("/dev/zero", "recording", limit=1000)
+    assert str(info.value) == (
+        "recording /dev/zero is a character device, not a regular file: "
+        "a recording is read only from a regular file of at most 1000 bytes"
+    )
+    assert isinstance(info.value, ProtocolError) and isinstance(info.value, FileError)
+
+
+def test_read_input_refuses_a_fifo_without_waiting(tmp_path: Path) -> None:
+    # was: open() of a FIFO with no writer blocked forever
+    fifo = tmp_path / "key"
+    os.mkfifo(fifo)
+    done: list[BaseException] = []
+
+    def read() -> None:
+        try:
+            read_input(fifo, "key file", limit=64 * 1024)
+        except BaseException as error:  # noqa: BLE001 - handed to the test thread
+            done.append(error)
+
+    worker = threading.Thread(target=read, daemon=True)
+    worker.start()
+    worker.join(10)
+    assert not worker.is_alive(), "read_input blocked on a FIFO"
+    assert isinstance(done[0], InputRefused)
+    assert str(done[0]) == (
+        f"key file {fifo} is a FIFO (named pipe), not a regular file: "
+        "a key file is read only from a regular file of at most 64 KiB"
+    )
+
+
+def test_read_input_refuses_a_file_over_its_limit(tmp_path: Path) -> None:
+    path = tmp_path / "big.fap"
+    path.write_bytes(b"x" * 2049)
+    with pytest.raises(InputRefused) as info:
+        read_input(path, "FAP file", limit=2048)
+    assert str(info.value) == f"FAP file {path} is 2049 bytes, the limit for a FAP file is 2 KiB"
+    path.write_bytes(b"x" * 2048)
+    assert read_input(path, "FAP file", limit=2048) == b"x" * 2048
+
+
+def test_readers_pass_their_own_limits(tmp_path: Path) -> None:
+    sparse = tmp_path / "huge.ifp"
+    with sparse.open("wb") as handle:  # a sparse file: nothing is written, nothing read
+        handle.truncate(IFP_FILE_LIMIT + 1)
+    with pytest.raises(InputRefused, match=r"huge\.ifp is 67108865 bytes, .* is 64 MiB$"):
+        read_recording(sparse)
+    fap = tmp_path / "huge.fap"
+    os.replace(sparse, fap)
+    with pytest.raises(InputRefused, match=r"the limit for a FAP file is 32 MiB$"):
+        read_fap(fap)
+    assert FAP_FILE_LIMIT == 32 * 2**20
+
+
+def test_check_not_input_refuses_an_output_that_is_an_input(tmp_path: Path) -> None:
+    source = tmp_path / "g.fap"
+    source.write_bytes(b"keep")
+    with pytest.raises(FileError) as info:
+        check_not_input(source, [None, tmp_path / "missing", source], "recording")
+    assert str(info.value) == (
+        f"refusing to write recording {source}: it is the input {source}, "
+        "which writing would destroy"
+    )
+    link = tmp_path / "link.fap"
+    link.symlink_to(source)
+    with pytest.raises(FileError, match=r"link\.fap: it is the input .*g\.fap"):
+        check_not_input(link, [source], "recording")
+    hard = tmp_path / "hard.fap"
+    os.link(source, hard)
+    with pytest.raises(FileError, match="refusing to write"):
+        check_not_input(hard, [source], "recording")
+    check_not_input(tmp_path / "new.ifp", [source], "recording")  # a new file: fine
+    check_not_input(tmp_path / "other", [source], "recording")
+    assert source.read_bytes() == b"keep"

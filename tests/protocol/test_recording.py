@@ -6,6 +6,7 @@ import contextlib
 import os
 import re
 import struct
+import zlib
 from pathlib import Path
 
 import msgpack
@@ -17,6 +18,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from protocol import (
+    EXTRA_LIMIT,
+    MAX_FPS,
+    MAX_GAP_MS,
+    MIN_FPS,
     NEUTRAL,
     ProtocolError,
     RecordedFrame,
@@ -24,6 +29,7 @@ from protocol import (
     RecordingDecoder,
     RecordingEncoder,
     RecordingEnd,
+    RecordingExtra,
     RecordingHeader,
     RecordingTruncated,
     iter_recording_bytes,
@@ -236,7 +242,7 @@ def test_write_is_atomic_and_replaces(tmp_path: Path) -> None:
 def test_recording_validation_and_from_parameters() -> None:
     with pytest.raises(ProtocolError, match=r"codes have shape \(3, 9\)"):
         Recording(30.0, np.zeros((3, 9), np.uint8), np.ones(3, bool))
-    with pytest.raises(ProtocolError, match="fps is 0"):
+    with pytest.raises(ProtocolError, match="fps is 0, it must be a number in 1..1000"):
         Recording(0, np.zeros((1, 10), np.uint8), np.ones(1, bool))
     with pytest.raises(ProtocolError, match="tracked has shape"):
         Recording(30.0, np.zeros((2, 10), np.uint8), np.ones(3, bool))
@@ -261,7 +267,7 @@ def _with_header(header: object, raw: bytes | None = None) -> bytes:
         ({"fps": 30.0, "units": "inkface-params-1"}, "header keys are ['fps', 'units']"),
         (
             {"fps": 0, "units": "inkface-params-1", "metadata": {}},
-            "fps is 0, it must be a number in (0, 1000]",
+            "fps is 0, it must be a number in 1..1000",
         ),
         ({"fps": True, "units": "inkface-params-1", "metadata": {}}, "fps is True"),
         ({"fps": 30.0, "units": "mm", "metadata": {}}, "field units is 'mm'"),
@@ -281,3 +287,106 @@ def test_header_that_is_not_msgpack_is_refused() -> None:
         recording_from_bytes(_with_header(None, raw=b""))
     with pytest.raises(ProtocolError, match="ends inside its header"):
         recording_from_bytes(_with_header({"fps": 30.0})[:-1])
+
+
+# --- playable recordings, the extra record, errors naming the output (issue 22) -----------
+
+
+def _frames_at(*ms: int, fps: float = 30.0) -> bytes:
+    header = msgpack.packb({"fps": fps, "units": "inkface-params-1", "metadata": {}})
+    data = b"\x89IFP\r\n\x1a\n" + struct.pack(">BH", 1, len(header)) + header
+    for t in ms:
+        data += struct.pack(">B10sI", 1, bytes(NEUTRAL_CODES), t)
+    return data + struct.pack(">BII", 0xFF, len(ms), zlib.crc32(data))
+
+
+def test_a_gap_over_60_s_is_refused_by_decoder_encoder_and_value() -> None:
+    # was: a valid 97-byte file (frames at 0 and 0xffffffff ms) rendered 128.8 M frames
+    with pytest.raises(ProtocolError) as info:
+        recording_from_bytes(_frames_at(0, 0xFFFFFFFF))
+    assert str(info.value) == (
+        "frame 1 field time_ms is 4294967295, 4294967295 ms after the previous frame; "
+        "the longest gap is 60000 ms"
+    )
+    with pytest.raises(ProtocolError, match="60001 ms after the start; the longest gap"):
+        recording_from_bytes(_frames_at(60_001))
+    assert len(recording_from_bytes(_frames_at(60_000, 120_000, 120_000))) == 3
+    encoder = RecordingEncoder(30.0)
+    encoder.header()
+    encoder.frame(NEUTRAL_CODES, True, 1.0)
+    with pytest.raises(ProtocolError, match="61001 ms after the previous frame"):
+        encoder.frame(NEUTRAL_CODES, True, 62.001)
+    with pytest.raises(ProtocolError, match=r"frame 1 is at 60\.501 s, 60001 ms after"):
+        Recording(30.0, np.zeros((2, 10), np.uint8), np.ones(2, bool), times=[0.5, 60.501])
+    assert MAX_GAP_MS == 60_000
+
+
+@pytest.mark.parametrize("fps", [0.0001, 0.999, 1000.5, 2000])
+def test_frame_rates_outside_1_to_1000_are_refused(fps: float) -> None:
+    # was: 0.0001 fps was accepted, and render divided by zero (Fraction(fps)
+    # .limit_denominator(1001) is 0) leaving a 0-byte temporary file
+    message = f"recording fps is {fps!r}, it must be a number in 1..1000"
+    with pytest.raises(ProtocolError, match=re.escape(message)):
+        recording_from_bytes(_frames_at(0, fps=fps))
+    with pytest.raises(ProtocolError, match=re.escape(message)):
+        Recording(fps, np.zeros((1, 10), np.uint8), np.ones(1, bool))
+    with pytest.raises(ProtocolError, match=re.escape(message)):
+        RecordingEncoder(fps)
+    assert (MIN_FPS, MAX_FPS) == (1.0, 1000.0)
+    assert recording_from_bytes(_frames_at(0, fps=1.0)).fps == 1.0
+
+
+def test_extra_record_round_trip_and_golden_file() -> None:
+    recording = Recording(
+        small().fps, small().codes, small().tracked, {"source": "test"}, small().times,
+        extra={"test": b"\x01\x02"},
+    )  # fmt: skip
+    data = recording_bytes(recording)
+    assert data == (DATA / "rec_small_extra.ifp").read_bytes() == doc_block("rec_small_extra.ifp")
+    back = read_recording(DATA / "rec_small_extra.ifp")
+    assert back.extra == {"test": b"\x01\x02"} and back.metadata == {"source": "test"}
+    assert recording_bytes(back) == data  # canonical
+    items = RecordingDecoder().feed(data)
+    assert [type(i) for i in items][-2:] == [RecordingExtra, RecordingEnd]
+    assert recording_bytes(small()) == (DATA / "rec_small.ifp").read_bytes()  # none: as before
+
+
+def test_extra_record_refusals() -> None:
+    body = recording_bytes(small())[:-9]
+
+    def ended(tail: bytes, frames: int = 3) -> bytes:
+        data = body + tail
+        return data + struct.pack(">BII", 0xFF, frames, zlib.crc32(data))
+
+    def record(payload: bytes) -> bytes:
+        return b"\xfe" + struct.pack(">I", len(payload)) + payload
+
+    cases = [
+        (b"\xfe" + struct.pack(">I", EXTRA_LIMIT + 1), "field length is 50331649, it must be"),
+        (b"\xfe\x00\x00\x00\x00", "field length is 0"),
+        (record(msgpack.packb({})), "it must be a non-empty map with str keys"),
+        (record(msgpack.packb([1])), "is list [1], it must be a non-empty map"),
+        (record(msgpack.packb({1: 2})), "is not valid msgpack"),  # strict_map_key
+        (record(b"\xc1"), "is not valid msgpack"),
+        (record(msgpack.packb({"a": 1})) * 2, "follows the extra record"),
+    ]
+    for tail, fragment in cases:
+        with pytest.raises(ProtocolError, match=re.escape(fragment)):
+            recording_from_bytes(ended(tail))
+    decoder = RecordingDecoder()  # an over-long record is refused before it is buffered
+    with pytest.raises(ProtocolError, match="field length is 4294967295"):
+        decoder.feed(body + b"\xfe\xff\xff\xff\xff")
+    with pytest.raises(ProtocolError, match="extra data is"):
+        RecordingEncoder(30.0, extra={"x": b"\x00" * (EXTRA_LIMIT + 1)})
+    with pytest.raises(ProtocolError, match="extra must be a dict with str keys"):
+        Recording(30.0, np.zeros((1, 10), np.uint8), np.ones(1, bool), extra={1: 2})  # type: ignore[dict-item]
+
+
+def test_write_errors_name_the_final_output(tmp_path: Path) -> None:
+    path = tmp_path / "out.ifp"
+    big = Recording(30.0, np.zeros((1, 10), np.uint8), np.ones(1, bool), {"x": "y" * 70_000})
+    with pytest.raises(ProtocolError) as info:
+        write_recording(path, big)
+    assert str(info.value).startswith(f"cannot write recording {path}: recording header is ")
+    assert str(info.value).endswith("bytes, the limit is 65535")
+    assert list(tmp_path.iterdir()) == []

@@ -302,3 +302,96 @@ def test_render_to_a_window(recording: Path, tiny_artset_path: Path) -> None:
     started = time.monotonic()
     assert _render(recording, "--artset", tiny_artset_path, "-o", "window", "--frames", "9") == 0
     assert time.monotonic() - started >= 8 / 30  # paced to the recording's 30 fps
+
+
+def _ifp_with(fps: float, *ms: int) -> bytes:
+    import struct
+    import zlib
+
+    import msgpack
+
+    header = msgpack.packb({"fps": fps, "units": "inkface-params-1", "metadata": {}})
+    data = b"\x89IFP\r\n\x1a\n" + struct.pack(">BH", 1, len(header)) + header
+    for t in ms:
+        data += struct.pack(">B10sI", 1, bytes([128, 115, 128, 88, 88, 89, 89, 131, 128, 88]), t)
+    return data + struct.pack(">BII", 0xFF, len(ms), zlib.crc32(data))
+
+
+def _render_within(seconds: float, *words: object) -> int:
+    """``_render(*words)`` in a thread: a read that blocks (a FIFO) fails the test, not hangs."""
+    import threading
+
+    result: list[int | BaseException] = []
+
+    def target() -> None:
+        try:
+            result.append(_render(*words))
+        except BaseException as error:  # noqa: BLE001 - re-raised in the test's thread
+            result.append(error)
+
+    worker = threading.Thread(target=target, daemon=True)
+    worker.start()
+    worker.join(seconds)
+    assert not worker.is_alive(), f"render {words[0]} did not finish in {seconds} s"
+    if isinstance(result[0], BaseException):
+        raise result[0]
+    return result[0]
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("/dev/zero", "recording /dev/zero is a character device, not a regular file"),
+        ("fifo", "fifo.ifp is a FIFO (named pipe), not a regular file"),
+        ("gap", "frame 1 field time_ms is 4294967295, 4294967295 ms after the previous frame"),
+        ("slow", "recording fps is 0.0001, it must be a number in 1..1000"),
+        ("--fps", "--fps 0.0001 must be in 1..1000"),
+    ],
+)
+def test_endless_or_unplayable_inputs_are_one_line_and_leave_no_temp_file(
+    case: str,
+    message: str,
+    recording: Path,
+    tiny_artset_path: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # was: MemoryError (/dev/zero), a hang (FIFO), MemoryError (a frame at 0xffffffff ms),
+    # ZeroDivisionError and a 0-byte .a.mp4.XXXX.tmp (0.0001 fps, or --fps 0.0001)
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    os.mkfifo(inputs / "fifo.ifp")
+    (inputs / "gap.ifp").write_bytes(_ifp_with(30.0, 0, 0xFFFFFFFF))
+    (inputs / "slow.ifp").write_bytes(_ifp_with(0.0001, 0, 1))
+    source = {"fifo": inputs / "fifo.ifp", "gap": inputs / "gap.ifp",
+              "slow": inputs / "slow.ifp", "--fps": recording}.get(case, Path(case))  # fmt: skip
+    out = tmp_path / "out"
+    out.mkdir()
+    extra = ["--fps", "0.0001"] if case == "--fps" else []
+    code = _render_within(30, source, "--artset", tiny_artset_path, "-o", out / "a.mp4", *extra)
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("inkface: error: ") and message in err, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["r.mp4", "r.ifp", "link"])
+def test_output_that_is_the_input_is_refused(
+    name: str, recording: Path, tiny_artset_path: Path, tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    # was: `render r.mp4 -o r.mp4` (an .ifp named .mp4) replaced the recording by the video
+    source = tmp_path / ("r.mp4" if name == "link" else name)
+    source.write_bytes(recording.read_bytes())
+    output = source
+    if name == "link":
+        output = tmp_path / "link.mp4"
+        output.symlink_to(source)
+    assert _render(source, "--artset", tiny_artset_path, "-o", output) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"inkface: error: refusing to write render output {output}: it is the input {source}, "
+        "which writing would destroy\n"
+    )
+    assert source.read_bytes() == recording.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted({source.name, output.name})

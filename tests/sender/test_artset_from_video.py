@@ -7,10 +7,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from protocol import MOUTH_SLICE
 from receiver.artset import load_artset, validate_artset
 from receiver.cli import main
 from receiver.reference import render_reference
-from sender.artset_from_video import FromVideoError, build_from_video
+from sender.artset_from_video import (
+    FromVideoError,
+    _most_neutral,
+    _Sample,
+    _spread,
+    build_from_video,
+)
+from sender.tracker import Features
 
 VIDEO = "video/liveportrait_d18.mp4"  # 216 frames, frontal: pursed lips, wide open, smiles
 
@@ -49,6 +57,53 @@ def test_picked_mouths_span_the_tracked_expressions(built: tuple[Path, dict[str,
     width = artset.mouths.training_points[:, 0]
     assert lower.max() - lower.min() > 0.3  # from closed to the wide-open shout
     assert width.max() - width.min() > 0.2  # pursed lips to a smile
+
+
+def _frontal() -> Features:
+    """A still frontal face, pixels: pupils 100 px apart, the mouth 120 px below them."""
+    p = {
+        "pupil_left": (300, 200),
+        "pupil_right": (200, 200),
+        "eyelid_left_top": (300, 194),
+        "eyelid_left_bottom": (300, 206),
+        "eyelid_right_top": (200, 194),
+        "eyelid_right_bottom": (200, 206),
+        "brow_left": (300, 172),
+        "brow_right": (200, 172),
+        "mouth_left": (290, 320),
+        "mouth_right": (210, 320),
+        "lip_upper": (250, 310),
+        "lip_lower": (250, 335),
+    }
+    return Features(**{name: np.array(xy, np.float64) for name, xy in p.items()})
+
+
+def test_the_spread_takes_held_extremes_and_skips_glitches() -> None:
+    # 200 frames of a resting mouth that drifts slowly, with expressions held a while:
+    # pursed (40-59), wide open (100-139, a fifth of the video: 20+ MADs out), a smile
+    # (160-169); and tracking glitches: a corner on the cheek for one frame (80), a
+    # two-frame flicker (180, 181) wider than the smile and more open than the yawn
+    t = np.arange(200)
+    mouth = np.stack(
+        [0.80 + 0.02 * np.sin(t / 9), 0.10 + 0.01 * np.cos(t / 7), 0.12 + 0.02 * np.sin(t / 11)],
+        axis=1,
+    )
+    jitter = 0.002 * np.sin(t * 2.1)[:, None]
+    mouth[40:60] = np.array([0.55, 0.15, 0.12]) + jitter[40:60]
+    mouth[100:140] = np.array([0.82, 0.13, 0.62]) + jitter[100:140]
+    mouth[160:170] = np.array([1.05, 0.02, 0.22]) + jitter[160:170]
+    mouth[80] = [1.40, 0.10, 0.30]
+    mouth[180:182] = [[1.30, -0.05, 0.80], [1.20, 0.30, 0.75]]
+    face = _frontal()
+    params = np.tile(np.array([0.5, 0.5, 0.0, 0.1, 0.1, 0.28, 0.28, 0, 0, 0]), (200, 1))
+    params[:, MOUTH_SLICE] = mouth
+    samples = [_Sample(int(i), params[i], face) for i in t]
+    head = _most_neutral(samples)
+    picks = {s.index for s in _spread(samples, head, MOUTH_SLICE, 6)}
+    assert head.index in picks
+    assert picks.isdisjoint({80, 180, 181})
+    assert picks & set(range(40, 60)) and picks & set(range(160, 170))
+    assert picks & set(range(100, 140))  # the widest-open frame the face held
 
 
 def test_parts_show_the_face_through_the_head(built: tuple[Path, dict[str, object]]) -> None:

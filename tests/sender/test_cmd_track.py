@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
 
 import av
@@ -148,3 +149,32 @@ def test_bad_source_is_a_one_line_error(
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("inkface: error:") and err.count("\n") == 1
     assert not (tmp_path / "x.ifp").exists()
+
+
+@pytest.mark.parametrize("flag", ["-o", "--overlay", "--measurements"])
+def test_an_output_that_is_the_source_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flag: str
+) -> None:
+    # was: `inkface track v.mp4 -o v.mp4` replaced the video by the recording
+    video = tmp_path / "v.mp4"
+    video.write_bytes(b"\0" * 1000)  # refused before the source is even opened
+    words = ["track", str(video), "-o", str(video if flag == "-o" else tmp_path / "r.ifp")]
+    if flag != "-o":
+        words += [flag, str(video)]
+    assert cli.main(words) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("inkface: error: refusing to write ") and err.count("\n") == 1
+    assert f"it is the input {video}" in err
+    assert video.read_bytes() == b"\0" * 1000 and sorted(os.listdir(tmp_path)) == ["v.mp4"]
+
+
+def test_an_output_that_is_the_existing_profile_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    video, profile = tmp_path / "v.mp4", tmp_path / "me.json"
+    video.write_bytes(b"\0" * 1000)
+    profile.write_text("{}")
+    code = cli.main(["track", str(video), "-o", str(profile), "--profile", str(profile)])
+    assert code == 2
+    assert f"refusing to write recording {profile}: it is the input" in capsys.readouterr().err
+    assert profile.read_text() == "{}"

@@ -89,7 +89,8 @@ def test_profile_that_is_a_folder(tmp_path: Path, capsys: pytest.CaptureFixture[
 @pytest.mark.parametrize(
     ("words", "message"),
     [
-        (["--fps", "0"], "--fps is 0, it must be 0.5..1000"),
+        (["--fps", "0"], "--fps is 0, it must be 1..1000"),
+        (["--fps", "0.5"], "--fps is 0.5, it must be 1..1000"),  # a recording holds 1..1000
         (["--max-frames", "-3"], "--max-frames is -3, it must be 0 (all) or more"),
         (["--measurements", "."], "cannot write measurements .: it is a folder"),
         (["-o", "nodir/x.ifp"], "cannot write recording nodir/x.ifp: folder nodir does not exist"),

@@ -1,4 +1,5 @@
-"""``inkface bench link``'s viewer error: newest arrived frame against newest captured."""
+"""``inkface bench link``'s figures from made-up deliveries: the viewer error (newest arrived
+frame against newest captured) and the frames behind key datagrams."""
 
 from __future__ import annotations
 
@@ -43,3 +44,21 @@ def test_a_late_stream_shows_the_previous_frame_for_its_latency() -> None:
     # picture is compared with the last tracked frame
     untracked = values[:5] + [None] * 6
     assert _view_error(receiver, times, untracked)["view_error_codes_mean"] > 5
+
+
+def test_the_frames_behind_each_key_datagram_are_told_apart() -> None:
+    """Frames of a key datagram and of the datagram right after it are marked (on a slow
+    line both wait for the key's 21 bytes); with three frames per datagram, all three."""
+    from protocol import SenderConfig, SenderSession
+    from receiver.bench_link import _Sent
+
+    for per, expected in ((1, {0, 1, 4, 5}), (3, {0, 1, 2, 3, 4, 5, 12, 13, 14, 15, 16, 17})):
+        session = SenderSession(SenderConfig(fps=10, frames_per_datagram=per, startup_keys=1))
+        sent = _Sent()
+        for i in range(8 * per):
+            if i == 4 * per:
+                session.request_key()
+            sent.frame(np.zeros(10, np.uint8), None, i / 10)
+            sent.datagrams(session.push((100,) * 10, True, i / 10))
+        assert sent.behind_keys == expected
+        assert sent.payload > 0

@@ -368,7 +368,7 @@ def test_receiver_renders_real_openseeface_packets_through_the_bridge(
     assert counters["rendered"] > 30
     assert result["frames_in"] == 60
     images = sorted(frames_dir.glob("*.png"))
-    assert len(images) == counters["rendered"]
+    assert len(images) == counters["video_frames"]  # one per slot of the rate, real time
     distinct = {image.read_bytes() for image in images}
     assert len(distinct) > 5  # the cartoon moved with the tracked face
 

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import av
+import numpy as np
 import pytest
 from syshelpers import truth_recording
 
@@ -29,35 +30,59 @@ BENCH_KEYS = {
 def test_demo_writes_a_side_by_side_video(
     tmp_path: Path,
     short_video: Path,
-    artset_path: Path,
     system_cache: Path,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     out = tmp_path / "demo.mp4"
     code = cli.main(
-        [
-            "demo",
-            "--source",
-            str(short_video),
-            "--artset",
-            str(artset_path),
-            "--out",
-            str(out),
-            "--json",
-        ]
+        ["demo", "--source", str(short_video), "--artset", "ink", "--out", str(out), "--json"]
     )
     assert code == 0
     stats = json.loads(capsys.readouterr().out)
     assert stats["out"] == str(out) and stats["source_frames"] == 75
     # real time: a frame the tracker can't keep up with is dropped (and counted), not queued
-    assert stats["frames_sent"] + stats["dropped_by_sender"] == 75
+    assert stats["tracker_frames"] + stats["dropped_by_sender"] == 75
     assert stats["frames_decoded"] == stats["frames_sent"] >= 60
-    assert stats["tracked_fraction"] > 0.8
+    assert stats["tracked_fraction"] > 0.8  # of the frames the tracker ran on
     with av.open(str(out)) as container:
         stream = container.streams.video[0]
         assert (stream.width, stream.height) == (1280, 480)
-        frames = sum(1 for _ in container.decode(video=0))
-    assert frames == stats["video_frames"] >= 60
+        cartoons = [f.to_ndarray(format="rgb24")[:, 640:] for f in container.decode(video=0)]
+    # as long as the source, frame for frame, whatever the receiver managed to render
+    assert len(cartoons) == stats["video_frames"] == 75
+    # the cartoon follows the face: it changes through the clip, not one frozen drawing
+    changes = [
+        float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean())
+        for a, b in zip(cartoons[10::5], cartoons[15::5], strict=False)
+    ]
+    assert sum(change > 0.2 for change in changes) >= len(changes) // 2
+
+
+def test_demo_summary_is_text_for_a_person(
+    tmp_path: Path, short_video: Path, system_cache: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "demo.mp4"
+    assert cli.main(["demo", "--source", str(short_video), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"inkface demo: wrote {out} (2.5 s, 75 frames")
+    assert "frames received" in text and "face to cartoon" in text
+    assert "{" not in text  # the JSON is behind --json
+
+
+def test_demo_fails_when_nothing_arrived_and_warns_when_much_was_lost(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    from receiver.cmd_demo import DemoError, _check_delivery
+
+    with pytest.raises(DemoError, match="decoded none of the 75 frames sent to it"):
+        _check_delivery({"frames_decoded": 0, "datagrams": 0}, 75)
+    with caplog.at_level("WARNING"):
+        _check_delivery({"frames_decoded": 60}, 75)
+    assert "15 of the 75 frames sent (20 %) never reached the receiver" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        _check_delivery({"frames_decoded": 70}, 75)
+    assert caplog.text == ""
 
 
 def test_link_bench_delivers_a_stream_through_2400_baud() -> None:
@@ -65,7 +90,10 @@ def test_link_bench_delivers_a_stream_through_2400_baud() -> None:
     assert set(result) >= BENCH_KEYS
     assert result["frames_sent"] == result["frames_delivered"] == 60
     assert result["payload_bits_per_s"] < 2400
-    assert result["param_error_max"] < 0.01  # quantisation only
+    # quantisation only, unless the sender's loop woke late and two frames met on the line
+    # (a busy machine): then the rate control coarsens a frame or two, by a few codes
+    assert result["frames_coarsened"] <= 6
+    assert result["param_error_max"] < (0.01 if result["frames_coarsened"] == 0 else 0.1)
     assert result["code_error_max"] == 0
     assert result["view_error_codes_mean"] is not None  # what the viewer sees vs the face
 

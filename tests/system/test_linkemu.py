@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import socket
+import sys
 import time
 
 import pytest
 
-from receiver.linkemu import LinkConfig, LinkModel, LinkRelay
+from receiver.linkemu import (
+    LinkConfig,
+    LinkModel,
+    LinkRelay,
+    enable_timestamps,
+    receive_stamped,
+)
 
 
 def _drain(model: LinkModel, until: float) -> list[tuple[float, bytes]]:
@@ -95,3 +102,83 @@ def test_relay_forwards_through_real_sockets() -> None:
     assert got == [0, 1, 2]
     assert 0.28 < elapsed < 0.6
     assert relay.stats().offered == 3 and relay.stats().delivered == 3
+
+
+def _pair() -> tuple[socket.socket, socket.socket]:
+    receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    receiver.bind(("127.0.0.1", 0))
+    receiver.setblocking(False)
+    return receiver, socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+
+def _until_stamped(receiver: socket.socket) -> None:
+    """Linux turns receive timestamps on for the whole stack in deferred work: until it has
+    run, a datagram is stamped when it is read. Wait for that (at most 2 s)."""
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for _ in range(100):
+        probe.sendto(b"probe", receiver.getsockname())
+        time.sleep(0.02)
+        _, arrived = receive_stamped(receiver)
+        if time.monotonic() - arrived >= 0.015:
+            break
+    probe.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_TIMESTAMPNS is Linux's")
+def test_a_datagram_is_stamped_when_it_came_not_when_it_was_read() -> None:
+    receiver, sender = _pair()
+    assert enable_timestamps(receiver)
+    _until_stamped(receiver)
+    sent = time.monotonic()
+    sender.sendto(b"x", receiver.getsockname())
+    time.sleep(0.15)  # the reader wakes late
+    data, arrived = receive_stamped(receiver)
+    read = time.monotonic()
+    assert data == b"x"
+    assert sent - 0.01 <= arrived <= sent + 0.1 and read - arrived >= 0.14
+    with pytest.raises(BlockingIOError):
+        receive_stamped(receiver)
+    receiver.close()
+    sender.close()
+
+
+def test_without_stamps_a_datagram_arrives_when_read() -> None:
+    receiver, sender = _pair()
+    sender.sendto(b"y", receiver.getsockname())
+    time.sleep(0.05)
+    before = time.monotonic()
+    data, arrived = receive_stamped(receiver)
+    assert data == b"y" and arrived >= before
+    receiver.close()
+    sender.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_TIMESTAMPNS is Linux's")
+def test_the_bench_far_end_puts_a_datagram_on_the_line_when_it_was_sent() -> None:
+    """The far end's thread reads two 21-byte key datagrams 300 ms late: on an 800-baud
+    line they leave 210 and 420 ms after they were sent, not after they were read, and
+    each frame is decoded when its datagram has left the line, never before."""
+    from protocol import SenderConfig, SenderSession
+    from receiver._bench_link_far import _Receiver
+
+    far = _Receiver(LinkConfig(baud=800), None)
+    _until_stamped(far.sock)
+    session = SenderSession(SenderConfig(fps=10, startup_keys=2))
+    keys = [d for i in range(2) for d in session.push((100,) * 10, True, i / 10)]
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent, sent_wall = time.monotonic(), time.time()
+    for data in keys:
+        sender.sendto(data, far.sock.getsockname())
+    reading = time.monotonic() + 0.3
+    time.sleep(0.3)  # the thread wakes late
+    far._offer()
+    first = far.line.next_deadline()
+    assert [len(d) for d in keys] == [21, 21] and far.line.stats.offered == 2
+    assert first is not None and sent + 0.2 <= first <= reading - 0.3 + 0.22  # not read + 0.21
+    far._deliver()
+    assert all(far.arrivals[clock] >= sent_wall + 0.21 * (clock + 1) for clock in far.frames)
+    time.sleep(max(0.0, first - time.monotonic()))
+    far._deliver()
+    assert 0 in far.frames
+    sender.close()
+    far.sock.close()

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import io
+import logging
+import os
+import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from protocol import PARAMETERS
 from sender import sample_video
@@ -95,3 +100,84 @@ def test_the_tracker_follows_the_sample_face(short_video: Path) -> None:
     }
     for name, limit in limits.items():
         assert error[names.index(name)] < limit, (name, error[names.index(name)])
+
+
+def test_progress_is_told_of_every_frame_and_the_file_appears_only_at_the_end(
+    tmp_path: Path,
+) -> None:
+    target = tmp_path / "s.mp4"
+    calls: list[tuple[int, int, bool]] = []
+    sample_video.write_sample_video(
+        target, seconds=0.3, progress=lambda d, t: calls.append((d, t, target.exists()))
+    )
+    assert [(d, t) for d, t, _ in calls] == [(d, 9) for d in range(10)]
+    assert not any(exists for *_, exists in calls[:-1]) and calls[-1][2]  # renamed into place
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.mp4"]
+
+
+def test_an_interrupted_render_leaves_nothing_behind(tmp_path: Path) -> None:
+    def interrupt(done: int, total: int) -> None:
+        if done == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sample_video.write_sample_video(tmp_path / "s.mp4", seconds=0.5, progress=interrupt)
+    assert list(tmp_path.iterdir()) == []
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_line_updates_one_line_on_a_terminal() -> None:
+    out = _Terminal()
+    show = sample_video.ProgressLine("rendering", out)
+    for done in range(201):
+        show(done, 200)
+    text = out.getvalue()
+    assert text.count("\n") == 1 and text.endswith("rendering: 100 % (200/200 frames)\n")
+    assert text.count("\r") == 101  # once per percent, not once per frame
+
+
+def test_progress_line_writes_a_few_plain_lines_to_a_file() -> None:
+    out = io.StringIO()
+    show = sample_video.ProgressLine("rendering", out)
+    for done in range(271):
+        show(done, 270)
+    assert out.getvalue().splitlines() == [f"rendering: {p} %" for p in (0, 25, 50, 75, 100)]
+
+
+def test_a_library_render_is_quiet_but_logs_quarters(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    with caplog.at_level(logging.INFO, logger="sender.sample_video"):
+        sample_video.write_sample_video(tmp_path / "s.mp4", seconds=0.2)
+    assert capsys.readouterr() == ("", "")
+    assert [r.getMessage().rsplit(" ", 2)[-2] for r in caplog.records] == [
+        "0",
+        "25",
+        "50",
+        "75",
+        "100",
+    ]
+
+
+def test_first_use_reports_progress_and_clears_a_killed_render(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    name = f"inkface-sample-v{sample_video.VERSION}.mp4"
+    stale, fresh = tmp_path / f"{name}.old.tmp.mp4", tmp_path / f"{name}.live.tmp.mp4"
+    stale.write_bytes(b"half a video")
+    fresh.write_bytes(b"another process is writing this one")
+    os.utime(stale, (time.time() - 3600, time.time() - 3600))
+    original = sample_video.write_sample_video
+    monkeypatch.setattr(
+        sample_video,
+        "write_sample_video",
+        lambda path, **kw: original(path, seconds=0.2, **kw),
+    )
+    calls: list[tuple[int, int]] = []
+    path = sample_video.sample_video_path(tmp_path, progress=lambda d, t: calls.append((d, t)))
+    assert path.is_file() and calls[-1] == (6, 6)
+    assert not stale.exists() and fresh.exists()

@@ -90,10 +90,17 @@ def test_send_output_vmc_drives_a_vmc_receiver(
     assert cli.main([*argv, "--frames", str(FRAMES), "--record", str(record)]) == 0
 
     summary = capsys.readouterr().err
-    found = re.search(r"(\d+) VMC frames in (\d+) datagrams, (\d+)/(\d+) source", summary)
+    found = re.search(
+        r"(\d+) VMC frames in (\d+) datagrams, face in (\d+)/(\d+) tracked frames; "
+        r"of (\d+) captured, (\d+) dropped",
+        summary,
+    )
     assert found, summary
-    sent, datagrams, tracked, source = map(int, found.groups())
-    assert source == FRAMES and tracked >= FRAMES - 4 and sent == tracked
+    sent, datagrams, tracked, tracker_frames, source, dropped = map(int, found.groups())
+    assert source == FRAMES and tracker_frames + dropped == FRAMES  # under load: dropped
+    assert tracked >= tracker_frames - 4
+    # a frame the tracker had no time for is filled from its neighbours, and sent too
+    assert tracked <= sent <= tracked + dropped
     assert sent * 2 <= datagrams <= sent * 4  # a few bundles of <= 1200 bytes per frame
     wait_for(log, sent)
     frames, times = frames_of(log)

@@ -33,6 +33,7 @@ from ._datagram import (
 from ._decimate import Decimator, decimate
 from ._errors import InkfaceError, ProtocolError
 from ._events import (
+    DatagramImplausible,
     DatagramMalformed,
     DuplicateDropped,
     Event,
@@ -84,6 +85,7 @@ from ._files import (
     read_input,
     write_atomic,
 )
+from ._lock import LockConfig, SourceLock
 from ._osf import OSF_PORT, OSF_RECORD_SIZE, OsfRecord, decode_osf, encode_osf
 from ._params import (
     EYES_SLICE,
@@ -177,18 +179,21 @@ __all__ = [
     "refresh_index",
     "split_datagram",
     # sessions and their events
+    "DatagramImplausible",
     "DatagramMalformed",
     "DuplicateDropped",
     "Event",
     "FrameReceived",
     "FramesLost",
     "LateDropped",
+    "LockConfig",
     "ReceiverConfig",
     "ReceiverCounters",
     "ReceiverSession",
     "SenderConfig",
     "SenderCounters",
     "SenderSession",
+    "SourceLock",
     "StreamRestarted",
     "StreamStarted",
     # decimation

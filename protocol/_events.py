@@ -13,6 +13,7 @@ import numpy.typing as npt
 from ._params import dequantise
 
 __all__ = [
+    "DatagramImplausible",
     "DatagramMalformed",
     "DuplicateDropped",
     "Event",
@@ -100,6 +101,15 @@ class DatagramMalformed:
     reason: str
 
 
+@dataclass(frozen=True, slots=True)
+class DatagramImplausible:
+    """A well-formed datagram the stream can't have sent by now (docs/protocol.md 4.2,
+    "Plausibility"): forged, replayed or corrupted; ``reason`` says how. Nothing changed."""
+
+    seq: int
+    reason: str
+
+
 Event = (
     StreamStarted
     | StreamRestarted
@@ -108,4 +118,5 @@ Event = (
     | DuplicateDropped
     | LateDropped
     | DatagramMalformed
+    | DatagramImplausible
 )

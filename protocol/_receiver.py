@@ -7,6 +7,7 @@ passed in. docs/protocol.md section 4.2.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -17,7 +18,6 @@ from ._datagram import (
     CLOCK_MODULUS,
     KIND_PARAMETERS,
     SEQ_MODULUS,
-    TIMESTAMP_MODULUS,
     RawDatagram,
     StreamInfo,
     apply_frames,
@@ -26,6 +26,7 @@ from ._datagram import (
 )
 from ._errors import ProtocolError
 from ._events import (
+    DatagramImplausible,
     DatagramMalformed,
     DuplicateDropped,
     Event,
@@ -35,6 +36,7 @@ from ._events import (
     StreamRestarted,
     StreamStarted,
 )
+from ._horizon import Anchor, Horizon, Timeline, slack_frames
 from ._params import PARAM_COUNT
 from ._repair import Repair, Resolved, Unit
 
@@ -47,6 +49,9 @@ BodyDecoder = Callable[[RawDatagram], Sequence[tuple[Codes, bool]]]
 """Decodes the body of another payload kind into absolute (codes, tracked) frames."""
 
 _QUARTER_SEQ = SEQ_MODULUS // 4
+WARY_S = 10.0
+"""After an implausible datagram, how long an early datagram in sequence waits for the
+real one too (otherwise only datagrams that would skip others wait)."""
 
 
 def _signed(value: int, modulus: int) -> int:
@@ -90,6 +95,10 @@ class ReceiverCounters:
     repaired: int = 0
     """Datagrams that came after their gap was given up and made the codes exact again."""
     restarts: int = 0
+    implausible: int = 0
+    """Well-formed datagrams refused because the stream can't have sent them by then (a
+    jump past the horizon, more frames than its key datagrams, a key clock far behind):
+    forged, replayed or corrupted (docs/protocol.md 4.2, "Plausibility")."""
 
 
 class ReceiverSession:
@@ -119,9 +128,12 @@ class ReceiverSession:
         self._next_ext = 0
         self._reference: Codes | None = None
         self._fresh = 0  # bit i: parameter i is exact (ALL_FRESH when in step with the sender)
-        self._per_datagram = 1  # frames in the last decoded datagram (gap -> lost frames)
+        self._per_datagram = 1  # frames in the stream's key datagrams (gap -> lost frames)
         self._outage = False  # nothing decoded for a quarter cycle: seq may be ambiguous
-        self._anchor = (0, 0)  # (extended clock, timestamp_ms) of the last key datagram
+        self._anchor = Anchor()  # the latency estimate's key datagram (4.4)
+        self._horizon = Horizon()  # the highest clock the sender can have reached
+        self._timeline = Timeline()  # when each frame can arrive at the earliest
+        self._wary_until = -math.inf  # implausible datagrams were seen: early ones wait
         self._last_progress = 0.0
         self._pending: dict[int, Unit] = {}
         self._repair = Repair()
@@ -217,6 +229,7 @@ class ReceiverSession:
         if stream.stream_id != self.stream_id:
             self._restart(unit, now, events)
             return
+        self._vouch(self._ext(unit.seq), now, events)
         diff = _signed(stream.clock - self._next_clock, CLOCK_MODULUS)
         if diff < 0 and not self._outage and self._ext(unit.seq) in self._repair.holes:
             self._repair_with(unit, self._ext(unit.seq), events)
@@ -226,15 +239,22 @@ class ReceiverSession:
                 self._drop(DuplicateDropped(unit.seq), "duplicates", events)
             elif -diff <= self.config.reorder_frames:
                 self._drop(LateDropped(unit.seq), "late", events)
-            else:
+            elif self._outage:  # a restarted sender that drew the same stream id
                 self._restart(unit, now, events)
+            else:
+                self._implausible(unit, f"key clock is {-diff} frames behind", events)
             return
-        fps = self.fps or stream.fps
-        if diff > self.config.reorder_frames + 2 * fps * max(0.0, now - self._last_progress):
-            self._restart(unit, now, events)
+        if diff > 0 and not self._horizon.allows(self._next_clock + diff, now):
+            if self._outage:
+                self._restart(unit, now, events)
+            else:
+                self._implausible(unit, f"key clock is {diff} frames ahead", events)
+            return
+        if diff > 0 and now < self._due(self._next_clock + diff):
+            self._implausible(unit, f"key clock is {diff} frames ahead, it came early", events)
             return
         if diff == 0 and not self._outage and self._ext(unit.seq) == self._next_ext:
-            self._note_key(stream, self._next_clock)
+            self._note_key(stream, self._next_clock, now)
             self._apply(unit, self._next_ext, now, events)
             self._drain(now, events)
             return
@@ -268,7 +288,9 @@ class ReceiverSession:
         orphans = 0
         for other in waiting:
             offset = _signed(other.seq - unit.seq, SEQ_MODULUS)
-            if offset > 0:
+            if offset > 0 and other.count > unit.count:
+                self._implausible(other, f"{other.count} frames, the key has {unit.count}", events)
+            elif offset > 0:
                 self._pending[ext + offset] = other
             elif fresh:
                 orphans += other.count
@@ -280,12 +302,19 @@ class ReceiverSession:
         self._outage = False
         self._repair.clear()
         self._decoded.clear()
-        self._note_key(stream, clock)
+        if fresh:
+            self._anchor.reset(clock, stream.timestamp_ms, now)
+            self._key_clocks.append(stream.clock)
+            self._timeline.clear()
+        else:
+            self._note_key(stream, clock, now)
         self._apply(unit, ext, now, events)
+        if fresh:  # a new stream: its own horizon, from its first datagram
+            self._horizon.start(self._next_clock, self._slack(), stream.fps, now)
         self._drain(now, events)
 
-    def _note_key(self, stream: StreamInfo, clock: int) -> None:
-        self._anchor = (clock, stream.timestamp_ms)
+    def _note_key(self, stream: StreamInfo, clock: int, now: float) -> None:
+        self._anchor.offer(clock, stream.timestamp_ms, now)
         self._key_clocks.append(stream.clock)
 
     # -- delta datagrams
@@ -301,6 +330,10 @@ class ReceiverSession:
         if self._outage:
             self._after_outage(unit, now, events)
             return
+        if unit.count > self._per_datagram:
+            reason = f"{unit.count} frames, the stream's key datagrams have {self._per_datagram}"
+            self._implausible(unit, reason, events)
+            return
         ext = self._ext(unit.seq)
         if ext in self._repair.holes:
             self._repair_with(unit, ext, events)
@@ -309,15 +342,60 @@ class ReceiverSession:
                 self._drop(DuplicateDropped(unit.seq), "duplicates", events)
             else:
                 self._drop(LateDropped(unit.seq), "late", events)
-        elif ext in self._pending:
+        elif ext in self._pending and not self._gives_way(self._pending[ext], ext, now, events):
             self._drop(DuplicateDropped(unit.seq), "duplicates", events)
-        elif ext == self._next_ext:
-            self._apply(unit, ext, now, events)
-            self._drain(now, events)
+        elif not self._contiguous(ext) and not self._horizon.allows(self._clock_of(ext), now):
+            ahead = ext - self._next_ext
+            self._implausible(unit, f"seq is {ahead} datagrams ahead", events)
         else:
+            self._vouch(ext, now, events)
+            unit.due = self._hold_until(ext, now)
+            if ext == self._next_ext and now >= unit.due:
+                self._apply(unit, ext, now, events)
+                self._drain(now, events)
+                return
             self._pending[ext] = unit
             if len(self._pending) > self.config.max_pending:
-                self._give_up_gap(now, events)
+                self._overflow(now, events)
+
+    def _vouch(self, ext: int, now: float, events: list[Event]) -> None:
+        """The early datagram that waits in sequence is followed by its successor ``ext``:
+        a sender that sends faster than its rate (or shifted its timing), not a replay
+        (whose real one would have come): decode it now."""
+        if ext == self._next_ext + 1 and self._next_ext in self._pending:
+            self._apply(self._pending.pop(self._next_ext), self._next_ext, now, events)
+
+    def _contiguous(self, ext: int) -> bool:
+        """Whether ``ext`` is the next datagram, or the one after an early one that waits:
+        in sequence, so it skips nothing and the horizon does not apply."""
+        return ext == self._next_ext or (ext == self._next_ext + 1 and ext - 1 in self._pending)
+
+    def _hold_until(self, ext: int, now: float) -> float:
+        """An early datagram waits until its earliest plausible arrival, but never longer
+        than the sender takes to send it after the last decoded one: the real datagram
+        with its number comes by then and takes its place (``_gives_way``)."""
+        due = self._due(self._clock_of(ext))
+        if due <= now or (ext == self._next_ext and now >= self._wary_until):
+            return -math.inf
+        period = self._per_datagram / (self.fps or 1.0)  # the real one: due + period / 2
+        return min(due + period, now + (ext - self._next_ext + 1.5) * period)
+
+    def _gives_way(self, waiting: Unit, ext: int, now: float, events: list[Event]) -> bool:
+        """A second datagram with the sequence number of one that waits: the waiting one
+        gives way if it came early and this one did not (it was a replay or a forgery)."""
+        if waiting.due <= waiting.arrived or now < self._due(self._clock_of(ext)):
+            return False
+        del self._pending[ext]
+        self._implausible(waiting, "another datagram with its seq came at its time", events)
+        return True
+
+    def _overflow(self, now: float, events: list[Event]) -> None:
+        """More than max_pending wait: the farthest early one goes, else the gap is given up."""
+        early = [ext for ext, unit in self._pending.items() if now < unit.due]
+        if early:
+            self._implausible(self._pending.pop(max(early)), "came early", events)
+        else:
+            self._give_up_gap(now, events)
 
     def _after_outage(self, unit: Unit, now: float, events: list[Event]) -> None:
         """A delta datagram after a long silence: its sequence number may be a whole cycle
@@ -358,6 +436,12 @@ class ReceiverSession:
 
     def _expire(self, now: float, events: list[Event]) -> None:
         while self._pending:
+            first = min(self._pending)
+            if now < self._pending[first].due:  # it came early: it waits
+                return
+            if first == self._next_ext:  # an early one in sequence whose time came
+                self._drain(now, events)
+                continue
             oldest = min(unit.arrived for unit in self._pending.values())
             if now - oldest < self.config.reorder_s:
                 return
@@ -379,10 +463,11 @@ class ReceiverSession:
             self._outage = True
 
     def _drain(self, now: float, events: list[Event]) -> None:
-        while self._next_ext in self._pending:
+        while self._next_ext in self._pending and now >= self._pending[self._next_ext].due:
             self._apply(self._pending.pop(self._next_ext), self._next_ext, now, events)
 
     def _apply(self, unit: Unit, ext: int, now: float, events: list[Event]) -> None:
+        self._timeline.note(self._next_clock, unit.arrived, self.fps or 1.0)
         frames = unit.resolve(self._reference)  # a delta is only applied with a reference
         for codes, tracked, fresh in frames:
             self._fresh |= fresh
@@ -396,17 +481,30 @@ class ReceiverSession:
             self._reference = frames[-1][0]
         self._repair.note(ext, unit, self._fresh)
         self._counts["frames_decoded"] += len(frames)
-        self._per_datagram = max(1, unit.count)
+        if unit.stream is not None:  # the stream's frames per datagram (section 4.1)
+            self._per_datagram = max(1, unit.count)
         self._decoded.append(ext)
         self._next_ext = ext + 1
         self._last_progress = now
+        self._horizon.tighten(self._next_clock, self._slack(), now)
+
+    def _slack(self) -> int:
+        return slack_frames(self.fps or 1.0, self._per_datagram)
+
+    def _clock_of(self, ext: int) -> int:
+        """The first frame clock of the datagram with extended sequence number ``ext``."""
+        return self._next_clock + (ext - self._next_ext) * self._per_datagram
+
+    def _due(self, clock: int) -> float:
+        return self._timeline.due(clock, self.fps or 1.0, self._per_datagram)
 
     def _latency_ms(self, now: float) -> float:
-        anchor_clock, anchor_ms = self._anchor
-        fps = self.fps or 1.0
-        sent = anchor_ms + (self._next_clock - anchor_clock) * 1000.0 / fps
-        diff = (now * 1000.0 - sent) % TIMESTAMP_MODULUS
-        return diff - TIMESTAMP_MODULUS if diff >= TIMESTAMP_MODULUS / 2 else diff
+        return self._anchor.latency_ms(self._next_clock, self.fps or 1.0, now)
+
+    def _implausible(self, unit: Unit, reason: str, events: list[Event]) -> None:
+        self._counts["implausible"] += 1
+        self._wary_until = max(self._wary_until, unit.arrived + WARY_S)
+        events.append(DatagramImplausible(unit.seq, reason))
 
     def _lose(self, count: int, events: list[Event]) -> None:
         if count > 0:

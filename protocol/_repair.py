@@ -7,6 +7,7 @@ and what a datagram does to the decoding position is ``_receiver.py``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,6 +32,9 @@ class Unit:
     stream: StreamInfo | None
     resolve: Callable[[Codes | None], Resolved]
     arrived: float = 0.0
+    due: float = -math.inf
+    """Its earliest plausible arrival: before then, it waits and gives way to another
+    datagram with its sequence number (``protocol._horizon.Timeline``)."""
 
 
 class Repair:

@@ -18,12 +18,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from protocol import PARAMETERS
+from protocol import PARAMETERS, read_input
 
 from ._artset_images import ImageChecks, _is_int
+from ._artset_text import clip, shown, too_deep
 from ._tomllines import TomlLines
 from .artset import (
     FORMAT,
+    MAX_HEADS,
+    MAX_LINES,
+    MAX_MANIFEST_BYTES,
+    MAX_NESTING,
+    MAX_TOTAL_PIXELS,
+    MAX_WARP_WORK,
     PART_K,
     PART_REGION,
     PART_SLICE,
@@ -35,6 +42,7 @@ from .artset import (
     Part,
     Problem,
     Region,
+    RenderLimits,
 )
 from .mapping import PartMapping
 
@@ -46,18 +54,21 @@ _KNOWN = {
     "eyes": {"name", "image", "training", "lines", "crop", "fill"},
     "mouths": {"name", "image", "training", "lines", "crop", "fill"},
 }
+_UNKNOWN_SHOWN = 10  # unknown keys reported one by one; the rest in one warning
 
 
 class Loader(ImageChecks):
     """One pass over a manifest: parse, check, load images, collect problems."""
 
-    def __init__(self, manifest: Path) -> None:
+    def __init__(self, manifest: Path, limits: RenderLimits | None = None) -> None:
         self.manifest = manifest
         self.root = manifest.parent
         self.file = os.fspath(manifest)
+        self.limits = limits or RenderLimits()
         self.problems: list[Problem] = []
         self.lines = TomlLines("")
         self.digest = hashlib.sha256()
+        self.pixels_left = MAX_TOTAL_PIXELS
 
     def run(self) -> tuple[ArtSet | None, list[Problem]]:
         doc = self._read()
@@ -67,7 +78,7 @@ class Loader(ImageChecks):
         fmt = doc.get("format")
         if fmt != FORMAT:
             self.error(
-                f"format is {fmt!r}, this reader knows format {FORMAT}",
+                f"format is {shown(fmt)}, this reader knows format {FORMAT}",
                 line=self.lines.key("", 0, "format"),
             )
         meta = self._meta(doc.get("meta"))
@@ -88,17 +99,24 @@ class Loader(ImageChecks):
     # -- reporting
 
     def error(self, message: str, drawing: str | None = None, line: int | None = None) -> None:
-        self.problems.append(Problem(self.file, message, drawing, line, "error"))
+        self.problems.append(Problem(self.file, clip(message), drawing, line, "error"))
 
     def warn(self, message: str, drawing: str | None = None, line: int | None = None) -> None:
-        self.problems.append(Problem(self.file, message, drawing, line, "warning"))
+        self.problems.append(Problem(self.file, clip(message), drawing, line, "warning"))
 
     # -- sections
 
     def _read(self) -> dict[str, Any] | None:
+        """The parsed manifest, or None (and a problem): read only if it is a regular file
+        of at most MAX_MANIFEST_BYTES, parsed only if nested at most MAX_NESTING deep."""
+        limit = f"{MAX_MANIFEST_BYTES // 2**20} MiB"
         try:
-            raw = self.manifest.read_bytes()
-        except OSError as error:
+            size = os.stat(self.manifest).st_size
+            if size > MAX_MANIFEST_BYTES:
+                self.error(f"manifest is {size} bytes, the limit is {limit}")
+                return None
+            raw = read_input(self.manifest, "manifest", limit=MAX_MANIFEST_BYTES)
+        except OSError as error:  # protocol.FileError / InputRefused: one line, the path
             self.error(f"can't read manifest: {error.strerror or error}")
             return None
         self.digest.update(raw)
@@ -107,9 +125,20 @@ class Loader(ImageChecks):
         except UnicodeDecodeError as error:
             self.error(f"manifest is not UTF-8 ({error.reason} at byte {error.start})")
             return None
+        deep = too_deep(text)
+        if deep is not None:
+            self.error(
+                f"arrays and inline tables are nested more than {MAX_NESTING} deep, "
+                f"the limit is {MAX_NESTING}",
+                line=deep,
+            )
+            return None
         self.lines = TomlLines(text)
         try:
             return tomllib.loads(text)
+        except RecursionError:  # too_deep should have caught it; never a traceback
+            self.error(f"arrays and inline tables are nested too deep (limit {MAX_NESTING})")
+            return None
         except tomllib.TOMLDecodeError as error:
             message = str(error)
             line = None
@@ -122,29 +151,35 @@ class Loader(ImageChecks):
             return None
 
     def _unknown_keys(self, doc: dict[str, Any]) -> None:
+        """A warning for each of the first few unknown keys, then one for all the rest."""
+        unknown: list[tuple[str, str | None, int | None]] = []  # (key, drawing, line)
         for key in doc:
             if key not in _KNOWN[""]:
-                self.warn(f"unknown key {key!r} (ignored)", line=self.lines.key("", 0, key))
+                unknown.append((shown(key), None, self.lines.key("", 0, key)))
         for table in ("meta", "layout"):
             if isinstance(doc.get(table), dict):
                 for key in doc[table]:
                     if key not in _KNOWN[table]:
-                        self.warn(
-                            f"unknown key [{table}].{key} (ignored)",
-                            line=self.lines.key(table, 0, key),
-                        )
+                        line = self.lines.key(table, 0, key)
+                        unknown.append((f"[{table}].{shown(key)[1:-1]}", None, line))
         for table in ("heads", "eyes", "mouths"):
             entries = doc.get(table)
             if isinstance(entries, list):
-                for index, entry in enumerate(entries):
+                for index, entry in enumerate(entries[: self.limits.max_drawings + 1]):
                     if isinstance(entry, dict):
                         for key in entry:
                             if key not in _KNOWN[table]:
-                                self.warn(
-                                    f"unknown key {key!r} (ignored)",
-                                    f"{table}[{index}]",
-                                    self.lines.key(table, index, key),
-                                )
+                                line = self.lines.key(table, index, key)
+                                unknown.append((shown(key), f"{table}[{index}]", line))
+        for key, drawing, line in unknown[:_UNKNOWN_SHOWN]:
+            self.warn(f"unknown key {key} (ignored)", drawing, line)
+        if len(unknown) > _UNKNOWN_SHOWN:
+            rest = unknown[_UNKNOWN_SHOWN:]
+            self.warn(
+                f"{len(rest)} more unknown keys (ignored), the first {rest[0][0]}",
+                rest[0][1],
+                rest[0][2],
+            )
 
     def _meta(self, meta: object) -> Meta | None:
         line = self.lines.table("meta")
@@ -154,13 +189,15 @@ class Loader(ImageChecks):
         where: Callable[[str], int | None] = lambda key: self.lines.key("meta", 0, key)  # noqa: E731
         name = meta.get("name")
         if not isinstance(name, str) or not name.strip():
-            self.error(f"[meta] name must be a non-empty string, got {name!r}", line=where("name"))
+            self.error(
+                f"[meta] name must be a non-empty string, got {shown(name)}", line=where("name")
+            )
             name = ""
         texts = {}
         for key in ("style", "author", "licence"):
             value = meta.get(key, "")
             if not isinstance(value, str):
-                self.error(f"[meta] {key} must be a string, got {value!r}", line=where(key))
+                self.error(f"[meta] {key} must be a string, got {shown(value)}", line=where(key))
                 value = ""
             elif not value:
                 self.warn(f"[meta] {key} is missing", line=line)
@@ -168,18 +205,21 @@ class Loader(ImageChecks):
         canvas = meta.get("canvas")
         if not _int_pair(canvas, positive=True):
             self.error(
-                f"[meta] canvas must be [width, height], positive integers, got {canvas!r}",
+                f"[meta] canvas must be [width, height], positive integers, got {shown(canvas)}",
                 line=where("canvas"),
             )
             return None
         assert isinstance(canvas, list)
-        return Meta(
-            name,
-            texts["style"],
-            texts["author"],
-            texts["licence"],
-            (int(canvas[0]), int(canvas[1])),
-        )
+        width, height = int(canvas[0]), int(canvas[1])
+        side = self.limits.max_side
+        if max(width, height) > side:
+            self.error(
+                f"[meta] canvas {width}x{height} is larger than the renderer can draw: "
+                f"at most {side} pixels per side ({self.limits.source})",
+                line=where("canvas"),
+            )
+            return None
+        return Meta(name, texts["style"], texts["author"], texts["licence"], (width, height))
 
     def _layout(self, layout: object, canvas: tuple[int, int] | None) -> Layout | None:
         if not isinstance(layout, dict):
@@ -191,7 +231,7 @@ class Loader(ImageChecks):
             value = layout.get(key)
             if not _number_list(value, 2):
                 self.error(
-                    f"[layout] {key} must be 2 finite numbers, got {value!r}", line=where(key)
+                    f"[layout] {key} must be 2 finite numbers, got {shown(value)}", line=where(key)
                 )
                 continue
             assert isinstance(value, list)
@@ -219,7 +259,8 @@ class Loader(ImageChecks):
     ) -> Region | None:
         if not (isinstance(value, list) and len(value) == 4 and all(_is_int(v) for v in value)):
             self.error(
-                f"[layout] {key} must be [x, y, width, height] integers, got {value!r}", line=line
+                f"[layout] {key} must be [x, y, width, height] integers, got {shown(value)}",
+                line=line,
             )
             return None
         x, y, w, h = (int(v) for v in value)
@@ -249,6 +290,14 @@ class Loader(ImageChecks):
         if not value:
             self.error(f"no [[{table}]] drawings (at least 1 needed)")
             return None
+        cap = MAX_HEADS if table == "heads" else self.limits.max_drawings
+        if len(value) > cap:
+            why = "" if table == "heads" else f", one texture layer each ({self.limits.source})"
+            self.error(
+                f"{len(value)} [[{table}]] drawings, at most {cap}{why}",
+                line=self.lines.table(table, 0),
+            )
+            return None
         return value
 
     def _names(self, table: str, entries: list[dict[str, Any]]) -> list[str]:
@@ -259,12 +308,12 @@ class Loader(ImageChecks):
             line = self.lines.key(table, index, "name")
             if not isinstance(name, str) or not name:
                 self.error(
-                    f"name must be a non-empty string, got {name!r}", f"{table}[{index}]", line
+                    f"name must be a non-empty string, got {shown(name)}", f"{table}[{index}]", line
                 )
                 name = f"#{index}"
             elif name in seen:
                 self.error(
-                    f"duplicate name {name!r} (also {table}[{seen[name]}])",
+                    f"duplicate name {shown(name)} (also {table}[{seen[name]}])",
                     f"{table}[{index}]",
                     line,
                 )
@@ -281,7 +330,7 @@ class Loader(ImageChecks):
         names = self._names("heads", entries)
         heads: list[Head] = []
         for index, (entry, name) in enumerate(zip(entries, names, strict=True)):
-            label = f"heads {name!r}"
+            label = f"heads {shown(name)}"
             image = self._image("heads", index, label, entry, canvas, "the canvas")
             if image is not None and "mask" in entry:
                 image = self._mask(index, label, entry, image)
@@ -305,7 +354,7 @@ class Loader(ImageChecks):
         drawings: list[Drawing] = []
         line_count: tuple[int, str] | None = None
         for index, (entry, name) in enumerate(zip(entries, names, strict=True)):
-            label = f"{table} {name!r}"
+            label = f"{table} {shown(name)}"
             size = (region.width, region.height) if region else None
             image = self._image(
                 table, index, label, entry, size, f"the {PART_REGION[table]} region"
@@ -318,7 +367,7 @@ class Loader(ImageChecks):
                 elif len(lines) != line_count[0]:
                     self.error(
                         f"has {len(lines)} control lines, "
-                        f"{table} {line_count[1]!r} has {line_count[0]} "
+                        f"{table} {shown(line_count[1])} has {line_count[0]} "
                         "(every drawing of a part needs the same lines in the same order)",
                         label,
                         self.lines.key(table, index, "lines"),
@@ -336,6 +385,8 @@ class Loader(ImageChecks):
                 f"{table} drawings have no control lines; in-betweens will cross-fade",
                 line=self.lines.table(table, 0),
             )
+        if line_count is not None and not self._warp_work(table, len(entries), line_count[0]):
+            return None
         if len(drawings) != len(entries) or region is None:
             return None
         mapping = PartMapping(
@@ -345,6 +396,19 @@ class Loader(ImageChecks):
             if len(entries) >= 3:  # the < 3 case was reported above
                 self.warn(f"training points: {message}", line=self.lines.table(table, 0))
         return Part(table, region, tuple(drawings), mapping)
+
+    def _warp_work(self, table: str, drawings: int, lines: int) -> bool:
+        """False (and an error) when the part's warp tables would take too long to build."""
+        work = drawings * (drawings - 1) * lines
+        if work <= MAX_WARP_WORK:
+            return True
+        self.error(
+            f"{drawings} drawings with {lines} control lines each need {work} line pairs "
+            f"of warp tables (drawings x (drawings - 1) x lines), at most {MAX_WARP_WORK}: "
+            "use fewer drawings or fewer lines",
+            line=self.lines.table(table, 0),
+        )
+        return False
 
     def _training(
         self, table: str, index: int, label: str, value: object
@@ -379,7 +443,15 @@ class Loader(ImageChecks):
         key_line = self.lines.key(table, index, "lines")
         if not isinstance(value, list):
             self.error(
-                f"lines must be a list of [[x0, y0], [x1, y1]] segments, got {value!r}",
+                f"lines must be a list of [[x0, y0], [x1, y1]] segments, got {shown(value)}",
+                label,
+                key_line,
+            )
+            return None
+        if len(value) > MAX_LINES:
+            self.error(
+                f"has {len(value)} control lines, at most {MAX_LINES} "
+                "(the warp tables' memory and time grow with them)",
                 label,
                 key_line,
             )
@@ -395,7 +467,7 @@ class Loader(ImageChecks):
             ):
                 self.error(
                     f"control line {number} must be [[x0, y0], [x1, y1]] finite numbers, "
-                    f"got {segment!r}",
+                    f"got {shown(segment)}",
                     label,
                     line,
                 )
@@ -464,12 +536,15 @@ def _int_pair(value: object, positive: bool = False) -> bool:
     )
 
 
+def _finite(value: object) -> bool:
+    """A TOML number usable as a float: finite, and an integer within TOML's 64 bits
+    (tomllib accepts any length; float() of a 400-digit one is an OverflowError)."""
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int):
+        return -(2**63) <= value < 2**63
+    return isinstance(value, float) and math.isfinite(value)
+
+
 def _number_list(value: object, count: int) -> bool:
-    return (
-        isinstance(value, list)
-        and len(value) == count
-        and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value
-        )
-    )
+    return isinstance(value, list) and len(value) == count and all(_finite(v) for v in value)

@@ -16,10 +16,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._tomllines import TomlLines
-from .artset import Layout
-from .images import ImageError, read_png
+from protocol import read_input
 
+from ._artset_text import shown, shown_path
+from ._tomllines import TomlLines
+from .artset import MAX_TOTAL_PIXELS, Layout
+from .images import MAX_PNG_BYTES, MAX_PNG_PIXELS, ImageError, PngHeader, decode_png, png_header
+
+_Rectangle = tuple[int, int, int, int]  # x, y, width, height
 _ENV_VAR = re.compile(r"\$\{(\w+)\}|\$(\w+)")
 
 
@@ -28,11 +32,16 @@ def _is_int(value: object) -> bool:
 
 
 class ImageChecks:
-    """The image half of ``Loader``: each method reports problems through ``error``/``warn``."""
+    """The image half of ``Loader``: each method reports problems through ``error``/``warn``.
+
+    ``pixels_left`` is the rest of the set's pixel budget (``MAX_TOTAL_PIXELS``): every
+    image's header is charged against it before the image is decoded.
+    """
 
     root: Path
     lines: TomlLines
     digest: hashlib._Hash
+    pixels_left: int
 
     def error(self, message: str, drawing: str | None = None, line: int | None = None) -> None:
         raise NotImplementedError
@@ -44,37 +53,80 @@ class ImageChecks:
         self, label: str, ref: object, line: int | None, key: str = "image"
     ) -> tuple[Path, str] | None:
         if not isinstance(ref, str) or not ref:
-            self.error(f"{key} must be a file name, got {ref!r}", label, line)
+            self.error(f"{key} must be a file name, got {shown(ref)}", label, line)
             return None
         unset = [a or b for a, b in _ENV_VAR.findall(ref) if (a or b) not in os.environ]
         if unset:
             self.error(
-                f"{key} {ref!r} uses the environment variable {unset[0]}, which is not set",
+                f"{key} {shown(ref)} uses the environment variable {shown(unset[0])[1:-1]}, "
+                "which is not set",
                 label,
                 line,
             )
             return None
         path = self.root / os.path.expandvars(os.path.expanduser(ref))
-        if not path.is_file():
-            self.error(f"{key} {ref!r} not found ({path})", label, line)
+        try:
+            found = "\0" not in os.fspath(path) and path.exists()
+        except OSError:  # a name too long, say: not a file it can be
+            found = False
+        if not found:
+            self.error(f"{key} {shown(ref)} not found ({shown_path(os.fspath(path))})", label, line)
             return None
         return path, ref
 
     def _read_image(
-        self, label: str, ref: object, line: int | None, key: str = "image"
-    ) -> tuple[npt.NDArray[np.uint8], str, bytes] | None:
+        self,
+        label: str,
+        ref: object,
+        line: int | None,
+        key: str = "image",
+        size: tuple[int, int] | None = None,
+        what: str = "",
+    ) -> tuple[npt.NDArray[np.uint8], str, PngHeader] | None:
+        """Read, check and decode one PNG: the file's size, then its header (against
+        ``size`` when given, the PNG pixel limit and the set's budget), then the pixels."""
         found = self._file(label, ref, line, key)
         if found is None:
             return None
         path, text = found
         try:
-            data = path.read_bytes()
-            image = read_png(path)
+            data = read_input(path, "PNG image", limit=MAX_PNG_BYTES)
+            header = png_header(data, path)
         except (OSError, ImageError) as error:
-            self.error(f"{key} {text!r}: {error}", label, line)
+            self.error(f"{key} {shown(text)}: {error}", label, line)
+            return None
+        width, height = header.width, header.height
+        if size and (width, height) != size:
+            self.error(
+                f"{key} {shown(text)} is {width}x{height} pixels, {what} is {size[0]}x{size[1]}",
+                label,
+                line,
+            )
+            return None
+        if header.pixels > MAX_PNG_PIXELS:
+            self.error(
+                f"{key} {shown(text)} is {width}x{height} = {header.pixels} pixels, "
+                f"the limit for a PNG is {MAX_PNG_PIXELS}",
+                label,
+                line,
+            )
+            return None
+        if header.pixels > self.pixels_left:
+            self.error(
+                f"{key} {shown(text)} ({width}x{height}) is over the set's pixel budget: "
+                f"all its images together have at most {MAX_TOTAL_PIXELS} pixels",
+                label,
+                line,
+            )
+            return None
+        self.pixels_left -= header.pixels
+        try:
+            image = decode_png(data, path)
+        except ImageError as error:
+            self.error(f"{key} {shown(text)}: {error}", label, line)
             return None
         self.digest.update(text.encode() + b"\0" + data)
-        return image, text, data
+        return image, text, header
 
     def _image(
         self,
@@ -86,38 +138,16 @@ class ImageChecks:
         what: str,
     ) -> npt.NDArray[np.uint8] | None:
         line = self.lines.key(table, index, "image")
-        loaded = self._read_image(label, entry.get("image"), line)
+        ok, crop = self._crop_rectangle(table, index, label, entry, size, what)
+        if not ok:
+            return None
+        # without a crop the file must be the expected size, checked from its header
+        loaded = self._read_image(
+            label, entry.get("image"), line, size=None if crop else size, what=what
+        )
         if loaded is None:
             return None
-        image, ref, _ = loaded
-        if "crop" in entry:
-            crop = entry["crop"]
-            crop_line = self.lines.key(table, index, "crop")
-            if not (
-                isinstance(crop, list)
-                and len(crop) == 4
-                and all(_is_int(v) for v in crop)
-                and crop[2] > 0
-                and crop[3] > 0
-            ):
-                self.error(
-                    "crop must be [x, y, width, height] integers with width, height > 0, "
-                    f"got {crop!r}",
-                    label,
-                    crop_line,
-                )
-                return None
-            image = _crop(image, *(int(v) for v in crop))
-            ref = f"{ref} cropped to {crop}"
-            line = crop_line
-        height, width = image.shape[:2]
-        if size and (width, height) != size:
-            self.error(
-                f"image {ref!r} is {width}x{height} pixels, {what} is {size[0]}x{size[1]}",
-                label,
-                line,
-            )
-            return None
+        image = loaded[0] if crop is None else _crop(loaded[0], *crop)
         if "fill" in entry:
             fill = entry["fill"]
             if not (
@@ -126,7 +156,7 @@ class ImageChecks:
                 and all(_is_int(v) and 0 <= v <= 255 for v in fill)
             ):
                 self.error(
-                    f"fill must be [r, g, b] integers 0..255, got {fill!r}",
+                    f"fill must be [r, g, b] integers 0..255, got {shown(fill)}",
                     label,
                     self.lines.key(table, index, "fill"),
                 )
@@ -135,24 +165,67 @@ class ImageChecks:
         image.flags.writeable = False
         return image
 
-    def _mask(
-        self, index: int, label: str, entry: dict[str, Any], image: npt.NDArray[np.uint8]
-    ) -> npt.NDArray[np.uint8] | None:
-        line = self.lines.key("heads", index, "mask")
-        loaded = self._read_image(label, entry["mask"], line, "mask")
-        if loaded is None:
-            return None
-        mask, ref, data = loaded
-        if mask.shape[:2] != image.shape[:2]:
+    def _crop_rectangle(
+        self,
+        table: str,
+        index: int,
+        label: str,
+        entry: dict[str, Any],
+        size: tuple[int, int] | None,
+        what: str,
+    ) -> tuple[bool, _Rectangle | None]:
+        """(ok, the drawing's ``crop`` or None without one), checked before any image is
+        read: its size must be the region's (or at most a PNG's)."""
+        if "crop" not in entry:
+            return True, None
+        crop = entry["crop"]
+        line = self.lines.key(table, index, "crop")
+        if not (
+            isinstance(crop, list)
+            and len(crop) == 4
+            and all(_is_int(v) and abs(v) < 2**31 for v in crop)
+            and crop[2] > 0
+            and crop[3] > 0
+        ):
             self.error(
-                f"mask {ref!r} is {mask.shape[1]}x{mask.shape[0]} pixels, "
-                f"the canvas is {image.shape[1]}x{image.shape[0]}",
+                "crop must be [x, y, width, height] integers with width, height > 0, "
+                f"got {shown(crop)}",
                 label,
                 line,
             )
+            return False, None
+        x, y, width, height = (int(v) for v in crop)
+        if size and (width, height) != size:
+            ref = f"{entry.get('image')} cropped to {crop}"
+            self.error(
+                f"image {shown(ref)} is {width}x{height} pixels, {what} is {size[0]}x{size[1]}",
+                label,
+                line,
+            )
+            return False, None
+        if width * height > MAX_PNG_PIXELS:
+            self.error(
+                f"crop {shown(crop)} is {width * height} pixels, at most {MAX_PNG_PIXELS}",
+                label,
+                line,
+            )
+            return False, None
+        return True, (x, y, width, height)
+
+    def _mask(
+        self,
+        index: int,
+        label: str,
+        entry: dict[str, Any],
+        image: npt.NDArray[np.uint8],
+    ) -> npt.NDArray[np.uint8] | None:
+        line = self.lines.key("heads", index, "mask")
+        size = (image.shape[1], image.shape[0])
+        loaded = self._read_image(label, entry["mask"], line, "mask", size, "the canvas")
+        if loaded is None:
             return None
-        has_alpha = len(data) > 25 and data[25] in (4, 6)  # PNG colour type: grey+alpha, RGBA
-        factor = mask[..., 3] if has_alpha else mask[..., 0]
+        mask, _, header = loaded
+        factor = mask[..., 3] if header.has_alpha else mask[..., 0]
         out = image.copy()
         out[..., 3] = (image[..., 3].astype(np.uint16) * factor + 127) // 255
         return out

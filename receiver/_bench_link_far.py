@@ -3,18 +3,21 @@ their own, as on another machine.
 
 In one process the sender's real-time loop, the line and the receiver share one GIL and
 wake each other late: on a 2-core VM that put 50-90 ms hiccups into a 100 ms latency
-budget. Here one thread is the line's end and the receiver: each datagram enters the line
+budget. Here the line's end and the receiver are one: each datagram enters the line
 model (``receiver.linkemu.LinkModel``) at its kernel receive timestamp, i.e. when the
-sender sent it, and the thread sleeps until the line delivers it, then decodes it, as a
+sender sent it, and the receiver sleeps until the line delivers it, then decodes it, as a
 receiver on the far side of a real line wakes when the bytes come in. A relay thread in
 between (``LinkRelay``) would add two wake-ups of its own (reading, forwarding) that no
-real line has: on a loaded 2-core machine each comes up to 100 ms late. This file knows
-how to run the far end and bring back what it saw; the figures are computed by
-``receiver.bench_link``.
+real line has: on a loaded 2-core VM each comes 50-100 ms late for a few % of the
+datagrams. Two threads on two CPUs wait for each delivery, and the first awake takes it
+(``_Receiver``). This file knows how to run the far end and bring back what it saw; the
+figures are computed by ``receiver.bench_link``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import pickle
 import select
 import socket
@@ -22,7 +25,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -33,7 +36,7 @@ __all__ = ["FarEnd", "FarEndResult"]
 
 _START_S = 60.0  # a cold interpreter importing numpy on a loaded machine
 _DRAIN_S = 3.0  # after the sender is done: what is still on the line arrives
-_IDLE_S = 0.02  # the receiver's poll period when nothing is on the line
+_IDLE_S = 0.02  # the receiver's poll period (gap timeouts) when nothing is on the line
 
 
 @dataclass(frozen=True)
@@ -45,14 +48,21 @@ class FarEndResult:
     counters: dict[str, int]
     """The ReceiverSession's counters."""
     link: LinkStats
+    late: dict[int, float] = field(default_factory=dict)
+    """clock -> how late (s) this thread took the frame's datagram off the line: its own
+    wake-up lateness, what a busy machine adds on the receiving side."""
 
 
-class _Receiver(threading.Thread):
+class _Receiver:
     """The line's far end and a ReceiverSession on one loopback socket, recording what it
-    decodes."""
+    decodes.
+
+    Two threads, each pinned to its own CPU where there are two, share the work under one
+    lock: whichever wakes first at the line's deadline delivers. A timer fires on the CPU
+    it was armed on, so one thread waits out every stall of that (virtual) CPU, 50-100 ms
+    on a busy VM; a real datagram's interrupt wakes the receiver wherever a CPU runs."""
 
     def __init__(self, link: LinkConfig, key: bytes | None) -> None:
-        super().__init__(name="bench-receiver", daemon=True)
         from protocol import ReceiverSession
         from protocol._auth import ReplayGuard
 
@@ -65,19 +75,38 @@ class _Receiver(threading.Thread):
         self.session = ReceiverSession(verifier=self.guard)
         self.frames: dict[int, tuple[tuple[int, ...], float]] = {}
         self.arrivals: dict[int, float] = {}
+        self.late: dict[int, float] = {}
         self.stop = threading.Event()
+        self._lock = threading.Lock()
+        self._threads = [
+            threading.Thread(target=self._run, args=(cpu,), name="bench-receiver", daemon=True)
+            for cpu in _cpus(2)
+        ]
 
-    def run(self) -> None:
+    def start(self) -> None:
+        for thread in self._threads:
+            thread.start()
+
+    def join(self, timeout: float) -> None:
+        for thread in self._threads:
+            thread.join(timeout)
+
+    def _run(self, cpu: int | None) -> None:
+        if cpu is not None:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(0, {cpu})  # this thread only (Linux)
         while not self.stop.is_set():
-            deadline = self.line.next_deadline()
-            wait = _IDLE_S if deadline is None else deadline - time.monotonic()
+            with self._lock:
+                deadline = self.line.next_deadline()
+            wait = _IDLE_S if deadline is None else max(0.0, deadline - time.monotonic())
             try:
-                readable, _, _ = select.select([self.sock], [], [], min(max(wait, 0.0), _IDLE_S))
-                if readable:
-                    self._offer()
-            except OSError:
+                readable, _, _ = select.select([self.sock], [], [], wait)
+                with self._lock:
+                    if readable:
+                        self._offer()
+                    self._deliver()
+            except (OSError, ValueError):  # the socket was closed
                 return
-            self._deliver()
 
     def _offer(self) -> None:
         """Every datagram waiting in the socket onto the line, at the time it was sent."""
@@ -92,17 +121,30 @@ class _Receiver(threading.Thread):
         """Decode what the line has delivered by now (or let the session time out gaps)."""
         from protocol import FrameReceived
 
-        due = self.line.poll(time.monotonic())
+        due, woke = [], time.monotonic()
+        while (at := self.line.next_deadline()) is not None and at <= woke:
+            due += [(data, woke - at) for data in self.line.poll(at)]
         now = time.time()
-        events = [e for data in due for e in self.session.receive_datagram(data, now)]
-        for event in events or self.session.poll(now):
+        events = [(e, late) for data, late in due for e in self.session.receive_datagram(data, now)]
+        for event, late in events or [(e, 0.0) for e in self.session.poll(now)]:
             if isinstance(event, FrameReceived):
                 self.frames[event.clock] = (event.codes, event.latency_ms)
                 self.arrivals[event.clock] = now
+                self.late[event.clock] = late
 
     @property
     def idle(self) -> bool:
-        return self.line.next_deadline() is None
+        with self._lock:
+            return self.line.next_deadline() is None
+
+
+def _cpus(count: int) -> list[int | None]:
+    """``count`` distinct CPUs this process may run on, or as many Nones where it can't
+    pin threads (then the scheduler places them)."""
+    allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if len(allowed) < count or not hasattr(os, "sched_setaffinity"):
+        return [None] * count
+    return list(allowed[:count])
 
 
 def _serve(link: LinkConfig, key: bytes | None, commands: BinaryIO, replies: BinaryIO) -> None:
@@ -124,7 +166,10 @@ def _serve(link: LinkConfig, key: bytes | None, commands: BinaryIO, replies: Bin
         receiver.sock.close()
     counters = asdict(receiver.session.counters)
     pickle.dump(
-        FarEndResult(receiver.frames, receiver.arrivals, counters, receiver.line.stats), replies
+        FarEndResult(
+            receiver.frames, receiver.arrivals, counters, receiver.line.stats, receiver.late
+        ),
+        replies,
     )
     replies.flush()
 

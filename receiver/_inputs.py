@@ -1,8 +1,10 @@
-"""The receiver's inputs: the UDP side (socket, sender lock-on, session or a bridge) and
+"""The receiver's inputs: the UDP side (socket, sender lock, session or a bridge) and
 recording streams (an .ifp / .fap path, an .ifp stream on standard input).
 
 This file knows where frames come from and who may send them; it knows nothing about
-rendering or sinks (``receiver/daemon.py``). The OpenSeeFace / VMC inputs come from
+rendering or sinks (``receiver/daemon.py``). The socket itself (batches, stamps, the
+kernel filter) is ``receiver/_udp.py``, flood mode ``receiver/_flood.py``, the lock's
+rules ``protocol.SourceLock``. The OpenSeeFace / VMC inputs come from
 ``sender.bridges`` (they need the landmark geometry of sender/).
 """
 
@@ -11,14 +13,13 @@ from __future__ import annotations
 import logging
 import math
 import select
-import socket
-import struct
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -26,10 +27,14 @@ import numpy.typing as npt
 from protocol import (
     KIND_FAP,
     NEUTRAL,
+    DatagramMalformed,
     Event,
     FrameReceived,
+    LockConfig,
     RawDatagram,
+    ReceiverCounters,
     ReceiverSession,
+    SourceLock,
     StreamRestarted,
     StreamStarted,
     dequantise,
@@ -37,6 +42,17 @@ from protocol import (
     quantise,
 )
 from protocol._datagram import HEADER_BYTES, VERSION
+from receiver._flood import FloodGuard
+from receiver._udp import (
+    BATCH,
+    Buffers,
+    FilterSpec,
+    bound_socket,
+    enable_timestamps,
+    kernel_stamp,
+    receive_batch,
+    set_receive_buffer,
+)
 from receiver.playout import Playout
 
 if TYPE_CHECKING:
@@ -47,6 +63,12 @@ __all__ = ["NetworkInput", "fap_body_decoder", "recording_frames", "interpolate_
 logger = logging.getLogger(__name__)
 
 _SHORTEST = HEADER_BYTES + 1
+_BRIDGE_FPS = 120.0  # OpenSeeFace / VMC trackers send up to this often (the lock's rate check)
+STALE_S = 0.5
+"""A datagram that waited longer than this in the socket (by its kernel stamp) is dropped
+unparsed: it is too old to show, and reading on would only make the rest wait longer."""
+Source = tuple[str, int]
+Peer = tuple[str, int | None]
 
 
 def fap_body_decoder() -> Callable[[RawDatagram], list[tuple[tuple[int, ...], bool]]]:
@@ -70,72 +92,88 @@ def fap_body_decoder() -> Callable[[RawDatagram], list[tuple[tuple[int, ...], bo
     return decode
 
 
-def _bound_socket(listen: tuple[str, int]) -> socket.socket:
-    """A UDP socket bound to ``listen``, of its address family (IPv4 or IPv6)."""
-    family, _, _, _, sockaddr = socket.getaddrinfo(
-        listen[0], listen[1], socket.AF_UNSPEC, socket.SOCK_DGRAM
-    )[0]
-    sock = socket.socket(family, socket.SOCK_DGRAM)
-    try:
-        sock.bind(sockaddr)
-    except OSError:
-        sock.close()
-        raise
-    return sock
+class _Sessions:
+    """The locked sender's ReceiverSession (``current``), with counters summed over every
+    session that held the lock: a takeover swaps in the newcomer's session, which
+    decoded its stream while it was a candidate."""
 
+    def __init__(self, current: ReceiverSession) -> None:
+        self.current = current
+        self._before: dict[str, int] = {}
 
-_BATCH = 16  # datagrams decoded per hold of the lock
-_SO_TIMESTAMPNS = 35  # Linux <asm-generic/socket.h>; the cmsg type is the same number
-_TIMESPEC = struct.Struct("@qq")
+    @property
+    def counters(self) -> ReceiverCounters:
+        total = asdict(self.current.counters)
+        for name, value in self._before.items():
+            total[name] += value
+        return ReceiverCounters(**total)
 
-
-def _enable_timestamps(sock: socket.socket) -> bool:
-    """Ask the kernel to stamp each datagram with its arrival time (Linux); False if not."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
-    except OSError:
-        return False
-    return True
+    def replace(self, session: ReceiverSession) -> None:
+        for name, value in asdict(self.current.counters).items():
+            self._before[name] = self._before.get(name, 0) + value
+        self.current = session
 
 
 class NetworkInput:
-    """The UDP side: bound socket, sender lock-on, session; frames into a Playout.
+    """The UDP side: bound socket, sender lock, session; frames into a Playout.
 
     ``start()`` runs the reading on a thread of its own, so that the socket is read and
     every datagram decoded as it arrives, whatever rendering costs; ``lock`` guards the
     session and the playout, which the render loop reads under it. Arrival times are
-    the kernel's (SO_TIMESTAMPNS) where it gives them, so a datagram that waited in the
-    socket while the interpreter was busy still plays at the time it came. A flood
-    costs the reader at most ``input_budget`` of each frame period in CPU time; the rest
-    waits in the socket buffer. The buffer keeps the kernel's default size (about 200 KB,
-    hundreds of our datagrams, seconds of any real stream): a larger one would hold
-    seconds of a flood, and every real datagram would wait behind it.
+    the kernel's (SO_TIMESTAMPNS) where it gives them.
+
+    Who drives the face is ``protocol.SourceLock``'s rule (docs/protocol.md 4.5): the
+    locked source's datagrams go to the session; another's are foreign, refused on its
+    address alone, unless the locked one has been silent long enough that a newcomer
+    might take over: then it is decoded in a session of its own (a candidate), and takes
+    over with it once its history is long enough.
+
+    Floods: the cheapest checks come first (source address, then the first header byte,
+    then the session, whose first step with a key is the tag), and datagrams are read in
+    batches into preallocated buffers. A flood costs the reader at most ``input_budget``
+    of each frame period in CPU time; when more datagrams come in one period than any
+    sender sends (``receiver._flood``), a kernel filter lets only the locked sender
+    through until the flood is over (or, with no lock yet or a flood that locked first,
+    everyone but the flooding sources; only the ``peers`` where given), so the junk is
+    dropped before it is queued and the real stream keeps its place in the buffer. The
+    buffer keeps the kernel's default size unless ``receive_buffer_bytes`` asks for more
+    (measured: more only makes the real datagrams wait behind junk); a datagram that
+    waited longer than ``STALE_S`` is dropped unparsed.
     """
 
-    def __init__(self, config: ReceiverConfig, playout: Playout, stats: ReceiverStats) -> None:
+    def __init__(
+        self,
+        config: ReceiverConfig,
+        playout: Playout,
+        stats: ReceiverStats,
+        *,
+        receive_buffer_bytes: int | None = None,
+    ) -> None:
         assert config.listen is not None
         self.config = config
         self.playout = playout
         self.stats = stats
         self.lock = threading.Lock()
-        self.sock = _bound_socket(config.listen)
+        self.sock = bound_socket(config.listen)
         self.sock.setblocking(False)
         host, port = self.sock.getsockname()[:2]
         self._address = (str(host), int(port))
-        self.receive_buffer = int(self.sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
-        self.kernel_timestamps = _enable_timestamps(self.sock)
+        self.receive_buffer = set_receive_buffer(self.sock, receive_buffer_bytes)
+        self.kernel_timestamps = enable_timestamps(self.sock)
+        self._buffers = Buffers()
+        self.flood = FloodGuard(self.sock)
         self.guard = None
-        verifier = None
         if config.key is not None:
             from protocol._auth import ReplayGuard
 
             self.guard = ReplayGuard(config.key)
-            verifier = self.guard
-        self.session = ReceiverSession(
-            body_decoders={KIND_FAP: fap_body_decoder()}, verifier=verifier
-        )
+        self.sources = SourceLock(LockConfig(relock_s=config.relock_s))
+        self.session = _Sessions(self._new_session())
+        self._candidates: dict[Source, ReceiverSession] = {}
+        self._malformed: dict[Source, int] = {}  # candidates' junk, counted as malformed
+        self._seen: dict[Source, float] = {}  # when each candidate was last heard
+        self._talk: dict[Source, int] = {}  # datagrams per source in this frame period
+        self._flooders: set[Source] = set()  # sources that flooded, while the flood lasts
         self.bridge: Any = None
         self.bridge_frames = 0
         if config.input_format != "ours":
@@ -146,24 +184,32 @@ class NetworkInput:
             if config.input_format not in inputs:
                 raise ValueError(f"input format {config.input_format!r}: expected ours, osf or vmc")
             self.bridge = inputs[config.input_format]()
+        self._first_byte = None if self.bridge is not None else _first_byte(None)
         self._t0 = time.monotonic()
-        self.locked: tuple[str, int] | None = None
-        self.last_heard = -math.inf
         self.last_any = -math.inf
         self.fps: float | None = None
         self.backlog_max = 0
         self.input_delay_ms_max = 0.0
+        self.stale = 0
         self._decoded_at: dict[int, tuple[float, float]] = {}
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
         self.error: BaseException | None = None
+
+    def _new_session(self) -> ReceiverSession:
+        return ReceiverSession(body_decoders={KIND_FAP: fap_body_decoder()}, verifier=self.guard)
 
     @property
     def address(self) -> tuple[str, int]:
         """The bound address (the port the kernel chose for port 0)."""
         return self._address
 
-    def _allowed(self, addr: tuple[str, int]) -> bool:
+    @property
+    def locked(self) -> Source | None:
+        """The source that drives the face (None before the first decoded datagram)."""
+        return cast("Source | None", self.sources.locked)
+
+    def _allowed(self, addr: Source) -> bool:
         if not self.config.peers:
             return True
         return any(
@@ -191,11 +237,14 @@ class NetworkInput:
             while not self._stopping.is_set():
                 now = time.monotonic()
                 if now - window_start >= period:
+                    self.flood.window(now, spent >= budget)
+                    self._refilter(now)
+                    self._talk.clear()
                     window_start, spent = now, 0.0
                 if spent >= budget:  # a flood: the rest of this period belongs to rendering
                     self._stopping.wait(window_start + period - now)
                     continue
-                if not self.wait(0.05):
+                if not self.wait(min(0.05, window_start + period - now)):
                     continue
                 t0, c0 = time.perf_counter(), time.thread_time()
                 taken = self.drain(budget - spent)
@@ -220,48 +269,77 @@ class NetworkInput:
         taken = 0
         deadline = time.thread_time() + cpu_budget
         while time.thread_time() < deadline:
-            batch = self._receive_batch()
+            batch = receive_batch(self.sock, self._buffers, self.kernel_timestamps)
             if not batch:
                 return taken
             clock = (time.monotonic(), time.time())  # one read of the clocks a batch
             with self.lock:
-                for data, addr, ancillary in batch:
-                    self._one(data, addr, ancillary, clock)
+                for view, addr, ancillary in batch:
+                    self._one(view, addr, ancillary, clock)
             taken += len(batch)
-            if len(batch) < _BATCH:
+            if self.flood.read(len(batch), clock[0]):
+                self._refilter(clock[0])
+            if len(batch) < BATCH:
                 return taken
         return taken
 
-    def _receive_batch(self) -> list[tuple[bytes, tuple[str, int], list[Any]]]:
-        """Up to _BATCH waiting datagrams, each with its ancillary data (kernel stamps)."""
-        batch: list[tuple[bytes, tuple[str, int], list[Any]]] = []
-        stamped = self.kernel_timestamps
-        for _ in range(_BATCH):
-            try:
-                if stamped:
-                    data, ancillary, _, addr = self.sock.recvmsg(2048, 64)
-                else:
-                    data, addr = self.sock.recvfrom(2048)
-                    ancillary = []
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:  # e.g. ICMP errors queued on the socket; not ours to stop on
-                break
-            batch.append((data, addr, ancillary))
-        return batch
+    def _refilter(self, now: float) -> None:
+        """Install the kernel filter that flood mode wants now (or none)."""
+        spec = None
+        if not self.flood.flooded:
+            self._flooders.clear()
+        if self.flood.filtering:
+            with self.lock:
+                allow, deny = self._filter_sources(now)
+            if self.config.key is not None and self.bridge is None:
+                # every datagram must carry a tag: one without the flag is dropped there
+                spec = FilterSpec(allow, _first_byte(self.config.key), _SHORTEST, deny)
+            elif allow or deny:  # without a key, junk from the sender's address still counts
+                spec = FilterSpec(allow, deny=deny)
+        self.flood.apply(spec, now)
+
+    def _filter_sources(self, now: float) -> tuple[tuple[Peer, ...], tuple[Peer, ...]]:
+        """(allowed, denied) sources of the kernel filter in a flood.
+
+        A locked sender that does not flood: it alone (a flood is no time for a newcomer
+        to take over; the lock's rules apply again when it is over, and in the filter's
+        probes). Else (no lock yet, or the locked source is a flood that came first) the
+        peers, or anyone, but not the sources that sent a flood's worth of datagrams in a
+        period; the locked one among them only once another source sends datagrams of
+        ours (``_contenders``): a sender whose own address also spews junk keeps its
+        stream."""
+        locked = self.locked
+        for source, count in self._talk.items():
+            if count >= self.flood.config.threshold // 4 and len(self._flooders) < 8:
+                self._flooders.add(source)
+                self.sources.flooded(source)  # no history: a flood is not a sender
+        if locked is not None and not self.sources.flooding():
+            return (locked,), ()
+        deny = set(self._flooders)
+        if locked is not None and not self._contenders(now):
+            deny.discard(locked)
+        return tuple(self.config.peers), tuple(sorted(deny))
+
+    def _contenders(self, now: float) -> bool:
+        """Whether another source that was heard in the last 2 s sent well-formed
+        datagrams of ours, two at least (a sender the flood keeps out): then a flood that
+        holds the lock is shut out for it."""
+        return any(
+            now - self._seen.get(source, -math.inf) <= 2.0
+            and session.counters.datagrams - session.counters.malformed >= 2
+            for source, session in self._candidates.items()
+        )
 
     def _arrival(self, ancillary: list[Any], clock: tuple[float, float]) -> tuple[float, float]:
         """(monotonic, wall) arrival time: the kernel's stamp if there is one and it is sane,
         else ``clock`` (when the datagram was read)."""
         mono, wall = clock
-        for level, kind, data in ancillary:
-            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
-                seconds, nanos = _TIMESPEC.unpack_from(data)
-                stamped = seconds + nanos * 1e-9
-                waited = wall - stamped
-                if 0.0 <= waited < 2.0:  # a stepped wall clock: keep the read time
-                    self.input_delay_ms_max = max(self.input_delay_ms_max, waited * 1000.0)
-                    return mono - waited, stamped
+        stamped = kernel_stamp(ancillary)
+        if stamped is not None:
+            waited = wall - stamped
+            if 0.0 <= waited < 2.0:  # a stepped wall clock: keep the read time
+                self.input_delay_ms_max = max(self.input_delay_ms_max, waited * 1000.0)
+                return mono - waited, stamped
         return mono, wall
 
     def stop(self) -> None:
@@ -271,70 +349,120 @@ class NetworkInput:
             self._thread = None
 
     def _one(
-        self, data: bytes, addr: Any, ancillary: list[Any], clock: tuple[float, float]
+        self, view: memoryview, addr: Any, ancillary: list[Any], clock: tuple[float, float]
     ) -> None:
-        """One datagram; the cheap refusals come before its arrival time is worked out."""
+        """One datagram; the cheap refusals come before its bytes are even copied."""
         self.stats.datagrams += 1
-        addr = (addr[0], addr[1])
+        source = (addr[0], addr[1])
+        self._talk[source] = self._talk.get(source, 0) + 1
         read_at = clock[0]
         self.last_any = read_at
-        if not self._allowed(addr) or (
-            self.locked is not None
-            and addr != self.locked
-            and read_at - self.last_heard <= self.config.relock_s
+        locked = self.sources.locked
+        if source != locked and (
+            source in self._flooders  # in a flood, its sources are never parsed
+            or not self._allowed(source)
+            or not self.sources.screen(source, read_at)
         ):
             self.stats.foreign += 1
             return
-        if self.bridge is None and (len(data) < _SHORTEST or data[0] >> 6 != VERSION):
-            self.stats.prefiltered += 1  # not a v1 datagram: no need to parse it
+        first = self._first_byte
+        if first is not None and (len(view) < _SHORTEST or view[0] & first[0] != first[1]):
+            self.stats.prefiltered += 1  # not a v1 datagram of ours: no need to parse it
             return
         mono, wall = self._arrival(ancillary, clock)
-        if self.bridge is not None:
-            self._bridged(data, addr, mono, wall)
+        if read_at - mono > STALE_S:
+            self.stale += 1
             return
+        data = bytes(view)
         if self.guard is not None:
             self.guard.now = wall
-        self._handle(self.session.receive_datagram(data, wall), addr, mono)
+        if self.bridge is not None:
+            self._bridged(data, source, mono, wall)
+        elif source == locked:
+            self._handle(self.session.current.receive_datagram(data, wall), source, mono)
+        else:
+            self._candidate(data, source, mono, wall)
+
+    def _candidate(self, data: bytes, source: Source, mono: float, wall: float) -> None:
+        """A datagram from a source that does not hold the lock, while it may change hands:
+        decoded in the source's own session; it takes the face if its history allows."""
+        session = self._candidates.pop(source, None) or self._new_session()
+        self._candidates[source] = session  # most recently heard last
+        self._seen[source] = mono
+        while len(self._candidates) > 8:
+            oldest = next(iter(self._candidates))
+            del self._candidates[oldest]
+            self._malformed.pop(oldest, None)
+            self._seen.pop(oldest, None)
+            self.sources.forget(oldest)
+        events = session.receive_datagram(data, wall)
+        frames = sum(isinstance(e, FrameReceived) for e in events)
+        previous = self.sources.locked
+        if frames and self.sources.valid(source, frames, session.fps or 30.0, mono):
+            del self._candidates[source]
+            self._seen.pop(source, None)
+            if previous is not None:
+                logger.info("receiver: sender %s:%d took over", *source)
+                self.playout.reset()
+            self.stats.prefiltered -= self._malformed.pop(source, 0)  # now in its counters
+            self.session.replace(session)
+            self._handle(events, source, mono)
+        elif previous is not None:
+            self.stats.foreign += 1
+        elif events and isinstance(events[0], DatagramMalformed):  # nobody sends yet: junk
+            self.stats.prefiltered += 1
+            self._malformed[source] = self._malformed.get(source, 0) + 1
 
     def poll(self) -> None:
-        """Decode what waited for a missing datagram once its reordering window passed."""
-        if self.bridge is None and self.locked is not None:
-            self._handle(self.session.poll(time.time()), self.locked, time.monotonic())
+        """Decode what waited (reordering, early datagrams) once its time came; refresh
+        the figures that only this input knows (``stats.extra``)."""
+        if self.bridge is None and self.sources.locked is not None:
+            events = self.session.current.poll(time.time())
+            self._handle(events, self.locked, time.monotonic())  # type: ignore[arg-type]
+        now = time.monotonic()
+        self.stats.extra.update(
+            implausible=self.session.counters.implausible,
+            lock_changes=self.sources.changes,
+            floods=self.flood.floods,
+            kernel_filter_s=round(self.flood.seconds(now), 3),
+            stale_dropped=self.stale,
+        )
 
-    def _handle(self, events: list[Event], addr: tuple[str, int], mono: float) -> None:
-        decoded = False
+    def _handle(self, events: list[Event], addr: Source, mono: float) -> None:
+        decoded = 0
         for event in events:
             if isinstance(event, FrameReceived):
-                decoded = True
+                decoded += 1
                 self._frame(event, mono)
             elif isinstance(event, StreamStarted | StreamRestarted):
-                decoded = True
                 self.fps = event.fps
                 if isinstance(event, StreamRestarted):
                     self.playout.reset()
         if decoded:
-            if self.locked != addr:
-                if self.locked is not None:
-                    logger.info("receiver: sender %s:%d took over", *addr)
-                self.locked = addr
-            self.last_heard = mono
+            self.sources.valid(addr, decoded, self.fps or 30.0, mono)
 
-    def _bridged(self, data: bytes, addr: tuple[str, int], mono: float, wall: float) -> None:
+    def _bridged(self, data: bytes, addr: Source, mono: float, wall: float) -> None:
         """An OpenSeeFace / VMC datagram: its vectors play at their arrival times."""
+        previous = self.sources.locked
         vectors = self.bridge.feed(data, wall)
+        if not vectors or not self.sources.valid(addr, len(vectors), _BRIDGE_FPS, mono):
+            if previous is not None and addr != previous:
+                self.stats.foreign += 1
+            return
+        if previous is not None and addr != previous:
+            self.playout.reset()
         for values in vectors:
             self.bridge_frames += 1
             self.playout.push(mono - self._t0, values, True, mono)
             mono += 1e-6  # several in one datagram: keep them distinct and in order
-        if vectors:
-            self.locked, self.last_heard = addr, mono
 
     def _frame(self, event: FrameReceived, mono: float) -> None:
         fps = self.fps or 30.0
         media = event.clock / fps
         self.playout.push(media, event.parameters(), event.tracked, mono)
-        self.stats.latency_ms.append(event.latency_ms)
-        self._decoded_at[event.clock] = (mono, event.latency_ms)
+        latency = max(0.0, event.latency_ms)  # below 0 only by a sender clock ahead of ours
+        self.stats.latency_ms.append(latency)
+        self._decoded_at[event.clock] = (mono, latency)
         if len(self._decoded_at) > 512:
             for clock in sorted(self._decoded_at)[:256]:
                 del self._decoded_at[clock]
@@ -355,6 +483,13 @@ class NetworkInput:
     def close(self) -> None:
         self.stop()
         self.sock.close()
+
+
+def _first_byte(key: bytes | None) -> tuple[int, int]:
+    """(mask, value) of the first header byte of our datagrams: version 1, kind 0 or 1 (FAP),
+    and with a key, the auth flag set (docs/protocol.md 3.1)."""
+    version = VERSION << 6
+    return (0xE8, version | 0x08) if key is not None else (0xE0, version)
 
 
 def interpolate_at(

@@ -31,6 +31,24 @@ Rules (errors unless marked warning):
   colour at load), ``mask = "file.png"`` in a head (canvas-sized; the head's alpha is
   multiplied by the mask's alpha if it has one, else by its grey/red channel, / 255).
 
+Limits (what the renderer can do, and bounded work; each broken one is an error found
+from sizes and headers before anything big is read or decoded; docs/artsets.md, "Limits"):
+
+- the manifest is at most ``MAX_MANIFEST_BYTES`` (1 MiB), with arrays and inline tables
+  nested at most ``MAX_NESTING`` (32) deep (``tomllib`` recurses);
+- the canvas (so every texture: heads, masks, part regions lie on it) at most
+  ``RenderLimits.max_side`` pixels per side: the context's GL_MAX_TEXTURE_SIZE,
+  GL_MAX_RENDERBUFFER_SIZE and GL_MAX_VIEWPORT_DIMS when validated against one
+  (``receiver.gl.render_limits``), else the fixed ceiling ``MAX_SIDE`` (4096; llvmpipe
+  draws 16384, desktop GL 3.3 GPUs 8192 or more);
+- at most ``MAX_HEADS`` (16) heads and ``MAX_DRAWINGS`` (32, and at most the GL's array
+  texture layers) drawings per part, ``MAX_LINES`` (64) control lines per drawing, and
+  drawings x (drawings - 1) x lines at most ``MAX_WARP_WORK`` (8192) per part (the warp
+  tables' memory grows with the lines, their build time with all three);
+- every PNG file at most ``images.MAX_PNG_BYTES`` (64 MiB) and ``images.MAX_PNG_PIXELS``
+  (4096 x 4096), and all the set's images together at most ``MAX_TOTAL_PIXELS``
+  (64 Mi pixels, 256 MiB as RGBA8).
+
 Coordinates: continuous pixel coordinates of the image they belong to, x right, y down,
 origin at the top-left *corner*; pixel (column c, row r) covers [c, c+1) x [r, r+1) and
 its centre is (c + 0.5, r + 0.5). Regions are integer pixel offsets on the canvas, so
@@ -43,7 +61,7 @@ import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Final, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -62,6 +80,8 @@ __all__ = [
     "Part",
     "Problem",
     "Region",
+    "RenderLimits",
+    "check_render_limits",
     "installed_artsets",
     "installed_root",
     "load_artset",
@@ -79,6 +99,30 @@ PART_K = {
 }
 PART_SLICE = {"eyes": EYES_SLICE, "mouths": MOUTH_SLICE}
 PART_REGION = {"eyes": "eyes", "mouths": "mouth"}  # part table -> [layout] region key
+
+MAX_MANIFEST_BYTES: Final = 2**20
+"""Bytes of artset.toml at most (the bundled manifests are ~6 KB)."""
+MAX_NESTING: Final = 32
+"""Arrays and inline tables nested at most this deep (control lines need 3)."""
+MAX_SIDE: Final = 4096
+"""Pixels per side of the canvas at most, without a GL context to ask (the bundled
+canvases are 512, the third-party example 795 x 908; llvmpipe draws 16384, desktop GL 3.3
+GPUs 8192 or more)."""
+MAX_HEADS: Final = 16
+"""Head drawings at most (each a canvas-sized texture; two or three make the shimmer)."""
+MAX_DRAWINGS: Final = 32
+"""Drawings per part at most (the bundled sets have 4 and 6; from-video makes <= 32)."""
+MAX_LINES: Final = 64
+"""Control lines per drawing at most (the bundled sets have 12 and 14, from-video 8 and
+4): building a part's warp tables holds ~2 MiB and takes ~9 ms per line and drawing pair
+(2 cores), so 64 lines cost ~120 MiB and a 6-drawing part ~17 s before its first cache."""
+MAX_WARP_WORK: Final = 8192
+"""Ordered drawing pairs x control lines per part at most, D (D - 1) L: the warp tables'
+build time (~70 s at the limit on 2 cores, once: then they are cached). The bundled
+sets need 420, from-video's largest 7936."""
+MAX_TOTAL_PIXELS: Final = 64 * 2**20
+"""Pixels of all the set's images together at most (256 MiB as RGBA8: four 4096 x 4096
+canvases), counted from the PNG headers before decoding."""
 
 
 class ArtSetError(InkfaceError):
@@ -99,6 +143,32 @@ class Problem:
         where = self.file if self.line is None else f"{self.file}:{self.line}"
         what = f"{self.drawing}: " if self.drawing else ""
         return f"{where}: {self.severity}: {what}{self.message}"
+
+
+@dataclass(frozen=True)
+class RenderLimits:
+    """What the renderer's GL can draw; an art set is validated against it.
+
+    The defaults are the fixed ceiling used without a GL context (``MAX_SIDE`` per side,
+    the 256 array layers every GL 3.3 has); ``receiver.gl.render_limits(ctx)`` gives a
+    context's own. ``source`` says where the numbers come from, for messages.
+    """
+
+    max_texture_size: int = MAX_SIDE
+    max_renderbuffer_size: int = MAX_SIDE
+    max_viewport: tuple[int, int] = (MAX_SIDE, MAX_SIDE)
+    max_array_layers: int = 256
+    source: str = "the fixed ceiling without a GL context"
+
+    @property
+    def max_side(self) -> int:
+        """Pixels per side of the largest canvas: a texture, a framebuffer and a viewport."""
+        return min(self.max_texture_size, self.max_renderbuffer_size, *self.max_viewport)
+
+    @property
+    def max_drawings(self) -> int:
+        """Drawings per part at most: ``MAX_DRAWINGS``, and one array layer each."""
+        return min(MAX_DRAWINGS, self.max_array_layers)
 
 
 @dataclass(frozen=True)
@@ -247,11 +317,15 @@ def resolve_artset(name_or_path: str | os.PathLike[str]) -> Path:
 # -- loading and validating ----------------------------------------------------------------
 
 
-def validate_artset(path: str | os.PathLike[str]) -> list[Problem]:
+def validate_artset(
+    path: str | os.PathLike[str], limits: RenderLimits | None = None
+) -> list[Problem]:
     """Every problem with the art set at ``path`` (a folder or its artset.toml).
 
     Errors and warnings alike, in manifest order; [] for a perfect set. Never raises for
-    a bad set (an unreadable or missing manifest is a problem too).
+    a bad set (an unreadable or missing manifest is a problem too). ``limits``: what the
+    GL that will render it can draw (``receiver.gl.render_limits(ctx)``); by default the
+    fixed ceiling, so a set without errors renders on any GL 3.3.
     """
     try:
         manifest = resolve_artset(path)
@@ -259,19 +333,19 @@ def validate_artset(path: str | os.PathLike[str]) -> list[Problem]:
         return [Problem(os.fspath(path), str(error))]
     from ._artset_check import Loader
 
-    return Loader(manifest).run()[1]
+    return Loader(manifest, limits or RenderLimits()).run()[1]
 
 
-def load_artset(name_or_path: str | os.PathLike[str]) -> ArtSet:
+def load_artset(name_or_path: str | os.PathLike[str], limits: RenderLimits | None = None) -> ArtSet:
     """Load and fully validate an art set; ArtSetError naming the first problem otherwise.
 
     Never half-succeeds. Warnings (e.g. a part with fewer than 3 drawings) are logged
-    and kept in ``ArtSet.warnings``.
+    and kept in ``ArtSet.warnings``. ``limits`` as for ``validate_artset``.
     """
     manifest = resolve_artset(name_or_path)
     from ._artset_check import Loader
 
-    artset, problems = Loader(manifest).run()
+    artset, problems = Loader(manifest, limits or RenderLimits()).run()
     errors = [p for p in problems if p.severity == "error"]
     if errors or artset is None:
         more = (
@@ -283,3 +357,20 @@ def load_artset(name_or_path: str | os.PathLike[str]) -> ArtSet:
     for warning in artset.warnings:
         logger.warning("%s", warning)
     return artset
+
+
+def check_render_limits(artset: ArtSet, limits: RenderLimits) -> None:
+    """ArtSetError unless a loaded set fits ``limits`` (a context's, when it is smaller
+    than the ceiling the set was loaded with): canvas side and drawings per part."""
+    width, height = artset.meta.canvas
+    if max(width, height) > limits.max_side:
+        raise ArtSetError(
+            f"{artset.root / MANIFEST}: error: canvas {width}x{height} is larger than the "
+            f"renderer can draw: at most {limits.max_side} pixels per side ({limits.source})"
+        )
+    for part in artset.parts:
+        if len(part.drawings) > limits.max_drawings:
+            raise ArtSetError(
+                f"{artset.root / MANIFEST}: error: {len(part.drawings)} [[{part.name}]] "
+                f"drawings, at most {limits.max_drawings} ({limits.source})"
+            )

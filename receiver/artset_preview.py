@@ -37,10 +37,17 @@ from protocol import InkfaceError, check_output
 
 from .artset import ArtSet, Part, load_artset
 from .images import write_png
-from .reference import compose_canvas, render_part
-from .warp import WarpTables
+from .mapping import Blend
+from .reference import (
+    compose_canvas,
+    pixel_centres,
+    premultiply,
+    render_part,
+    sample_bilinear,
+)
+from .warp import WarpTables, beier_neely, polymorph_lines
 
-__all__ = ["configure", "run", "contact_sheet", "inbetween_grid", "parse_grid"]
+__all__ = ["configure", "run", "contact_sheet", "inbetween_grid", "parse_grid", "render_exact"]
 
 Image = npt.NDArray[np.float32]  # (H, W, 3) float32 RGB in [0, 1]
 
@@ -48,6 +55,7 @@ BACKGROUND = (0.96, 0.96, 0.95)
 INK = (0.12, 0.12, 0.14)
 GAP = 12
 MAX_GRID = 16  # in-betweens per side; 16x16 already takes a while with method exact
+EXACT_BAND = 2**18  # pixels x control lines per Beier-Neely call of method exact (~4 MiB each)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -161,6 +169,33 @@ def contact_sheet(
     return to_uint8(stack(blocks))
 
 
+def render_exact(part: Part, blend: Blend) -> npt.NDArray[np.float32]:
+    """``reference.render_part(part, blend, "exact")`` in bands of rows: (h, w, 4) float32.
+
+    The same pixels, but each Beier-Neely call sees at most ``EXACT_BAND`` pixels x
+    control lines, so memory stays a few MiB whatever the region's size and line count
+    (in one call it is ~100 bytes per pixel and line: 6 GiB for a 1000 x 1000 region of
+    64 lines).
+    """
+    width, height = part.size
+    lines = part.lines
+    in_between = polymorph_lines(lines, blend.indices, blend.weights)
+    rows = max(1, EXACT_BAND // (width * max(lines.shape[1], 1)))
+    out = np.zeros((height, width, 4), dtype=np.float32)
+    for index, weight in zip(blend.indices, blend.weights, strict=True):
+        if weight <= 0:
+            continue
+        i = int(index)
+        texture = premultiply(part.drawings[i].image)
+        for top in range(0, height, rows):
+            band = min(rows, height - top)
+            centres = pixel_centres(width, band) + np.array([0.0, top])
+            source = beier_neely(centres.reshape(-1, 2), in_between, lines[i])
+            sampled = sample_bilinear(texture, source.reshape(band, width, 2))
+            out[top : top + band] += np.float32(weight) * sampled
+    return out
+
+
 def inbetween_grid(
     part: Part, grid: tuple[int, int] = (6, 4), method: str = "tables", lines: bool = False
 ) -> Image:
@@ -192,7 +227,11 @@ def inbetween_grid(
             plane = centres[(r, c)]
             query = mapping.mean + mapping.scale * (plane @ mapping.axes)
             blend = mapping.blend(query)
-            image = render_part(part, blend, method, tables)  # type: ignore[arg-type]
+            image = (
+                render_exact(part, blend)
+                if method == "exact"
+                else render_part(part, blend, method, tables)  # type: ignore[arg-type]
+            )
             tile = over_colour(image, (1.0, 1.0, 1.0))
             if lines:
                 mixed = np.einsum("d,dlpq->lpq", blend.weights, part.lines[blend.indices])

@@ -10,7 +10,7 @@ path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession, r
 control) paced in real time -> UDP on loopback -> the far end, another process: the line
 (``receiver.linkemu.LinkModel``: ``--baud`` of UDP payload, serialisation and queueing,
 ``--loss``, ``--jitter-ms``; each datagram enters it at its kernel receive timestamp) and a
-ReceiverSession in one thread that wakes when the line delivers (``_bench_link_far``).
+ReceiverSession that wakes when the line delivers (``_bench_link_far``).
 Latency is each frame's own capture timestamp at the sender to the moment it is decoded
 (one host, one clock): the line's delay plus what the sender's and the receiver's
 processes add, scheduling included; ``latency_estimate_ms_*`` is what the receiver itself
@@ -18,7 +18,9 @@ can tell from the key datagrams' timestamps (docs/protocol.md 4.4), which also c
 sender loop's timing jitter (on this 2-core VM a plain 30 Hz sleep loop wakes up to
 20-35 ms late). At 800 baud each key datagram (21 bytes, 210 ms) makes two frames late:
 itself and the one behind it, 6 of the 273 frames of the default stream (2.2 %).
-``frames_over_100ms`` counts frames past the 100 ms target; ``latency_ms_max`` the worst.
+``frames_over_100ms`` counts frames past the 100 ms target (``_behind_keys``: those;
+``_receiver_late``: those the far end's own wake-up made late); ``latency_ms_max`` the
+worst.
 
 Prints {"baud", "fps", "frames_sent", "frames_delivered", "delivered_fps",
 "latency_ms_p50", "latency_ms_p95", "payload_bits_per_s", "max_queue_ms",
@@ -309,11 +311,19 @@ def _latency(seen: FarEndResult, sent: _Sent) -> dict[str, Any]:
     """Each frame's own capture timestamp to its decoding (one host, one clock); the
     receiver's estimate (from the last key datagram's timestamp and the nominal rate,
     docs/protocol.md 4.4) also carries the sender loop's jitter, and is reported beside.
-    ``frames_over_100ms_behind_keys``: how many of the late frames are a key datagram's or
-    the next datagram's (the rest: the line's queue, or the processes' scheduling)."""
+    Of the frames over 100 ms, ``_behind_keys`` are a key datagram's or the next one's
+    (two per key at 800 baud), ``_receiver_late`` would have made it but for the far end's
+    thread waking late (``receiver_late_ms_*``: how late it took datagrams off the line;
+    on a busy VM, a stalled vCPU); the rest waited in the line's queue or at the sender."""
     clocks = [c for c in sorted(seen.frames) if 0 <= c < len(sent.times)]
     latencies = [(seen.arrivals[c] - sent.times[c]) * 1000.0 for c in clocks]
+    late = [seen.late.get(c, 0.0) * 1000.0 for c in clocks]
     over = [c for c, value in zip(clocks, latencies, strict=True) if value > LATENCY_TARGET_MS]
+    woke_late = [
+        c
+        for c, value, lag in zip(clocks, latencies, late, strict=True)
+        if value > LATENCY_TARGET_MS >= value - lag and c not in sent.behind_keys
+    ]
     estimates = [seen.frames[c][1] for c in sorted(seen.frames)]
     return {
         "latency_ms_p50": _pct(latencies, 50),
@@ -321,6 +331,9 @@ def _latency(seen: FarEndResult, sent: _Sent) -> dict[str, Any]:
         "latency_ms_max": round(max(latencies), 2) if latencies else None,
         "frames_over_100ms": len(over),
         "frames_over_100ms_behind_keys": len(sent.behind_keys.intersection(over)),
+        "frames_over_100ms_receiver_late": len(woke_late),
+        "receiver_late_ms_p95": _pct(late, 95),
+        "receiver_late_ms_max": round(max(late), 2) if late else None,
         "latency_estimate_ms_p50": _pct(estimates, 50),
         "latency_estimate_ms_p95": _pct(estimates, 95),
     }

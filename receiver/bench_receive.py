@@ -117,15 +117,23 @@ def _recording(path: Path | None, seconds: float | None) -> Any:
 
 
 def _video_seconds(path: Path) -> float | None:
+    """How long the video plays: its last frame's time plus one frame period (a repeat
+    is a longer frame, not another one, so frames are not counted)."""
     import av
 
     if not path.is_file():
         return None
     with av.open(str(path)) as container:
         stream = container.streams.video[0]
-        frames = sum(1 for _ in container.demux(stream) if _.size)
         rate = float(stream.average_rate or stream.guessed_rate or 30)
-    return frames / rate
+        if stream.codec_context.framerate:
+            rate = float(stream.codec_context.framerate)
+        starts = [
+            float(packet.pts * packet.time_base)
+            for packet in container.demux(stream)
+            if packet.pts is not None
+        ]
+    return max(starts) + 1.0 / rate if starts else 0.0
 
 
 def latency_growth_ms(samples: list[tuple[float, float]], span: float = 2.0) -> float | None:
@@ -183,12 +191,17 @@ def run_receive(
         def play_then_stop() -> None:
             time.sleep(0.3)  # the receiver's warm-up render
             player = _play(rec_path, address)
-            played["err"] = player.communicate(timeout=source_seconds + 120)[1]
-            played["code"] = player.returncode
-            time.sleep(_TAIL_S)  # the last frames play out, then the session ends
             network = daemon.network
             assert network is not None
+            # the session ends a playout delay after the last frame arrived (not when the
+            # player's interpreter has finished exiting)
+            counters = network.session.counters
+            while player.poll() is None and counters.frames_decoded < len(recording):
+                time.sleep(0.005)
+            time.sleep(_TAIL_S)
             daemon.stop(at=min(network.last_any + _TAIL_S, time.monotonic()))
+            played["err"] = player.communicate(timeout=source_seconds + 120)[1]
+            played["code"] = player.returncode
 
         with hogs(hog_count):
             # GL contexts belong to the thread that made them: the receiver runs here

@@ -51,6 +51,7 @@ BENCHES: dict[str, tuple[str, str]] = {
         "sender.bench_bandwidth",
         "bits per second of a real tracked stream at 30/15/10 fps",
     ),
+    "flood": ("receiver.bench_flood", "the live receiver under a flood of junk datagrams"),
     "link": ("receiver.bench_link", "a tracked stream through an emulated slow link"),
     "receive": ("receiver.bench_receive", "the live receiver beside busy processes"),
     "morph": ("receiver.bench_morph", "fast-path warp error, mapping and reference-frame cost"),

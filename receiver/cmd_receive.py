@@ -7,7 +7,9 @@ Input: ``--listen HOST:PORT`` (UDP), ``--stdin`` (an .ifp stream, e.g. from
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
+import logging
 import math
 import socket
 import sys
@@ -18,7 +20,9 @@ from receiver._addr import host_port, peer, read_key, resolve, show
 from receiver._signals import stop_on_signals
 from receiver.daemon import ReceiverConfig, ReceiverDaemon
 
-__all__ = ["ReceiveError", "configure", "run", "STATS_KEYS"]
+__all__ = ["ReceiveError", "configure", "listen_warning", "run", "STATS_KEYS"]
+
+logger = logging.getLogger(__name__)
 
 
 class ReceiveError(InkfaceError):
@@ -165,6 +169,25 @@ def _listen_address(listen: tuple[str, int]) -> tuple[str, int]:
     return address
 
 
+def listen_warning(listen: tuple[str, int], key: bytes | None, input_format: str) -> str | None:
+    """What to warn about when ``listen`` can be reached from other machines and nothing
+    but the first datagram says who may drive the face (docs/protocol.md 4.5)."""
+    try:
+        loopback = ipaddress.ip_address(listen[0].split("%")[0]).is_loopback
+    except ValueError:
+        loopback = False
+    if loopback or (key is not None and input_format == "ours"):
+        return None
+    if input_format == "ours":
+        what, remedy = "without --key-file", "--key-file FILE (the same on the sender)"
+    else:
+        what, remedy = f"for {input_format} packets (never authenticated)", "--peer HOST"
+    return (
+        f"listening on {show(listen)} {what}: anyone who can reach it can send the "
+        f"face, and the first sender keeps it until it falls silent; use {remedy}"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     if _sources(args) != 1:
         raise ReceiveError(
@@ -209,6 +232,9 @@ def run(args: argparse.Namespace) -> int:
     daemon = ReceiverDaemon(config)
     if daemon.address is not None:
         print(f"inkface receive: listening on {show(daemon.address)}", file=sys.stderr)
+        warning = listen_warning(daemon.address, config.key, config.input_format)
+        if warning is not None:
+            logger.warning(warning)
     with stop_on_signals(daemon.stop):
         stats = daemon.run()
     if args.sink != "-":

@@ -11,9 +11,12 @@ A window is paced to real time; files are written as fast as the renderer goes.
 
 Everything that can fail from outside (unreadable recording, unknown art set, a sink
 that can't open, a bad training profile) fails before the first frame with one line.
-Output files appear whole at the end, or not at all (an interrupted render leaves the old
-file in place). An output that is one of the inputs (the recording, the training
-profile, the background image, the art set's folder) is refused before anything is read.
+Output files appear whole at the end, or not at all: Ctrl-C or SIGTERM removes the
+partial file and leaves the old output in place (exit 130); what a SIGKILL leaves
+(``.OUT.inkface-partial-PID-XXXXXXXX.tmp``) the next render of OUT removes; a full disk
+closes the video with the frames so far and says so (``receiver.sinks.SinkFull``). An
+output that is one of the inputs (the recording, the training profile, the background
+image, the art set's folder) is refused before anything is read.
 
 Per-user training (issue 9): ``--training PROFILE`` applies the profile to the art set
 (``receiver.training.apply_training``) before rendering, as ``inkface receive`` does.
@@ -36,6 +39,7 @@ import numpy.typing as npt
 
 from protocol import MAX_FPS, MIN_FPS, InkfaceError, Recording, check_not_input
 
+from ._signals import interrupt_on_signals
 from .artset import ArtSet
 from .sinks import Sink, SinkClosed, open_sink, parse_size
 
@@ -263,6 +267,11 @@ def _check_flags(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    with interrupt_on_signals():  # SIGTERM as Ctrl-C: the sink aborts, its partial file goes
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from .artset import load_artset
 
     size = parse_size(args.size)

@@ -1,16 +1,22 @@
 """The receiver daemon: UDP (or a recording stream) -> session -> playout -> render -> sink.
 
-``ReceiverDaemon`` is a thin loop on one thread. Between render ticks it waits on the
-socket and takes datagrams in bounded batches (a flood costs at most a fixed slice of
-each frame period: ``input_budget``); at each tick (``fps``) it asks the playout core
-for the expression of now, renders it and hands the frame to the sink. A recording
+``ReceiverDaemon`` renders on the calling thread (its GL context's) while the input
+thread reads the socket (a flood costs that thread at most ``input_budget`` of each
+frame period in CPU time); at each tick it asks the playout core for the expression of
+now, renders it and hands the frame to the sink. A recording
 stream (``--stdin`` or a path) is rendered on its own media clock instead: every output
 frame at ``k / fps``, as fast as the frames come, so a piped recording renders whole.
 
 Who may drive the face: only datagrams to the bound address; from the first sender
-whose datagram decoded (others are ``foreign``), or only from ``peers`` when given;
-after ``relock_s`` of silence a new sender may take over. With a key, every datagram
-must carry a valid tag (``protocol._auth``), and copies are refused.
+whose datagram decoded (others are ``foreign``), or only from ``peers`` when given; a
+new sender takes over only after the locked one has kept silent (``relock_s`` at most)
+and the newcomer has a valid history of its own (``protocol._lock``, docs/protocol.md
+4.5). With a key, every datagram must carry a valid tag (``protocol._auth``), and copies
+are refused.
+
+The live path has three paces that never wait on each other: the input thread
+(``NetworkInput.start``), this render loop (ticks of the governor's period,
+``receiver.pacing``), and file sinks behind ``receiver.clocked_sink.ClockedSink``.
 """
 
 from __future__ import annotations
@@ -82,7 +88,8 @@ class ReceiverConfig:
     training: Path | None = None
     """Training profile with per-part training points replacing the art set's."""
     relock_s: float = 3.0
-    """After this long without a datagram from the locked sender, another may take over."""
+    """The longest silence an established sender keeps the face through; a newcomer also
+    needs a valid history of its own (docs/protocol.md 4.5)."""
     input_budget: float = 0.25
     """Largest fraction of a frame period spent on datagrams before rendering."""
     playout: PlayoutConfig | None = None
@@ -166,7 +173,9 @@ class ReceiverDaemon:
 
     def stop(self, at: float | None = None) -> None:
         """End the run; ``at`` (monotonic): where a live video file ends (default: now)."""
-        self._end_at = at
+        self._end_at = at if at is not None else time.monotonic()
+        if self._live_sink is not None:
+            self._live_sink.end_at(self._end_at)
         self._stop.set()
 
     @property
@@ -180,9 +189,7 @@ class ReceiverDaemon:
         )
         sink = self._sink
         if sink is None:
-            from receiver.sinks import open_sink
-
-            sink = open_sink(self.config.sink, self.config.size, self.config.fps)
+            sink = _open_sink(self.config, live=self.network is not None)
         if self.network is not None and is_clockable(sink):
             sink = self._live_sink = ClockedSink(sink)  # the file keeps real time
         ok = False
@@ -195,20 +202,28 @@ class ReceiverDaemon:
                 self._run_stream(renderer, sink)
             ok = True
         finally:
-            if self._live_sink is not None and ok:
-                self._live_sink.close(self._end_at)
-            elif self._sink is None or self._live_sink is not None:
-                if ok:
-                    sink.close()
-                else:
-                    abort = getattr(sink, "abort", sink.close)
-                    abort()
-            if self._renderer is None:
-                renderer.release()
-            if self.network is not None:
-                self.network.close()
-            self._write_stats(final=True)
+            try:
+                self._finish_sink(sink, ok)
+            finally:
+                if self._renderer is None:
+                    renderer.release()
+                if self.network is not None:
+                    self.network.close()
+                self._write_stats(final=True)
         return self.snapshot()
+
+    def _finish_sink(self, sink: Any, ok: bool) -> None:
+        """Close the sink (abort it after a failure); a sink the caller gave stays open."""
+        if self._live_sink is not None:
+            if ok:
+                self._live_sink.close(self._end_at)
+            else:
+                self._live_sink.abort()
+        elif self._sink is None:
+            if ok:
+                sink.close()
+            else:
+                getattr(sink, "abort", sink.close)()
 
     def _render(
         self, renderer: Any, sink: Any, params: npt.NDArray[np.float64], expression: Any
@@ -494,6 +509,17 @@ def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None
     except BaseException:
         ctx.release()
         raise
+
+
+def _open_sink(config: ReceiverConfig, live: bool) -> Any:
+    """The configured sink; a live receiver's video file keeps frames in display order
+    (``VideoSink(live=True)``: its repeats are held frames)."""
+    from receiver.sinks import VideoSink, open_sink
+
+    spec = config.sink
+    video = Path(spec).suffix.lower() in VideoSink.CODECS and not spec.endswith("/")
+    extra = {"live": True} if live and video else {}
+    return open_sink(spec, config.size, config.fps, **extra)
 
 
 def _scalable(renderer: Any) -> bool:

@@ -67,12 +67,12 @@ import numpy.typing as npt
 
 from protocol import NEUTRAL, PARAM_COUNT, InkfaceError
 
-from .artset import ArtSet, Part
+from .artset import ArtSet, Part, RenderLimits
 from .mapping import PartMapping
 from .reference import canvas_to_output, premultiply
 from .warp import WarpTables
 
-__all__ = ["Renderer", "RendererError", "create_context", "strip_indices"]
+__all__ = ["Renderer", "RendererError", "create_context", "render_limits", "strip_indices"]
 
 RESTART = 0xFFFFFFFF  # moderngl enables GL_PRIMITIVE_RESTART_FIXED_INDEX: -1 as u4
 
@@ -97,6 +97,23 @@ def create_context() -> moderngl.Context:
             f"cannot create an OpenGL 3.3 context through EGL ({reason}); "
             "install Mesa's EGL (apt-get install libegl1 libgl1) or a GPU driver"
         ) from error
+
+
+def render_limits(ctx: moderngl.Context) -> RenderLimits:
+    """What this context can draw (GL_MAX_TEXTURE_SIZE, GL_MAX_RENDERBUFFER_SIZE,
+    GL_MAX_VIEWPORT_DIMS, GL_MAX_ARRAY_TEXTURE_LAYERS): art sets are validated against it
+    (``artset.validate_artset(path, render_limits(ctx))``); llvmpipe says 16384 per side."""
+    info = ctx.info
+    texture, renderbuffer = int(info["GL_MAX_TEXTURE_SIZE"]), int(info["GL_MAX_RENDERBUFFER_SIZE"])
+    viewport = tuple(int(v) for v in info["GL_MAX_VIEWPORT_DIMS"])
+    return RenderLimits(
+        texture,
+        renderbuffer,
+        (viewport[0], viewport[1]),
+        int(info["GL_MAX_ARRAY_TEXTURE_LAYERS"]),
+        f"GL_MAX_TEXTURE_SIZE {texture}, GL_MAX_RENDERBUFFER_SIZE {renderbuffer}, "
+        f"GL_MAX_VIEWPORT_DIMS {viewport[0]}x{viewport[1]} of {info['GL_RENDERER']}",
+    )
 
 
 def _shader(name: str) -> str:

@@ -29,8 +29,6 @@ import heapq
 import logging
 import select
 import socket
-import struct
-import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -38,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from protocol import InkfaceError
+from receiver._udp import enable_timestamps, kernel_stamp
 
 __all__ = [
     "LinkConfig",
@@ -54,35 +53,17 @@ logger = logging.getLogger(__name__)
 
 UDP_IPV4_HEADER_BYTES = 28
 
-_SO_TIMESTAMPNS = 35  # Linux (asm-generic); Python's socket module does not name it
-_TIMESPEC = struct.Struct("@ll")
-
-
-def enable_timestamps(sock: socket.socket) -> bool:
-    """Ask the kernel to stamp each datagram ``sock`` receives (Linux ``SO_TIMESTAMPNS``);
-    False where it can't (then ``receive_stamped`` falls back to the time of reading)."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
-    except OSError:
-        return False
-    return True
-
 
 def receive_stamped(sock: socket.socket, size: int = 65536) -> tuple[bytes, float]:
     """One datagram from ``sock`` and when it arrived, in ``time.monotonic()`` seconds: the
-    kernel's receive timestamp when ``enable_timestamps`` is on, else now. Raises what
-    ``recvmsg`` raises (``BlockingIOError`` on an empty non-blocking socket)."""
-    data, ancillary, _, _ = sock.recvmsg(size, socket.CMSG_SPACE(_TIMESPEC.size))
+    kernel's receive timestamp when ``enable_timestamps`` is on (``receiver._udp``), else
+    now. Raises what ``recvmsg`` raises (``BlockingIOError`` on an empty socket)."""
+    data, ancillary, _, _ = sock.recvmsg(size, socket.CMSG_SPACE(16))
     now = time.monotonic()
-    for level, kind, payload in ancillary:
-        stamped = level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS
-        if stamped and len(payload) >= _TIMESPEC.size:
-            seconds, nanoseconds = _TIMESPEC.unpack_from(payload)
-            age = time.time() - (seconds + nanoseconds * 1e-9)
-            return data, now - max(age, 0.0)
-    return data, now
+    stamp = kernel_stamp(ancillary)
+    if stamp is None:
+        return data, now
+    return data, now - max(time.time() - stamp, 0.0)
 
 
 class LinkError(InkfaceError, ValueError):

@@ -21,9 +21,22 @@ a folder            a PNG image sequence ``frame_000000.png``, ``frame_000001.pn
                     a path ending in ``/``, an existing folder, or a path with no suffix
 ==================  ==========================================================
 
-Every sink that writes files writes them atomically: into a temporary sibling
-(``.NAME.XXXX.tmp``) that is renamed onto the target at ``close()``, so a reader never
-sees a half-written video and an interrupted render leaves the old output untouched.
+``sink.hold()`` repeats the last frame for one more slot of the rate, as cheaply as the
+format allows (a video file lengthens the frame's duration; nothing is encoded): a live
+receiver behind ``receiver.clocked_sink.ClockedSink`` keeps real time this way.
+
+Every sink that writes files writes them atomically: into a partial sibling
+``.NAME.inkface-partial-PID-XXXXXXXX.tmp`` (PID: the writing process; locked while it
+writes) that is renamed onto the target at ``close()``, so a reader never sees a
+half-written video and an interrupted render leaves the old output untouched. ``abort()``
+(an exception, Ctrl-C, SIGTERM in ``inkface render``) removes it; what a SIGKILL leaves is
+removed by the next sink opened on the same target (``receiver._partial.remove_stale``).
+
+A video file or PNG sequence that runs out of room (a full disk, a quota, the file size
+limit) is not lost: the sink closes it with the frames it has, under the target's name,
+and raises ``SinkFull`` (a ``SinkError``) saying so, e.g. ``No space left on device
+writing video out.mp4: it was closed with its first 812 frames (27.1 s), playable``.
+Every error names the target, never the partial file.
 
 A sink that cannot work fails in ``open_sink`` (not at the first frame) with a
 ``SinkError`` naming the path and the reason: a missing parent folder, an unwritable
@@ -38,10 +51,10 @@ size or type is a programming error (``ValueError``).
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import sys
-import tempfile
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
@@ -52,6 +65,7 @@ import numpy.typing as npt
 
 from protocol import InkfaceError
 
+from . import _partial
 from .images import encode_png
 
 __all__ = [
@@ -61,6 +75,7 @@ __all__ = [
     "Sink",
     "SinkClosed",
     "SinkError",
+    "SinkFull",
     "VideoSink",
     "encode_png",
     "open_sink",
@@ -72,6 +87,19 @@ Frame = npt.NDArray[np.uint8]
 
 class SinkError(InkfaceError):
     """A sink could not be opened or written (bad path, no display, broken pipe, ...)."""
+
+
+class SinkFull(SinkError):
+    """The disk (or the file size limit) ran out: the output was closed with what it had.
+
+    ``path`` is the output, now a whole (playable) file of its first ``frames`` frames;
+    None when nothing could be kept.
+    """
+
+    def __init__(self, message: str, path: Path | None = None, frames: int = 0) -> None:
+        super().__init__(message)
+        self.path = path
+        self.frames = frames
 
 
 class SinkClosed(SinkError):
@@ -123,6 +151,17 @@ class Sink:
         self._write(rgb)
         self.frames_written += 1
 
+    def hold(self) -> None:
+        """Show the last frame for one more slot of the rate (a repeat), as cheaply as the
+        format allows: a video file lengthens that frame (no encoding), a PNG folder
+        writes the same file again, a raw pipe the same bytes. Nothing before a frame."""
+        if self.closed:
+            raise SinkError(f"{self.description}: hold after close")
+        if self.frames_written == 0:
+            return
+        self._hold()
+        self.frames_written += 1
+
     def close(self) -> None:
         """Finish the output (flush encoders, rename temp files into place). Idempotent."""
         if self.closed:
@@ -159,6 +198,9 @@ class Sink:
     # -- for subclasses ----------------------------------------------------------------
     def _write(self, rgb: Frame) -> None:
         raise NotImplementedError
+
+    def _hold(self) -> None:
+        pass  # a sink that keeps nothing has nothing to repeat
 
     def _close(self) -> None:
         pass
@@ -212,6 +254,13 @@ class RawSink(Sink):
         self._stream = stream
 
     def _write(self, rgb: Frame) -> None:
+        self._last = rgb
+        self._send(rgb)
+
+    def _hold(self) -> None:
+        self._send(self._last)
+
+    def _send(self, rgb: Frame) -> None:
         try:
             self._stream.write(rgb.data.cast("B"))
         except BrokenPipeError as error:
@@ -250,9 +299,12 @@ def _check_parent(path: Path, what: str) -> Path:
 class VideoSink(Sink):
     """A video file through PyAV: ``.mp4`` = H.264 (libx264), ``.webm`` = VP9; yuv420p.
 
-    Written to a temporary sibling file and renamed onto ``path`` at ``close()``.
-    ``options`` are passed to the encoder (defaults: x264 ``preset=veryfast crf=18``;
-    VP9 realtime ``cpu-used=8 crf=30``), ``threads`` encoder threads (0 = FFmpeg decides).
+    Written to a partial sibling (``receiver._partial``) renamed onto ``path`` at
+    ``close()``. ``options`` are passed to the encoder (defaults: x264 ``preset=veryfast
+    crf=18``; VP9 realtime ``cpu-used=8 crf=30``), ``threads`` encoder threads (0 = FFmpeg
+    decides). On a full disk (or at the file size limit) the video is finished with the
+    frames muxed so far, in room kept back for it, and renamed onto ``path``; ``SinkFull``
+    then says how many frames it kept.
     """
 
     CODECS: ClassVar[dict[str, tuple[str, str, dict[str, str]]]] = {
@@ -263,6 +315,19 @@ class VideoSink(Sink):
             {"deadline": "realtime", "cpu-used": "8", "crf": "30", "b": "0"},
         ),
     }
+    LIVE_OPTIONS: ClassVar[dict[str, dict[str, str]]] = {".mp4": {"bf": "0"}}
+    """``live=True`` (a live receiver's file, with repeats as held frames): frames in
+    display order, so each frame's length, a hold included, reaches the container."""
+    MUXER_OPTIONS: ClassVar[dict[str, dict[str, str]]] = {
+        ".webm": {"cluster_size_limit": str(256 * 1024), "cluster_time_limit": "2000"},
+    }
+    """A WebM cluster is held in memory until it is complete: these bound what a full
+    disk can find still unwritten (and so the room kept back for it)."""
+    ROOM_BASE: ClassVar[int] = 256 * 1024
+    """Bytes kept back to finish a video (the muxer's buffer, its index, the trailer) ..."""
+    ROOM_PER_FRAME: ClassVar[int] = 32
+    """... plus this many per frame muxed (an mp4 index entry is about 12 to 20 bytes),
+    plus what was muxed but not yet written (a WebM cluster)."""
 
     def __init__(
         self,
@@ -271,6 +336,7 @@ class VideoSink(Sink):
         fps: float,
         options: dict[str, str] | None = None,
         threads: int = 0,
+        live: bool = False,
     ) -> None:
         super().__init__(size, fps)
         import av  # local: PyAV is heavy to import
@@ -281,8 +347,10 @@ class VideoSink(Sink):
             raise SinkError(
                 f"cannot write video {self.path}: unknown suffix {suffix!r} (use .mp4 or .webm)"
             )
-        container_format, codec, default_options = self.CODECS[suffix]
-        self.description = f"{codec} video {self.path}"
+        self._format = self.CODECS[suffix]
+        if live and suffix in self.LIVE_OPTIONS:
+            options = dict(self.LIVE_OPTIONS[suffix], **(options or {}))
+        self.description = f"{self._format[1]} video {self.path}"
         width, height = self.size
         if width % 2 or height % 2:
             raise SinkError(
@@ -291,60 +359,149 @@ class VideoSink(Sink):
             )
         if self.path.is_dir():
             raise SinkError(f"cannot write video {self.path}: it is a folder")
-        parent = _check_parent(self.path, "video")
+        _check_parent(self.path, "video")
         rate = Fraction(self.fps).limit_denominator(1001)
         if rate <= 0:
             raise SinkError(f"cannot write video {self.path}: frame rate {self.fps:g} is too low")
-        try:
-            fd, temp_name = tempfile.mkstemp(
-                prefix=f".{self.path.name}.", suffix=".tmp", dir=parent
-            )
-        except OSError as error:
-            raise SinkError(f"cannot write video {self.path}: {error.strerror or error}") from None
-        os.close(fd)
-        self._temp = Path(temp_name)
-        try:
-            self._container: Any = av.open(str(self._temp), mode="w", format=container_format)
-            stream: Any = self._container.add_stream(codec, rate=rate)
-            stream.width = width
-            stream.height = height
-            stream.pix_fmt = "yuv420p"
-            stream.codec_context.options = dict(default_options, **(options or {}))
-            if threads:
-                stream.codec_context.thread_count = threads
-            self._stream = stream
-        except (OSError, av.FFmpegError, ValueError) as error:
-            self._temp.unlink(missing_ok=True)
-            raise SinkError(f"cannot write video {self.path}: {error}") from error
         self._time_base = Fraction(1) / rate
         self._av = av
+        self.muxed = 0
+        """Frames (packets) in the file so far."""
+        self.muxed_until = 0.0
+        """Seconds of video in the file so far (the end of its latest frame)."""
+        self._last_frame: Any = None
+        self._held = False
+        self._packet_bytes = 0
+        _partial.remove_stale(self.path)
+        try:
+            self._partial = _partial.Partial(self.path)
+        except OSError as error:
+            raise SinkError(f"cannot write video {self.path}: {error.strerror or error}") from None
+        self._reserve: _partial.Reserve | None = None
+        try:
+            self._open(rate, options or {}, threads)
+        except BaseException as error:
+            self._discard()
+            if isinstance(error, OSError | av.FFmpegError | ValueError):
+                raise SinkError(f"cannot write video {self.path}: {_reason(error)}") from error
+            raise
+
+    def _open(self, rate: Fraction, options: dict[str, str], threads: int) -> None:
+        container_format, codec, default_options = self._format
+        self._reserve = _partial.Reserve(self.path)
+        if not self._reserve.ensure(self.ROOM_BASE):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self._file = _partial.GuardedFile(self._partial.fd, self._reserve)
+        self._container: Any = self._av.open(
+            self._file,
+            mode="w",
+            format=container_format,
+            options=self.MUXER_OPTIONS.get(self.path.suffix.lower(), {}),
+        )
+        stream: Any = self._container.add_stream(codec, rate=rate)
+        stream.width, stream.height = self.size
+        stream.pix_fmt = "yuv420p"
+        stream.codec_context.options = dict(default_options, **options)
+        if threads:
+            stream.codec_context.thread_count = threads
+        self._stream = stream
 
     def _write(self, rgb: Frame) -> None:
         frame = self._av.VideoFrame.from_ndarray(rgb, format="rgb24")
-        frame.pts = self.frames_written
-        frame.time_base = self._time_base
+        self._last_frame, self._held = frame, False
         try:
-            for packet in self._stream.encode(frame):
-                self._container.mux(packet)
+            self._encode(frame, self.frames_written)
         except (OSError, self._av.FFmpegError) as error:
-            self.abort()
-            raise SinkError(f"writing video {self.path} failed: {error}") from error
+            raise self._failed(error) from error
+        if self._file.full is not None:
+            self.closed = True
+            self._finish()
+
+    def _hold(self) -> None:
+        self._held = True  # the next frame's pts says how long this one lasts
+
+    def _encode(self, frame: Any, slot: int) -> None:
+        frame.pts = slot
+        frame.time_base = self._time_base
+        self._mux(self._stream.encode(frame))
+
+    def _mux(self, packets: Any) -> None:
+        """Mux ``packets`` while there is room; keep the reserve ahead of the index."""
+        assert self._reserve is not None
+        for packet in packets:
+            if self._file.full is not None:
+                return  # the encoder's later frames are dropped: the room is for the trailer
+            if packet.pts is not None:
+                end = float(packet.pts * packet.time_base) + 1.0 / self.fps
+                self.muxed_until = max(self.muxed_until, end)
+            self._packet_bytes += packet.size
+            self._container.mux(packet)
+            self.muxed += 1
+            unwritten = max(0, self._packet_bytes - self._file.written)
+            room = self.ROOM_BASE + self.ROOM_PER_FRAME * self.muxed + unwritten
+            if not self._reserve.ensure(room):
+                self._file.mark_full(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
 
     def _close(self) -> None:
         try:
-            for packet in self._stream.encode(None):
-                self._container.mux(packet)
+            if self._held and self._file.full is None:
+                # the last slot shows the last frame again, so the file lasts to its end
+                self._encode(self._last_frame, self.frames_written - 1)
+            self._mux(self._stream.encode(None))
+        except (OSError, self._av.FFmpegError) as error:
+            raise self._failed(error) from error
+        self._finish()
+
+    def _failed(self, error: BaseException) -> SinkError:
+        """Throw the file away; the error to raise, naming the output."""
+        self.closed = True
+        self._abort()
+        return SinkError(f"writing video {self.path} failed: {_reason(error)}")
+
+    def _finish(self) -> None:
+        """Trailer, rename into place; SinkFull if the room ran out on the way."""
+        try:
             self._container.close()
         except (OSError, self._av.FFmpegError) as error:
-            self._temp.unlink(missing_ok=True)
-            raise SinkError(f"writing video {self.path} failed: {error}") from error
-        os.chmod(self._temp, 0o666 & ~_umask())
-        os.replace(self._temp, self.path)
+            self._discard()
+            raise SinkError(f"writing video {self.path} failed: {_reason(error)}") from error
+        full = self._file.full
+        if full is not None and self.muxed == 0:
+            self._discard()
+            raise SinkFull(f"{_reason(full)} writing video {self.path}: no frame could be kept")
+        try:
+            os.chmod(self._partial.path, 0o666 & ~_umask())
+            os.replace(self._partial.path, self.path)
+        except OSError as error:
+            self._discard()
+            raise SinkError(f"writing video {self.path} failed: {_reason(error)}") from None
+        self._partial.release()
+        if self._reserve is not None:
+            self._reserve.release()
+        if full is not None:
+            raise SinkFull(
+                f"{_reason(full)} writing video {self.path}: it was closed with its first "
+                f"{self.muxed_until:.1f} s ({self.muxed} frames), playable",
+                path=self.path,
+                frames=self.muxed,
+            )
 
     def _abort(self) -> None:
         with contextlib.suppress(Exception):  # throwing the file away anyway
             self._container.close()
-        self._temp.unlink(missing_ok=True)
+        self._discard()
+
+    def _discard(self) -> None:
+        if self._reserve is not None:
+            self._reserve.release()
+        self._partial.remove()
+
+
+def _reason(error: BaseException) -> str:
+    """An error's reason without file names (which would be the partial file's)."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    return str(error)
 
 
 FRAME_PATTERN = "frame_{:06d}.png"
@@ -353,9 +510,10 @@ FRAME_PATTERN = "frame_{:06d}.png"
 class FolderSink(Sink):
     """A PNG image sequence ``frame_000000.png`` ... in a folder (RGB, 8 bits per channel).
 
-    The frames go into a temporary sibling folder that replaces ``path`` at ``close()``.
-    An existing ``path`` is replaced only if it holds nothing but ``frame_*.png`` files
-    (a previous sequence); otherwise SinkError at open.
+    The frames go into a partial sibling folder (``receiver._partial``) that replaces
+    ``path`` at ``close()``. An existing ``path`` is replaced only if it holds nothing but
+    ``frame_*.png`` files (a previous sequence); otherwise SinkError at open. On a full
+    disk the whole frames so far replace ``path`` and ``SinkFull`` says how many.
     """
 
     def __init__(
@@ -380,36 +538,71 @@ class FolderSink(Sink):
                     f"cannot write PNG sequence {self.path}: the folder holds other files "
                     f"({', '.join(sorted(others)[:3])}{', ...' if len(others) > 3 else ''})"
                 )
-        parent = _check_parent(self.path, "PNG sequence")
+        _check_parent(self.path, "PNG sequence")
+        _partial.remove_stale(self.path)
         try:
-            self._temp = Path(
-                tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=parent)
-            )
+            self._partial = _partial.Partial(self.path, folder=True)
         except OSError as error:
             raise SinkError(
                 f"cannot write PNG sequence {self.path}: {error.strerror or error}"
             ) from None
+        self._temp = self._partial.path
 
     def _write(self, rgb: Frame) -> None:
-        data = encode_png(rgb, self.compress_level)
-        (self._temp / FRAME_PATTERN.format(self.frames_written)).write_bytes(data)
+        self._last_png = encode_png(rgb, self.compress_level)
+        self._store(self._last_png)
+
+    def _hold(self) -> None:
+        self._store(self._last_png)
+
+    def _store(self, data: bytes) -> None:
+        name = self._temp / FRAME_PATTERN.format(self.frames_written)
+        try:
+            name.write_bytes(data)
+        except OSError as error:
+            name.unlink(missing_ok=True)
+            if error.errno not in _partial.FULL_ERRNOS:
+                self.abort()
+                raise SinkError(
+                    f"writing PNG sequence {self.path} failed: {_reason(error)}"
+                ) from None
+            self._salvage(error)
+
+    def _salvage(self, error: OSError) -> None:
+        """The whole frames so far become the sequence; SinkFull says so."""
+        self.closed = True
+        if self.frames_written == 0:
+            self._partial.remove()
+            raise SinkFull(f"{_reason(error)} writing PNG sequence {self.path}: no frame kept")
+        self._close()
+        raise SinkFull(
+            f"{_reason(error)} writing PNG sequence {self.path}: it holds the first "
+            f"{self.frames_written} frames",
+            path=self.path,
+            frames=self.frames_written,
+        )
 
     def _close(self) -> None:
+        try:
+            self._replace()
+        except OSError as error:
+            self._partial.remove()
+            raise SinkError(f"writing PNG sequence {self.path} failed: {_reason(error)}") from None
+        self._partial.release()
+
+    def _replace(self) -> None:
         os.chmod(self._temp, 0o777 & ~_umask())
         old: Path | None = None
         if self.path.exists():
-            old = Path(
-                tempfile.mkdtemp(
-                    prefix=f".{self.path.name}.", suffix=".old.tmp", dir=self._temp.parent
-                )
-            )
+            old = self._temp.parent / (self._temp.name.removesuffix(".tmp") + ".old.tmp")
+            os.mkdir(old)
             os.replace(self.path, old / "seq")
         os.replace(self._temp, self.path)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 
     def _abort(self) -> None:
-        shutil.rmtree(self._temp, ignore_errors=True)
+        self._partial.remove()
 
 
 def _is_frame_name(name: str) -> bool:

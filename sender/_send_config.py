@@ -13,6 +13,8 @@ from typing import Literal
 
 from protocol import InkfaceError
 
+from ._record import check_record_path
+
 __all__ = ["SendError", "SenderConfig"]
 
 
@@ -31,8 +33,11 @@ class SenderConfig:
     fps: int = 30
     """Stream rate: 30, 15 or 10 frames/s; the source rate is averaged down to it."""
     record: Path | None = None
-    """Also write the frames sent as an ``.ifp`` recording here (at exit, atomically).
-    A run that ends because the source failed writes no recording (it raises instead)."""
+    """Also write the frames sent as an ``.ifp`` recording here: checked when the config is
+    made (FileError), created when the daemon is, written as the frames go and handed to
+    the OS at least every ``daemon.RECORD_FLUSH_S`` (a SIGKILL leaves a truncated
+    recording of all but the last moments), finished with its end record at exit. A run
+    that ends because the source failed, or that sent nothing, leaves no recording."""
     profile: Path | None = None
     """Calibration profile for the tracker (created when missing). Default none."""
     realtime: bool | None = None
@@ -74,6 +79,8 @@ class SenderConfig:
         problems = _config_problems(self)
         if problems:
             raise SendError("; ".join(problems))
+        if self.record is not None:
+            check_record_path(self.record)  # a bad --record fails now, not after the session
 
 
 def _number_problems(config: SenderConfig) -> list[str]:

@@ -111,9 +111,10 @@ def _resolve(address: tuple[str, int]) -> tuple[str, int]:
 
 def run(args: argparse.Namespace) -> int:
     if args.record is not None:
-        from protocol import check_output
+        from protocol import check_not_input
 
-        check_output(args.record, "recording")
+        inputs = (args.source, args.profile, args.key_file)
+        check_not_input(args.record, inputs, "recording")  # it is replaced at start
     config = SenderConfig(
         source=args.source,
         to=_destination(args.to, args.output),

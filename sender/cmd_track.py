@@ -4,7 +4,8 @@ Writes the ten parameters per frame as an .ifp recording (``protocol.write_recor
 and optionally the tracked pixel features as CSV (``--measurements``: one row per frame,
 source-frame pixels, empty cells where no face was tracked) and the video with the
 features drawn on it (``--overlay``, H.264 MP4). Every output is written atomically and
-only when at least one frame was tracked.
+only when at least one frame was tracked. Ctrl-C or SIGTERM stops the tracking and writes
+what was tracked so far.
 
 ``--profile FILE``: if FILE exists, the tracker normalises the parameters with that
 calibration profile; if not, the source is tracked raw, a profile is calibrated from it
@@ -33,6 +34,7 @@ from protocol import (
     write_atomic,
     write_recording,
 )
+from receiver._signals import interrupt_on_signals
 
 from .capture import open_source
 from .profile import Profile, calibrate, load_profile, save_profile
@@ -115,6 +117,11 @@ def _check_outputs(args: argparse.Namespace) -> Profile | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    with interrupt_on_signals():  # SIGTERM as Ctrl-C: what was tracked is written
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     profile = _check_outputs(args)
     source = open_source(args.source, fps=args.fps)
     if not MIN_FPS <= source.fps <= MAX_FPS:

@@ -28,6 +28,7 @@ import numpy.typing as npt
 from protocol import InkfaceError
 from sender import _wire as wire
 
+from ._record import RecordFile
 from ._send_config import SenderConfig, SendError
 from ._send_pipeline import SenderPipeline
 
@@ -43,6 +44,9 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
+
+RECORD_FLUSH_S = 0.5
+"""``--record`` hands its frames to the OS at least this often: what a SIGKILL can lose."""
 
 
 @dataclass(slots=True)
@@ -156,6 +160,9 @@ class SenderDaemon:
         self._track_error: BaseException | None = None
         self._last_status = 0.0
         self._tracking_ok = False
+        self._record = self._open_record()
+        self._recorded = 0
+        self._record_flushed = time.monotonic()
 
     # ----------------------------------------------------------------- control
     def stop(self) -> None:
@@ -184,8 +191,7 @@ class SenderDaemon:
             self._count_unqueued()
             self.source.close()
             self._sock.close()
-            if self._capture_error is None and self._track_error is None:
-                self._write_recording()
+            self._finish_record(self._capture_error is None and self._track_error is None)
         if self._capture_error is not None:
             raise self._capture_error
         if self._track_error is not None:
@@ -287,8 +293,10 @@ class SenderDaemon:
             self._tracking_ok = tracked
             params = np.asarray(measurement.parameters, dtype=np.float64) if tracked else None
             self._send(self.pipeline.feed(params, tracked, captured, index=index))
+            self._record_new()
             self._status()
         self._send(self.pipeline.flush(time.time()))
+        self._record_new()
         self.stats.frames_sent = self.pipeline.frames_sent
         self._status(final=True)
 
@@ -324,18 +332,40 @@ class SenderDaemon:
         sys.stderr.write(line + ("\n" if final else ""))
         sys.stderr.flush()
 
-    def _write_recording(self) -> None:
-        if self.config.record is None or not self.pipeline.codes:
-            return
-        from protocol import Recording, write_recording
+    # ----------------------------------------------------------------- --record
+    def _open_record(self) -> RecordFile | None:
+        """The ``--record`` file, created now (so a bad path fails before the session)."""
+        if self.config.record is None:
+            return None
+        metadata = {"source": self.source.description, "tool": "inkface send"}
+        try:
+            return RecordFile(self.config.record, self.pipeline.fps, metadata)
+        except BaseException:
+            self.source.close()
+            self._sock.close()
+            raise
 
-        recording = Recording(
-            fps=self.pipeline.fps,
-            codes=np.stack(self.pipeline.codes).astype(np.uint8),
-            tracked=np.array(self.pipeline.tracked, dtype=bool),
-            metadata={"source": self.source.description, "tool": "inkface send"},
-        )
-        write_recording(self.config.record, recording)
+    def _record_new(self) -> None:
+        """Append the frames sent since the last call; flush at least every RECORD_FLUSH_S."""
+        if self._record is None:
+            return
+        codes, tracked = self.pipeline.codes, self.pipeline.tracked
+        for i in range(self._recorded, len(codes)):
+            self._record.frame(codes[i], tracked[i])
+        self._recorded = len(codes)
+        now = time.monotonic()
+        if now - self._record_flushed >= RECORD_FLUSH_S:
+            self._record.flush()
+            self._record_flushed = now
+
+    def _finish_record(self, ok: bool) -> None:
+        """Close the recording; none is left when the run failed or sent nothing."""
+        if self._record is None:
+            return
+        if ok and self._record.frames:
+            self._record.close()
+        else:
+            self._record.discard()
 
 
 def _udp_socket(address: tuple[str, int]) -> socket.socket:

@@ -248,8 +248,8 @@ def test_receiver_session_renders_fap_datagrams_as_parameter_frames() -> None:
     stream = StreamInfo(3, 3000, 0, 0)
     datagrams = [
         FapDatagram(0, (frames[0], frames[1]), stream),
-        FapDatagram(1, (frames[2], None, frames[4])),
-        FapDatagram(2, (frames[5],)),
+        FapDatagram(1, (frames[2], None)),  # as many frames as the key (docs/protocol.md 4.1)
+        FapDatagram(2, (frames[4], frames[5])),
     ]
     events = []
     for index, datagram in enumerate(datagrams):

@@ -398,8 +398,9 @@ def test_other_payload_kinds_through_a_body_decoder() -> None:
     assert [f.codes for f in frames_received(events)] == [tuple(range(10))] * 2
     header = DatagramHeader(kind=KIND_FAP, auth=False, key=False, count=1, seq=5)  # a gap
     data = join_datagram(RawDatagram(header, None, bytes(range(10)), None))
-    events = receiver.receive_datagram(data, 0.1) + receiver.poll(0.2)
-    assert lost_count(events) == 8  # seq 1..4 missing, 2 frames each like the last decoded one
+    # at 10 fps and 2 frames a datagram, seq 5 is sent 1 s after seq 0 (it can't come sooner)
+    events = receiver.receive_datagram(data, 1.0) + receiver.poll(1.1)
+    assert lost_count(events) == 8  # seq 1..4 missing, 2 frames each like the last key
     assert [f.exact for f in frames_received(events)] == [True]  # FAP frames stand alone
     events = ReceiverSession().receive_datagram(data, 0.0)
     assert isinstance(events[0], DatagramMalformed) and "no decoder" in events[0].reason

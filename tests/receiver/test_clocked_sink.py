@@ -35,6 +35,9 @@ class _Recorder(Sink):
         time.sleep(self.delay_s)
         self.values.append(int(rgb[0, 0, 0]))
 
+    def _hold(self) -> None:  # a repeat: cheap, the same frame again
+        self.values.append(self.values[-1])
+
 
 class _Clock:
     def __init__(self) -> None:
@@ -89,15 +92,22 @@ def test_a_slow_encoder_never_holds_up_the_writer_and_the_file_keeps_real_time(
 
 def test_a_video_file_lasts_as_long_as_the_session(tmp_path: Path) -> None:
     out = tmp_path / "live.mp4"
-    sink = ClockedSink(VideoSink(out, SIZE, 30.0))
+    sink = ClockedSink(VideoSink(out, SIZE, 30.0, live=True))
     started = time.monotonic()
     for value in range(5):  # five frames in 1 s, a 1.5 s session: a receiver at ~4 fps
         sink.write(_frame(40 * value))
         time.sleep(0.2)
     sink.close(until=started + 1.5)
+    assert sink.frames_written == 45 and sink.repeated == 40
     with av.open(str(out)) as container:
-        frames = sum(1 for _ in container.decode(video=0))
-    assert frames == 45 and sink.repeated == 40
+        stream = container.streams.video[0]
+        decoded = list(container.decode(video=0))
+        seconds = float(container.duration) / av.time_base
+    # a repeat lengthens the frame instead of encoding it again: the five frames at their
+    # slots, and the last one once more at the last slot, so the file ends with the session
+    assert [frame.pts * frame.time_base * 30 for frame in decoded][-1] == 44
+    assert len(decoded) == 6 and stream.width == SIZE[0]
+    assert abs(seconds - 1.5) <= 1 / 30 + 1e-6
 
 
 def test_an_error_of_the_wrapped_sink_reaches_the_next_write() -> None:
@@ -113,3 +123,17 @@ def test_an_error_of_the_wrapped_sink_reaches_the_next_write() -> None:
             sink.write(_frame(1))
             time.sleep(0.01)
     sink.abort()
+
+
+def test_the_end_of_a_session_learnt_a_little_late_still_ends_the_file_there() -> None:
+    clock = _Clock()
+    inner = _Recorder(fps=10.0)
+    sink = ClockedSink(inner, clock=clock, lag_s=0.25)
+    sink.write(_frame(1))
+    for _ in range(20):  # two seconds pass; the writer keeps 0.25 s behind
+        clock.advance(0.1)
+        time.sleep(0.02)
+    sink.end_at(101.9)  # the last frame came 0.1 s ago
+    time.sleep(0.2)
+    sink.close()
+    assert sink.frames_written == 19 and inner.values == [1] * 19

@@ -62,3 +62,27 @@ def test_the_frames_behind_each_key_datagram_are_told_apart() -> None:
             sent.datagrams(session.push((100,) * 10, True, i / 10))
         assert sent.behind_keys == expected
         assert sent.payload > 0
+
+
+def test_late_frames_are_split_by_what_made_them_late() -> None:
+    """Ten frames 100 ms apart, decoded 70 ms after capture, except: the key datagram's
+    frame and the next (210, 140 ms), frame 5 (130 ms, of which the receiver's thread woke
+    50 ms late) and frame 7 (130 ms, 10 ms of it the receiver's)."""
+    from receiver._bench_link_far import FarEndResult
+    from receiver.bench_link import _latency, _Sent
+    from receiver.linkemu import LinkStats
+
+    sent = _Sent(times=[i * 0.1 for i in range(10)], behind_keys={0, 1})
+    delay = {0: 0.21, 1: 0.14, 5: 0.13, 7: 0.13}
+    seen = FarEndResult(
+        frames={c: ((100,) * 10, 0.0) for c in range(10)},
+        arrivals={c: c * 0.1 + delay.get(c, 0.07) for c in range(10)},
+        counters={},
+        link=LinkStats(),
+        late={c: {5: 0.05, 7: 0.01}.get(c, 0.0) for c in range(10)},
+    )
+    result = _latency(seen, sent)
+    assert result["frames_over_100ms"] == 4
+    assert result["frames_over_100ms_behind_keys"] == 2
+    assert result["frames_over_100ms_receiver_late"] == 1
+    assert result["receiver_late_ms_max"] == 50.0

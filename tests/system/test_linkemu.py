@@ -179,6 +179,19 @@ def test_the_bench_far_end_puts_a_datagram_on_the_line_when_it_was_sent() -> Non
     assert all(far.arrivals[clock] >= sent_wall + 0.21 * (clock + 1) for clock in far.frames)
     time.sleep(max(0.0, first - time.monotonic()))
     far._deliver()
-    assert 0 in far.frames
+    assert 0 in far.frames and far.late[0] >= 0.0
     sender.close()
     far.sock.close()
+
+
+def test_the_bench_far_end_waits_on_two_cpus_where_it_can() -> None:
+    import os
+
+    from receiver._bench_link_far import _cpus
+
+    cpus = _cpus(2)
+    allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+    if len(allowed) >= 2:
+        assert len(set(cpus)) == 2 and set(cpus) <= allowed  # type: ignore[arg-type]
+    else:
+        assert cpus == [None, None]

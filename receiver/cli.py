@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import NoReturn, Protocol, cast
 
 from protocol import InkfaceError, __version__
+from receiver._signals import interrupt_on_signals
 
 logger = logging.getLogger(__name__)
 
@@ -139,7 +140,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2 if words else 0
     try:
-        return _load(module_name).run(args)
+        if argv is not None:  # called from Python: the caller owns the signal handlers
+            return _load(module_name).run(args)
+        # a real process: SIGTERM unwinds like Ctrl-C, so every command cleans up (the
+        # daemons' own handlers turn it into a clean stop while they run)
+        with interrupt_on_signals():
+            return _load(module_name).run(args)
     except InkfaceError as error:
         print(f"inkface: error: {error}", file=sys.stderr)
         return 2

@@ -50,9 +50,9 @@ class GovernorConfig:
     """The target render rate (level 0). Default 30."""
     allow_scale: bool = True
     """Whether the last rung (render smaller, scale up) may be used. Default True."""
-    budget: float = 0.8
+    budget: float = 0.85
     """A frame fits a level when its cost is at most this fraction of the period."""
-    headroom: float = 0.6
+    headroom: float = 0.7
     """Step up only when the cost is below this fraction of the upper level's period
     (at the upper level's scale, estimated from the area ratio)."""
     window: int = 12

@@ -6,8 +6,10 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
+import pytest
 from syshelpers import run_receiver, truth_recording
 
 from protocol import ReceiverSession
@@ -198,3 +200,37 @@ def test_work_per_junk_datagram_is_bounded() -> None:
     per = (time.perf_counter() - start) / len(junk) * 1e6
     print(f"junk: {per:.1f} us per datagram through ReceiverSession")
     assert per < 200
+
+
+def test_a_stats_file_that_cannot_be_written_is_a_warning_not_the_end(
+    renderer_factory: object, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Issue 22: the stats file's folder goes away mid-run (as a full disk would fail
+    it): one warning, and the session goes on to decode its stream."""
+    import shutil
+    import socket
+
+    from protocol import SenderConfig, SenderSession
+
+    folder = tmp_path / "stats"
+    folder.mkdir()
+    renderer = renderer_factory()  # type: ignore[operator]
+    daemon = _daemon(renderer, stats_json=folder / "stats.json", idle_exit_s=0.5)
+    address = daemon.address
+    assert address is not None
+
+    def send() -> None:
+        session = SenderSession(SenderConfig(fps=FPS))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            for i in range(45):
+                if i == 10:
+                    shutil.rmtree(folder)
+                for data in session.push([128] * 10, True, time.time()):
+                    sock.sendto(data, address)
+                time.sleep(1 / FPS)
+
+    with caplog.at_level("WARNING"):
+        stats = run_receiver(daemon, during=send)
+    assert stats["frames_decoded"] == 45
+    warnings = [r for r in caplog.records if "the session goes on" in r.getMessage()]
+    assert len(warnings) == 1

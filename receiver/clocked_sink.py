@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .sinks import Sink, SinkError
+from .sinks import Sink, SinkClosed, SinkError
 
 __all__ = ["ClockedSink", "is_clockable"]
 
@@ -100,6 +100,9 @@ class ClockedSink:
         """Fill the slots up to ``until`` (default now; the clock's time), finish the
         wrapped sink; raises its error, if any."""
         self._finish(self._clock() if until is None else until)
+        if isinstance(self._error, SinkClosed):  # the reader left: a stop, not a failure
+            self.sink.close()
+            return
         if self._error is not None:
             self.sink.abort()
             raise self._error

@@ -137,3 +137,24 @@ def test_the_end_of_a_session_learnt_a_little_late_still_ends_the_file_there() -
     time.sleep(0.2)
     sink.close()
     assert sink.frames_written == 19 and inner.values == [1] * 19
+
+
+def test_a_reader_that_went_away_is_a_stop_not_a_failure() -> None:
+    import io
+
+    from receiver.sinks import RawSink, SinkClosed
+
+    class Gone(io.RawIOBase):
+        def writable(self) -> bool:
+            return True
+
+        def write(self, data: object) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+    sink = ClockedSink(RawSink(SIZE, 30.0, stream=Gone()))  # type: ignore[arg-type]
+    deadline = time.monotonic() + 5
+    with pytest.raises(SinkClosed):  # noqa: PT012
+        while time.monotonic() < deadline:
+            sink.write(_frame(1))
+            time.sleep(0.02)
+    sink.close()  # quietly: the loop that saw SinkClosed stops

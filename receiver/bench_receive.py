@@ -12,8 +12,9 @@ Prints {"hogs", "sink", "extra_render_ms", "frames_sent", "frames_decoded",
 "video_seconds", "source_seconds", ...}. Display latency is each frame's sender
 timestamp to the end of the render that shows it (one host, one clock);
 ``latency_growth_ms`` is the median of the last 2 s minus that of the first 2 s (a
-receiver that falls behind shows it there). ``video_seconds`` is the length of the mp4
-the receiver wrote (read back with PyAV), ``source_seconds`` that of the recording.
+receiver that falls behind shows it there). ``render_fps`` counts the renders while
+the stream played. ``video_seconds`` is the length of the mp4 the receiver wrote (read
+back with PyAV), ``source_seconds`` that of the recording.
 ``targets`` says which of the issue's targets held: decoded_fraction 1.0, display p95
 <= 150 ms + 2 render times (the median render), growth <= 50 ms, |video - source| <=
 0.2 s for an mp4.
@@ -136,6 +137,15 @@ def _video_seconds(path: Path) -> float | None:
     return max(starts) + 1.0 / rate if starts else 0.0
 
 
+def _stream_render_fps(rendered: list[float], samples: list[tuple[float, float]]) -> float:
+    """Frames rendered per second while the stream played (first to last shown frame)."""
+    if len(samples) < 2:
+        return 0.0
+    first, last = samples[0][0], samples[-1][0]
+    count = sum(1 for t in rendered if first <= t <= last)
+    return round((count - 1) / max(last - first, 1e-9), 2) if count > 1 else 0.0
+
+
 def latency_growth_ms(samples: list[tuple[float, float]], span: float = 2.0) -> float | None:
     """Median display latency of the last ``span`` s minus that of the first ``span`` s."""
     if len(samples) < 4:
@@ -215,6 +225,7 @@ def run_receive(
             raise RuntimeError(f"inkface play failed: {message}")
         video_seconds = _video_seconds(out) if sink == "mp4" else None
         samples = list(daemon.stats.display_samples)
+        result["render_fps"] = _stream_render_fps(list(daemon.stats.rendered_at), samples)
     return _report(
         result,
         samples,

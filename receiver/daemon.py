@@ -21,6 +21,7 @@ The live path has three paces that never wait on each other: the input thread
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -122,7 +123,7 @@ class ReceiverStats:
     """(monotonic time shown, display latency ms) of each shown frame, for trends."""
     input_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
     input_cpu_ms: deque[float] = field(default_factory=lambda: deque(maxlen=10_000))
-    rendered_at: deque[float] = field(default_factory=lambda: deque(maxlen=256))
+    rendered_at: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
     """Monotonic times the recent frames finished rendering (the recent render rate)."""
     prefiltered: int = 0
     started: float = field(default_factory=time.monotonic)
@@ -131,10 +132,10 @@ class ReceiverStats:
 
 def _recent_rate(times: deque[float], now: float, span: float = 3.0) -> float:
     """Events per second over the last ``span`` seconds (0 when none)."""
-    recent = [t for t in times if now - t <= span]
+    recent = list(itertools.takewhile(lambda t: now - t <= span, reversed(times)))
     if len(recent) < 2:
         return 0.0
-    return round((len(recent) - 1) / max(recent[-1] - recent[0], 1e-9), 2)
+    return round((len(recent) - 1) / max(recent[0] - recent[-1], 1e-9), 2)
 
 
 def _pct(values: deque[float] | list[float], q: float) -> float | None:
@@ -303,7 +304,7 @@ class ReceiverDaemon:
         """The next tick at the governor's period; ticks already past are skipped."""
         period = self.governor.level.period
         tick += period
-        if now - tick > 0.25 * period:  # late: never render back to back to catch up
+        if now - tick > 0.5 * period:  # far behind: skip ticks rather than catch up
             skipped = int((now - tick) // period) + 1
             self.stats.dropped_ticks += skipped
             tick += skipped * period

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .sinks import Sink, SinkClosed, SinkError
+from .sinks import FolderSink, RawSink, Sink, SinkClosed, SinkError, VideoSink
 
 __all__ = ["ClockedSink", "is_clockable"]
 
@@ -183,6 +183,4 @@ def _wrapped(sink: ClockedSink, error: BaseException) -> SinkError:
 
 def is_clockable(sink: Any) -> bool:
     """Whether a live loop should put this sink behind a ClockedSink (files and pipes)."""
-    from .sinks import FolderSink, RawSink, VideoSink
-
     return isinstance(sink, VideoSink | FolderSink | RawSink)

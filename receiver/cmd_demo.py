@@ -107,8 +107,9 @@ class _SideBySide:
     temporary file; the side-by-side video is encoded after the run.
     """
 
-    def __init__(self, out: Path, source: str, source_fps: float) -> None:
-        self.out, self.source, self.source_fps = out, source, source_fps
+    def __init__(self, out: Path, source: str) -> None:
+        self.out, self.source = out, source
+        self.source_fps = 30.0  # the sender's source rate, told once the sender is made
         self._raw = tempfile.TemporaryFile(prefix="inkface-demo-", suffix=".rgb")  # noqa: SIM115
         self.times: list[float] = []
 
@@ -230,18 +231,19 @@ def run_demo(
     spec = resolve_source(source or "sample", progress=progress)
     artset_name = artset or _default_artset()
     renderer = make_renderer(artset_name, SIZE, training)
+    side = _SideBySide(out, spec)
     receiver = ReceiverDaemon(
         ReceiverConfig(
             artset=artset_name, sink="null", listen=("127.0.0.1", 0), fps=30.0, size=SIZE
         ),
         renderer=renderer,
         sink=NullSink(SIZE, 30.0),
+        on_render=side.rendered,
     )
     address = receiver.address
     assert address is not None
     sender = SenderDaemon(SenderConfig(source=spec, to=address, fps=fps, realtime=True))
-    side = _SideBySide(out, spec, sender.source.fps)
-    receiver._on_render = side.rendered
+    side.source_fps = float(sender.source.fps)
     # GL contexts belong to the thread that made them: the receiver runs here, the sender
     # (capture, tracking and network threads of its own) beside it.
     holder: dict[str, Any] = {}

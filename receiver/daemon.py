@@ -162,10 +162,8 @@ class ReceiverDaemon:
         self.playout = Playout(config.playout or PlayoutConfig(frame_interval_s=1 / 30))
         self.network = NetworkInput(config, self.playout, self.stats) if config.listen else None
         self.governor = RenderGovernor(
-            GovernorConfig(fps=config.fps, allow_scale=config.degrade and _scalable(renderer))
+            GovernorConfig(fps=config.fps, degrade=config.degrade, allow_scale=_scalable(renderer))
         )
-        if not config.degrade:
-            self.governor.levels = self.governor.levels[:1]
         self._live_sink: ClockedSink | None = None
         self._end_at: float | None = None
         self._stream_counts: dict[str, int] = {}
@@ -228,14 +226,21 @@ class ReceiverDaemon:
 
     def _render(
         self, renderer: Any, sink: Any, params: npt.NDArray[np.float64], expression: Any
-    ) -> None:
+    ) -> float:
+        """Render ``params`` into the sink; the frame's cost (render + sink + callback, s)."""
         start = time.perf_counter()
         frame = renderer.render(params, self.stats.rendered)
         self.stats.render_ms.append((time.perf_counter() - start) * 1000.0)
-        sink.write(frame)
+        if self._live_sink is None or self._stream_started():
+            sink.write(frame)  # a live file starts with the stream, not before it
         self.stats.rendered += 1
+        self.stats.rendered_at.append(time.monotonic())
         if self._on_render is not None:
             self._on_render(frame, expression)
+        return time.perf_counter() - start
+
+    def _stream_started(self) -> bool:
+        return self.network is not None and self.network.locked is not None
 
     def _done(self) -> bool:
         frames = self.config.frames
@@ -265,7 +270,7 @@ class ReceiverDaemon:
                     net.poll()
                     expression = self.playout.expression_at(now)
                 try:
-                    cost = self._render_live(live, sink, expression)
+                    cost = self._render(live, sink, expression.params, expression)
                 except SinkClosed:
                     break
                 done = time.monotonic()
@@ -286,19 +291,6 @@ class ReceiverDaemon:
             return True
         idle = self.config.idle_exit_s
         return idle is not None and math.isfinite(net.last_any) and now - net.last_any > idle
-
-    def _render_live(self, live: _LiveRender, sink: Any, expression: Any) -> float:
-        """Render the expression at the governor's level into the sink; its cost (s)."""
-        start = time.perf_counter()
-        frame = live.render(expression.params, self.stats.rendered)
-        self.stats.render_ms.append((time.perf_counter() - start) * 1000.0)
-        if self._live_sink is None or self.network is None or self.network.locked is not None:
-            sink.write(frame)  # a file starts with the stream, not before it
-        self.stats.rendered += 1
-        self.stats.rendered_at.append(time.monotonic())
-        if self._on_render is not None:
-            self._on_render(frame, expression)
-        return time.perf_counter() - start
 
     def _next_tick(self, tick: float, now: float) -> float:
         """The next tick at the governor's period; ticks already past are skipped."""
@@ -535,6 +527,7 @@ class _LiveRender:
     def __init__(self, renderer: Any, size: tuple[int, int], governor: RenderGovernor) -> None:
         self.renderer, self.size, self.governor = renderer, size, governor
         self._smaller: dict[float, Any] = {}
+        self._resize: Any = None
 
     def render(self, params: npt.NDArray[np.float64], index: int) -> npt.NDArray[np.uint8]:
         scale = self.governor.level.scale
@@ -542,11 +535,12 @@ class _LiveRender:
             frame: npt.NDArray[np.uint8] = self.renderer.render(params, index)
             return frame
         if scale not in self._smaller:
-            self._smaller[scale] = self.renderer.scaled(scale)
-        import cv2
+            import cv2  # only once a smaller level is first used
 
+            self._resize = cv2.resize
+            self._smaller[scale] = self.renderer.scaled(scale)
         small = self._smaller[scale].render(params, index)
-        return np.asarray(cv2.resize(small, self.size, interpolation=cv2.INTER_LINEAR))
+        return np.asarray(self._resize(small, self.size))  # bilinear
 
     def release(self) -> None:
         for renderer in self._smaller.values():

@@ -48,6 +48,8 @@ class GovernorConfig:
 
     fps: float = 30.0
     """The target render rate (level 0). Default 30."""
+    degrade: bool = True
+    """Whether to step down at all; False keeps level 0 only. Default True."""
     allow_scale: bool = True
     """Whether the last rung (render smaller, scale up) may be used. Default True."""
     budget: float = 0.85
@@ -65,6 +67,8 @@ class GovernorConfig:
 
 def _levels(config: GovernorConfig) -> tuple[Level, ...]:
     fps = config.fps
+    if not config.degrade:
+        return (Level(fps, 1.0),)
     rates = [fps] + [fps / k for k in (2, 3) if fps / k >= 5.0]
     levels = [Level(rate, 1.0) for rate in rates]
     if config.allow_scale:

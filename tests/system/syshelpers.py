@@ -38,3 +38,15 @@ def run_receiver(daemon: object, *, during: object = None) -> dict[str, object]:
     if errors:
         raise errors[0]
     return stats  # type: ignore[no-any-return]
+
+
+def null_daemon(renderer: object, fps: float = 30.0, **kwargs: object) -> object:
+    """A UDP ReceiverDaemon on 127.0.0.1 port 0 with ``renderer`` and a null sink."""
+    from receiver.daemon import ReceiverConfig, ReceiverDaemon
+    from receiver.sinks import NullSink
+
+    size = renderer.size  # type: ignore[attr-defined]
+    config = ReceiverConfig(
+        artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, fps=fps, **kwargs
+    )  # type: ignore[arg-type]
+    return ReceiverDaemon(config, renderer=renderer, sink=NullSink(size, fps))

@@ -10,23 +10,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from syshelpers import run_receiver, truth_recording
+from syshelpers import null_daemon, run_receiver, truth_recording
 
 from protocol import ReceiverSession
-from receiver.daemon import ReceiverConfig, ReceiverDaemon
+from receiver.daemon import ReceiverDaemon
 from receiver.linkemu import LinkConfig, LinkRelay
-from receiver.sinks import NullSink
 from sender.cmd_play import play_udp
 
 FPS = 30.0
 
 
 def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
-    size = renderer.size  # type: ignore[attr-defined]
-    config = ReceiverConfig(
-        artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, fps=FPS, **kwargs
-    )  # type: ignore[arg-type]
-    return ReceiverDaemon(config, renderer=renderer, sink=NullSink(size, FPS))
+    return null_daemon(renderer, FPS, **kwargs)  # type: ignore[return-value]
 
 
 def _record(

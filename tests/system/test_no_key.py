@@ -15,24 +15,19 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 import pytest
-from syshelpers import run_receiver, truth_recording
+from syshelpers import null_daemon, run_receiver, truth_recording
 
 from protocol import Datagram, decode_datagram, encode_datagram
 from protocol._datagram import HeldFrame
 from receiver import cmd_receive
 from receiver.daemon import ReceiverConfig, ReceiverDaemon
-from receiver.sinks import NullSink
 from sender._wire import make_encoder
 
 FPS = 30.0
 
 
 def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
-    size = renderer.size  # type: ignore[attr-defined]
-    config = ReceiverConfig(
-        artset="unused", sink="null", listen=("127.0.0.1", 0), size=size, fps=FPS, **kwargs
-    )  # type: ignore[arg-type]
-    return ReceiverDaemon(config, renderer=renderer, sink=NullSink(size, FPS))
+    return null_daemon(renderer, FPS, **kwargs)  # type: ignore[return-value]
 
 
 @contextmanager

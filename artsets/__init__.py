@@ -1,1 +1,1 @@
-"""The bundled art sets (package data, installed as ``receiver.artsets``)."""
+"""The bundled art sets (package data, installed as ``inkface.artsets``)."""

@@ -7,6 +7,7 @@ docs/protocol.md is the normative description.
 from __future__ import annotations
 
 from ._auth import KEY_FILE_LIMIT, load_key
+from ._bridges import OsfInput, OursInput, VmcInput, parameters_from_osf
 from ._datagram import (
     AUTH_TAG_BYTES,
     KIND_FAP,
@@ -56,7 +57,14 @@ from ._fap import (
     faps_from_parameters,
     parameters_from_faps,
 )
-from ._fap_file import FAP_FILE_LIMIT, FapSequence, format_fap, parse_fap, read_fap, write_fap
+from ._fap_file import (
+    FAP_FILE_LIMIT,
+    FapSequence,
+    format_fap,
+    parse_fap,
+    read_fap,
+    write_fap,
+)
 from ._fap_packet import (
     FAP_STEPS,
     STREAM_FAPS,
@@ -80,13 +88,27 @@ from ._fap_recording import (
 from ._files import (
     FileError,
     InputRefused,
+    cache_dir,
     check_not_input,
     check_output,
     read_input,
     write_atomic,
 )
+from ._landmarks import (
+    FaceGeometry,
+    face_geometry,
+    parameters_from_geometry,
+    parameters_from_landmarks,
+)
+from ._landmarks import Scheme as LandmarkScheme
 from ._lock import LockConfig, SourceLock
-from ._osf import OSF_PORT, OSF_RECORD_SIZE, OsfRecord, decode_osf, encode_osf
+from ._osf import (
+    OSF_PORT,
+    OSF_RECORD_SIZE,
+    OsfRecord,
+    decode_osf,
+    encode_osf,
+)
 from ._params import (
     EYES_SLICE,
     MOUTH_SLICE,
@@ -123,16 +145,20 @@ from ._recording import (
     write_recording,
 )
 from ._session import (
-    ReceiverConfig,
     ReceiverCounters,
     ReceiverSession,
-    SenderConfig,
+    ReceiverSessionConfig,
     SenderCounters,
     SenderSession,
+    SenderSessionConfig,
 )
-from ._vmc import VMC_MAX_BUNDLE_BYTES, VMC_PORT, VmcReceiver, parse_vmc, vmc_bundles
-
-__version__ = "0.1.0"
+from ._vmc import (
+    VMC_MAX_BUNDLE_BYTES,
+    VMC_PORT,
+    VmcReceiver,
+    parse_vmc,
+    vmc_bundles,
+)
 
 __all__ = [
     # parameters
@@ -155,6 +181,7 @@ __all__ = [
     "check_output",
     "read_input",
     "write_atomic",
+    "cache_dir",
     "ProtocolError",
     # datagrams
     "AUTH_TAG_BYTES",
@@ -187,10 +214,10 @@ __all__ = [
     "FramesLost",
     "LateDropped",
     "LockConfig",
-    "ReceiverConfig",
+    "ReceiverSessionConfig",
     "ReceiverCounters",
     "ReceiverSession",
-    "SenderConfig",
+    "SenderSessionConfig",
     "SenderCounters",
     "SenderSession",
     "SourceLock",
@@ -268,6 +295,14 @@ __all__ = [
     "encode_osf",
     "parse_vmc",
     "vmc_bundles",
-    # version
-    "__version__",
+    # trackers' landmarks and streams to our ten parameters
+    "FaceGeometry",
+    "LandmarkScheme",
+    "OsfInput",
+    "OursInput",
+    "VmcInput",
+    "face_geometry",
+    "parameters_from_geometry",
+    "parameters_from_landmarks",
+    "parameters_from_osf",
 ]

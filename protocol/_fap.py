@@ -13,7 +13,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ._errors import ProtocolError
-from ._params import NEUTRAL, PARAM_COUNT, dequantise, quantise
+from ._params import (
+    NEUTRAL,
+    PARAM_COUNT,
+    dequantise,
+    quantise,
+)
 
 __all__ = [
     "AU",

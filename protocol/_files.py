@@ -20,6 +20,7 @@ from ._errors import InkfaceError, ProtocolError
 __all__ = [
     "DEFAULT_INPUT_LIMIT",
     "FileError",
+    "cache_dir",
     "InputRefused",
     "check_not_input",
     "check_output",
@@ -197,3 +198,11 @@ def write_atomic(
     except BaseException:
         Path(temp).unlink(missing_ok=True)
         raise
+
+
+def cache_dir(*parts: str) -> Path:
+    """``$XDG_CACHE_HOME/inkface[/parts...]`` (else ``~/.cache/inkface``): the one folder
+    of every cache of ours (warp tables, the sample video, bench recordings). Knows the
+    path only; creating it is the writer's business."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base, "inkface", *parts)

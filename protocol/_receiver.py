@@ -36,11 +36,22 @@ from ._events import (
     StreamRestarted,
     StreamStarted,
 )
-from ._horizon import Anchor, Horizon, Timeline, slack_frames
+from ._horizon import (
+    Anchor,
+    Horizon,
+    Timeline,
+    slack_frames,
+)
 from ._params import PARAM_COUNT
 from ._repair import Repair, Resolved, Unit
 
-__all__ = ["BodyDecoder", "ReceiverConfig", "ReceiverCounters", "ReceiverSession", "Verifier"]
+__all__ = [
+    "BodyDecoder",
+    "ReceiverSessionConfig",
+    "ReceiverCounters",
+    "ReceiverSession",
+    "Verifier",
+]
 
 Codes = tuple[int, ...]
 Verifier = Callable[[bytes, bytes], bool]
@@ -61,7 +72,7 @@ def _signed(value: int, modulus: int) -> int:
 
 
 @dataclass(frozen=True, slots=True)
-class ReceiverConfig:
+class ReceiverSessionConfig:
     """How patient a ReceiverSession is."""
 
     max_pending: int = 32
@@ -113,12 +124,12 @@ class ReceiverSession:
 
     def __init__(
         self,
-        config: ReceiverConfig | None = None,
+        config: ReceiverSessionConfig | None = None,
         *,
         body_decoders: Mapping[int, BodyDecoder] | None = None,
         verifier: Verifier | None = None,
     ) -> None:
-        self.config = config if config is not None else ReceiverConfig()
+        self.config = config if config is not None else ReceiverSessionConfig()
         self._decoders = dict(body_decoders or {})
         self._verifier = verifier
         self._counts: dict[str, int] = asdict(ReceiverCounters())

@@ -35,7 +35,12 @@ from ._ifp import (
     check_fps,
 )
 from ._ifp_decoder import RecordingDecoder
-from ._params import NEUTRAL, PARAM_COUNT, dequantise, quantise
+from ._params import (
+    NEUTRAL,
+    PARAM_COUNT,
+    dequantise,
+    quantise,
+)
 
 __all__ = [
     "EXTRA_LIMIT",

@@ -29,7 +29,7 @@ from ._datagram import (
 from ._errors import ProtocolError
 from ._params import NEUTRAL, PARAM_COUNT, quantise
 
-__all__ = ["Authenticator", "SenderConfig", "SenderCounters", "SenderSession"]
+__all__ = ["Authenticator", "SenderSessionConfig", "SenderCounters", "SenderSession"]
 
 Codes = tuple[int, ...]
 Authenticator = Callable[[bytes], bytes]
@@ -39,7 +39,7 @@ _NEUTRAL_CODES: Codes = tuple(int(c) for c in quantise(NEUTRAL))
 
 
 @dataclass(frozen=True, slots=True)
-class SenderConfig:
+class SenderSessionConfig:
     """How a SenderSession frames its stream."""
 
     fps: float = 30.0
@@ -98,9 +98,12 @@ class SenderSession:
     """
 
     def __init__(
-        self, config: SenderConfig | None = None, *, authenticator: Authenticator | None = None
+        self,
+        config: SenderSessionConfig | None = None,
+        *,
+        authenticator: Authenticator | None = None,
     ):
-        self.config = config if config is not None else SenderConfig()
+        self.config = config if config is not None else SenderSessionConfig()
         self._authenticator = authenticator
         self._fps_centi = round(self.config.fps * 100)
         self._counters = SenderCounters()

@@ -8,16 +8,27 @@ docs/protocol.md section 4.
 
 from __future__ import annotations
 
-from ._receiver import BodyDecoder, ReceiverConfig, ReceiverCounters, ReceiverSession, Verifier
-from ._sender import Authenticator, SenderConfig, SenderCounters, SenderSession
+from ._receiver import (
+    BodyDecoder,
+    ReceiverCounters,
+    ReceiverSession,
+    ReceiverSessionConfig,
+    Verifier,
+)
+from ._sender import (
+    Authenticator,
+    SenderCounters,
+    SenderSession,
+    SenderSessionConfig,
+)
 
 __all__ = [
     "Authenticator",
     "BodyDecoder",
-    "ReceiverConfig",
+    "ReceiverSessionConfig",
     "ReceiverCounters",
     "ReceiverSession",
-    "SenderConfig",
+    "SenderSessionConfig",
     "SenderCounters",
     "SenderSession",
     "Verifier",

@@ -18,12 +18,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from protocol import PARAMETERS, read_input
-
-from ._artset_images import ImageChecks, _is_int
-from ._artset_text import clip, shown, too_deep
-from ._tomllines import TomlLines
-from .artset import (
+from inkface.protocol import PARAMETERS, read_input
+from inkface.receiver._artset_images import ImageChecks, _is_int
+from inkface.receiver._artset_text import clip, shown, too_deep
+from inkface.receiver._tomllines import TomlLines
+from inkface.receiver.artset import (
     FORMAT,
     MAX_HEADS,
     MAX_LINES,
@@ -44,7 +43,7 @@ from .artset import (
     Region,
     RenderLimits,
 )
-from .mapping import PartMapping
+from inkface.receiver.mapping import PartMapping
 
 _KNOWN = {
     "": {"format", "meta", "layout", "heads", "eyes", "mouths"},

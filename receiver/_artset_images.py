@@ -16,12 +16,18 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from protocol import read_input
-
-from ._artset_text import shown, shown_path
-from ._tomllines import TomlLines
-from .artset import MAX_TOTAL_PIXELS, Layout
-from .images import MAX_PNG_BYTES, MAX_PNG_PIXELS, ImageError, PngHeader, decode_png, png_header
+from inkface.protocol import read_input
+from inkface.receiver._artset_text import shown, shown_path
+from inkface.receiver._tomllines import TomlLines
+from inkface.receiver.artset import MAX_TOTAL_PIXELS, Layout
+from inkface.receiver.images import (
+    MAX_PNG_BYTES,
+    MAX_PNG_PIXELS,
+    ImageError,
+    PngHeader,
+    decode_png,
+    png_header,
+)
 
 _Rectangle = tuple[int, int, int, int]  # x, y, width, height
 _ENV_VAR = re.compile(r"\$\{(\w+)\}|\$(\w+)")

@@ -12,7 +12,7 @@ import reprlib
 
 import numpy as np
 
-from .artset import MAX_NESTING
+from inkface.receiver.artset import MAX_NESTING
 
 __all__ = ["clip", "shown", "shown_path", "too_deep"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import socket
 from dataclasses import dataclass
 
-from receiver._udp import FilterSpec, attach_filter, detach_filter
+from inkface.receiver.udp import FilterSpec, attach_filter, detach_filter
 
 __all__ = ["FloodConfig", "FloodGuard"]
 

@@ -16,7 +16,7 @@ import select
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -24,26 +24,25 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from protocol import (
+from inkface.protocol import (
     KIND_FAP,
     NEUTRAL,
     DatagramMalformed,
     Event,
+    FapBodyDecoder,
     FrameReceived,
     LockConfig,
-    RawDatagram,
     ReceiverCounters,
     ReceiverSession,
     SourceLock,
     StreamRestarted,
     StreamStarted,
     dequantise,
-    join_datagram,
-    quantise,
 )
-from protocol._datagram import HEADER_BYTES, VERSION
-from receiver._flood import FloodGuard
-from receiver._udp import (
+from inkface.protocol._datagram import HEADER_BYTES, VERSION
+from inkface.receiver._flood import FloodGuard
+from inkface.receiver.playout import Playout
+from inkface.receiver.udp import (
     BATCH,
     Buffers,
     FilterSpec,
@@ -53,12 +52,11 @@ from receiver._udp import (
     receive_batch,
     set_receive_buffer,
 )
-from receiver.playout import Playout
 
 if TYPE_CHECKING:
-    from receiver.daemon import ReceiverConfig, ReceiverStats
+    from inkface.receiver.daemon import ReceiverConfig, ReceiverStats
 
-__all__ = ["NetworkInput", "fap_body_decoder", "recording_frames", "interpolate_at"]
+__all__ = ["NetworkInput", "recording_frames", "interpolate_at"]
 
 logger = logging.getLogger(__name__)
 
@@ -69,27 +67,6 @@ STALE_S = 0.5
 unparsed: it is too old to show, and reading on would only make the rest wait longer."""
 Source = tuple[str, int]
 Peer = tuple[str, int | None]
-
-
-def fap_body_decoder() -> Callable[[RawDatagram], list[tuple[tuple[int, ...], bool]]]:
-    """A ReceiverSession body decoder for FAP datagrams (payload kind 1)."""
-    from protocol._fap_packet import decode_fap_datagram, parameters_from_fap_frame
-
-    last: list[tuple[int, ...]] = [tuple(int(c) for c in quantise(NEUTRAL))]
-
-    def decode(raw: RawDatagram) -> list[tuple[tuple[int, ...], bool]]:
-        datagram = decode_fap_datagram(join_datagram(raw))
-        out = []
-        for frame in datagram.frames:
-            if frame is None:
-                out.append((last[0], False))
-                continue
-            codes = tuple(int(c) for c in quantise(parameters_from_fap_frame(frame)))
-            last[0] = codes
-            out.append((codes, True))
-        return out
-
-    return decode
 
 
 class _Sessions:
@@ -164,7 +141,7 @@ class NetworkInput:
         self.flood = FloodGuard(self.sock)
         self.guard = None
         if config.key is not None:
-            from protocol._auth import ReplayGuard
+            from inkface.protocol._auth import ReplayGuard
 
             self.guard = ReplayGuard(config.key)
         self.sources = SourceLock(LockConfig(relock_s=config.relock_s))
@@ -178,7 +155,7 @@ class NetworkInput:
         self.bridge_frames = 0
         if config.input_format != "ours":
             # OpenSeeFace / VMC need the landmark geometry of sender/, so they live there
-            from sender.bridges import OsfInput, VmcInput
+            from inkface.protocol import OsfInput, VmcInput
 
             inputs = {"osf": OsfInput, "vmc": VmcInput}
             if config.input_format not in inputs:
@@ -197,7 +174,7 @@ class NetworkInput:
         self.error: BaseException | None = None
 
     def _new_session(self) -> ReceiverSession:
-        return ReceiverSession(body_decoders={KIND_FAP: fap_body_decoder()}, verifier=self.guard)
+        return ReceiverSession(body_decoders={KIND_FAP: FapBodyDecoder()}, verifier=self.guard)
 
     @property
     def address(self) -> tuple[str, int]:
@@ -509,7 +486,7 @@ def recording_frames(
     config: ReceiverConfig, counts: dict[str, int]
 ) -> Iterator[tuple[float, Any, bool]]:
     """(time s, params (10,), tracked) of a recording file or an .ifp stream on stdin."""
-    from protocol import RecordedFrame, RecordingDecoder, RecordingTruncated
+    from inkface.protocol import RecordedFrame, RecordingDecoder, RecordingTruncated
 
     hold = NEUTRAL.copy()
     if config.path is not None and not config.stdin:
@@ -546,9 +523,9 @@ def recording_frames(
 
 def _read_any(path: Path) -> Any:
     if Path(path).suffix.lower() == ".fap":
-        from protocol import read_fap_recording
+        from inkface.protocol import read_fap_recording
 
         return read_fap_recording(path)
-    from protocol import read_recording
+    from inkface.protocol import read_recording
 
     return read_recording(path)

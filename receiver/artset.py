@@ -66,9 +66,8 @@ from typing import Final, Literal
 import numpy as np
 import numpy.typing as npt
 
-from protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError
-
-from .mapping import PartMapping
+from inkface.protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError
+from inkface.receiver.mapping import PartMapping
 
 __all__ = [
     "ArtSet",
@@ -277,7 +276,7 @@ class ArtSet:
 
 def installed_root() -> Path:
     """The folder of the installed package ``receiver.artsets`` (the bundled sets)."""
-    import receiver.artsets as bundled
+    import inkface.artsets as bundled
 
     return Path(bundled.__file__).resolve().parent
 
@@ -331,7 +330,7 @@ def validate_artset(
         manifest = resolve_artset(path)
     except ArtSetError as error:
         return [Problem(os.fspath(path), str(error))]
-    from ._artset_check import Loader
+    from inkface.receiver._artset_check import Loader
 
     return Loader(manifest, limits or RenderLimits()).run()[1]
 
@@ -343,7 +342,7 @@ def load_artset(name_or_path: str | os.PathLike[str], limits: RenderLimits | Non
     and kept in ``ArtSet.warnings``. ``limits`` as for ``validate_artset``.
     """
     manifest = resolve_artset(name_or_path)
-    from ._artset_check import Loader
+    from inkface.receiver._artset_check import Loader
 
     artset, problems = Loader(manifest, limits or RenderLimits()).run()
     errors = [p for p in problems if p.severity == "error"]

@@ -33,7 +33,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .sinks import FolderSink, RawSink, Sink, SinkClosed, SinkError, VideoSink
+from inkface.receiver.sinks import (
+    FolderSink,
+    RawSink,
+    Sink,
+    SinkClosed,
+    SinkError,
+    VideoSink,
+)
 
 __all__ = ["ClockedSink", "is_clockable"]
 

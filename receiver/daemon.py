@@ -36,19 +36,21 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, InkfaceError
-from receiver._addr import show
-from receiver._inputs import NetworkInput, fap_body_decoder, interpolate_at, recording_frames
-from receiver.clocked_sink import ClockedSink, is_clockable
-from receiver.pacing import GovernorConfig, RenderGovernor
-from receiver.playout import Playout, PlayoutConfig
+from inkface.protocol import NEUTRAL, InkfaceError
+from inkface.receiver._inputs import (
+    NetworkInput,
+    interpolate_at,
+    recording_frames,
+)
+from inkface.receiver.clocked_sink import ClockedSink, is_clockable
+from inkface.receiver.pacing import GovernorConfig, RenderGovernor
+from inkface.receiver.playout import Playout, PlayoutConfig
 
 __all__ = [
     "ReceiverConfig",
     "ReceiverDaemon",
     "ReceiverStats",
     "NetworkInput",
-    "fap_body_decoder",
     "make_renderer",
     "write_json_atomic",
 ]
@@ -248,7 +250,7 @@ class ReceiverDaemon:
 
     def _run_network(self, renderer: Any, sink: Any) -> None:
         """Render ticks at the governor's rate; the input thread fills the playout."""
-        from receiver.sinks import SinkClosed
+        from inkface.receiver.sinks import SinkClosed
 
         net = self.network
         assert net is not None
@@ -314,7 +316,7 @@ class ReceiverDaemon:
         )
 
     def _run_stream(self, renderer: Any, sink: Any) -> None:
-        from receiver.sinks import SinkClosed
+        from inkface.receiver.sinks import SinkClosed
 
         frames = recording_frames(self.config, self._stream_counts)
         period = 1.0 / self.config.fps
@@ -397,13 +399,13 @@ class ReceiverDaemon:
             out["video_frames"] = self._live_sink.frames_written
         if self.network is not None:
             out.update(
-                listen=show(self.network.address),
+                listen=_show(self.network.address),
                 input_backlog_max=self.network.backlog_max,
                 input_delay_ms_max=round(self.network.input_delay_ms_max, 3),
                 receive_buffer_bytes=self.network.receive_buffer,
             )
         if self.network is not None and self.network.locked is not None:
-            out["peer"] = show(self.network.locked)
+            out["peer"] = _show(self.network.locked)
         out.update(s.extra)
         return out
 
@@ -460,7 +462,7 @@ def _show_status(stats: dict[str, Any], final: bool) -> None:
 
 def write_json_atomic(path: Path, data: dict[str, Any], *, durable: bool = False) -> None:
     """The stats as JSON, atomically (``protocol.write_atomic``)."""
-    from protocol import write_atomic
+    from inkface.protocol import write_atomic
 
     text = json.dumps(data, indent=1, sort_keys=True) + "\n"
     write_atomic(path, text.encode(), "stats file", durable=durable)
@@ -473,7 +475,7 @@ class _ReferenceRenderer:
         self.artset, self.size = artset, size
 
     def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
-        from receiver.reference import render_reference
+        from inkface.receiver.reference import render_reference
 
         return render_reference(self.artset, params, self.size, head_index=frame_index)
 
@@ -484,15 +486,15 @@ class _ReferenceRenderer:
 def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None = None) -> Any:
     """The GL renderer (``receiver.gl``) for an art set, with a user's training profile
     applied (``receiver.training``); the numpy reference renderer when GL can't load."""
-    from receiver.artset import load_artset
+    from inkface.receiver.artset import load_artset
 
     artset = load_artset(artset_name)
     if training is not None:
-        from receiver.training import apply_training, load_training
+        from inkface.receiver.training import apply_training, load_training
 
         artset = apply_training(artset, load_training(training))
     try:
-        from receiver import gl
+        from inkface.receiver import gl
     except ImportError as error:
         logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
         return _ReferenceRenderer(artset, size)
@@ -507,7 +509,7 @@ def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None
 def _open_sink(config: ReceiverConfig, live: bool) -> Any:
     """The configured sink; a live receiver's video file keeps frames in display order
     (``VideoSink(live=True)``: its repeats are held frames)."""
-    from receiver.sinks import VideoSink, open_sink
+    from inkface.receiver.sinks import VideoSink, open_sink
 
     spec = config.sink
     video = Path(spec).suffix.lower() in VideoSink.CODECS and not spec.endswith("/")
@@ -562,7 +564,7 @@ class _OwnedRenderer:
     def scaled(self, scale: float) -> Any:
         """A renderer on the same context drawing ``scale`` of the size and the canvas
         (even sides); the caller releases it."""
-        from receiver import gl
+        from inkface.receiver import gl
 
         width, height = self.size
         size = (max(2, round(width * scale / 2) * 2), max(2, round(height * scale / 2) * 2))
@@ -576,3 +578,9 @@ class _OwnedRenderer:
             self._renderer.release()
             self._ctx.release()
             self._ctx = None
+
+
+def _show(address: tuple[str, int]) -> str:
+    """``host:port``, or ``[v6]:port`` (as the commands print addresses)."""
+    host, port = address
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"

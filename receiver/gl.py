@@ -65,12 +65,11 @@ import moderngl
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, PARAM_COUNT, InkfaceError
-
-from .artset import ArtSet, Part, RenderLimits
-from .mapping import PartMapping
-from .reference import canvas_to_output, premultiply
-from .warp import WarpTables
+from inkface.protocol import NEUTRAL, PARAM_COUNT, InkfaceError
+from inkface.receiver.artset import ArtSet, Part, RenderLimits
+from inkface.receiver.mapping import PartMapping
+from inkface.receiver.reference import canvas_to_output, premultiply
+from inkface.receiver.warp import WarpTables
 
 __all__ = ["Renderer", "RendererError", "create_context", "render_limits", "strip_indices"]
 

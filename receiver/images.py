@@ -20,7 +20,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from protocol import read_input, write_atomic
+from inkface.protocol import read_input, write_atomic
 
 __all__ = [
     "MAX_PNG_BYTES",

@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, PARAM_COUNT
+from inkface.protocol import NEUTRAL, PARAM_COUNT
 
 __all__ = ["PlayoutConfig", "Playout", "Expression", "PlayoutCounters", "State"]
 

@@ -49,11 +49,15 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from protocol import NEUTRAL, PARAM_COUNT
-
-from .artset import ArtSet, Part
-from .mapping import Blend, PartMapping
-from .warp import WarpTables, beier_neely, mesh_field, polymorph_lines
+from inkface.protocol import NEUTRAL, PARAM_COUNT
+from inkface.receiver.artset import ArtSet, Part
+from inkface.receiver.mapping import Blend, PartMapping
+from inkface.receiver.warp import (
+    WarpTables,
+    beier_neely,
+    mesh_field,
+    polymorph_lines,
+)
 
 __all__ = [
     "FIT",

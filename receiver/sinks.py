@@ -63,10 +63,9 @@ from typing import IO, Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from protocol import InkfaceError
-
-from . import _partial
-from .images import encode_png
+from inkface.protocol import InkfaceError
+from inkface.receiver import _partial
+from inkface.receiver.images import encode_png
 
 __all__ = [
     "FolderSink",
@@ -625,7 +624,7 @@ def open_sink(
     """
     text = os.fspath(spec)
     if text == "window":
-        from receiver.window import WindowSink
+        from inkface.receiver.window import WindowSink
 
         return WindowSink(size, fps, **options)
     if text == "null":

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from .images import write_png
+from inkface.receiver.images import write_png
 
 __all__ = ["make_tiny_artset", "TINY_CANVAS", "TINY_EYES_REGION", "TINY_MOUTH_REGION"]
 

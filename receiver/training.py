@@ -37,10 +37,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError, write_atomic
-
-from .artset import ArtSet, Part
-from .mapping import PartMapping
+from inkface.protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError, write_atomic
+from inkface.receiver.artset import ArtSet, Part
+from inkface.receiver.mapping import PartMapping
 
 __all__ = [
     "FORMAT",

@@ -49,10 +49,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from protocol import write_atomic
+from inkface.protocol import cache_dir, write_atomic
 
 if TYPE_CHECKING:
-    from .artset import Part
+    from inkface.receiver.artset import Part
 
 __all__ = [
     "WarpParams",
@@ -60,7 +60,6 @@ __all__ = [
     "approximation_errors",
     "barycentric_grid",
     "beier_neely",
-    "cache_dir",
     "mesh_field",
     "mesh_grid",
     "polymorph_lines",
@@ -184,12 +183,6 @@ def mesh_field(
     return np.asarray(np.where(s >= t, upper, lower), dtype=np.float64)
 
 
-def cache_dir() -> Path:
-    """$XDG_CACHE_HOME/inkface, or ~/.cache/inkface."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "inkface"
-
-
 @dataclass(frozen=True, eq=False)
 class WarpTables:
     """Directed 2-way warp tables for one part (see the module docstring for conventions).
@@ -220,7 +213,7 @@ class WarpTables:
     ) -> WarpTables:
         """Tables for ``part`` (an ``artset.Part``): from memory, the disk cache, or computed.
 
-        cache: True = ``cache_dir()``; a path = that folder; False = compute, store nothing.
+        cache: True = ``cache_dir("warp")`` (protocol's); a path = that folder; False = compute, store nothing.
         The cache file is written atomically; an unwritable cache is only logged.
         """
         return cls.from_lines(part.lines, part.size, grid, alphas, params, cache)
@@ -242,7 +235,7 @@ class WarpTables:
         key = _table_key(all_lines, size, grid, alphas, params)
         if key in _MEMORY:
             return _MEMORY[key]
-        folder = None if cache is False else (cache_dir() if cache is True else Path(cache))
+        folder = None if cache is False else (cache_dir("warp") if cache is True else Path(cache))
         tables = _read_cache(folder, key, size, grid, alphas, params) if folder else None
         if tables is None:
             tables = cls._compute(all_lines, size, grid, alphas, params, key)

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from receiver.sinks import Frame, Sink, SinkClosed, SinkError
+from inkface.receiver.sinks import Frame, Sink, SinkClosed, SinkError
 
 __all__ = ["WindowSink"]
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from protocol import refresh_index
-from protocol._datagram import HEADER_BYTES, RICE_BASE, RICE_ESCAPE, RICE_MAX_SHIFT
+from inkface.protocol import refresh_index
+from inkface.protocol._datagram import HEADER_BYTES, RICE_BASE, RICE_ESCAPE, RICE_MAX_SHIFT
 
 __all__ = ["RateControl", "delta_datagram_bits", "latency_budget_s"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from protocol import FileError, ProtocolError, RecordingEncoder, check_output
+from inkface.protocol import FileError, ProtocolError, RecordingEncoder, check_output
 
 __all__ = ["RecordFile", "check_record_path"]
 

@@ -11,9 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from protocol import InkfaceError
-
-from ._record import check_record_path
+from inkface.protocol import InkfaceError
+from inkface.sender._record import check_record_path
 
 __all__ = ["SendError", "SenderConfig"]
 

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from sender import _wire as wire
+from inkface.sender import _wire as wire
 
 __all__ = ["SenderPipeline", "TrackedFrame", "fill_frame"]
 

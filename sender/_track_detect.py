@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ._track_util import FloatArray, Image
+from inkface.sender._track_util import FloatArray, Image
 
 # Where the pupils sit in a box from haarcascade_frontalface_default (measured on
 # frontal faces: mean of x/w, y/h).

@@ -29,7 +29,15 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from ._track_util import FaceAxes, FloatArray, Image, Patch, cut_patch, parabolic_peak, peak_2d
+from inkface.sender._track_util import (
+    FaceAxes,
+    FloatArray,
+    Image,
+    Patch,
+    cut_patch,
+    parabolic_peak,
+    peak_2d,
+)
 
 PX = 64.0  # patch pixels per inter-pupil distance
 X_RANGE = (-0.42, 0.42)  # patch extent around the predicted pupil, IPD units

@@ -28,8 +28,20 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from ._track_colour import Gaussian, LinearClassifier, lip_features, otsu_threshold, to_ycrcb
-from ._track_util import FaceAxes, FloatArray, Image, Patch, cut_patch
+from inkface.sender._track_colour import (
+    Gaussian,
+    LinearClassifier,
+    lip_features,
+    otsu_threshold,
+    to_ycrcb,
+)
+from inkface.sender._track_util import (
+    FaceAxes,
+    FloatArray,
+    Image,
+    Patch,
+    cut_patch,
+)
 
 PX = 48.0  # patch pixels per IPD
 X_RANGE = (-0.95, 0.95)  # face frame, IPD units from the pupil midpoint

@@ -15,15 +15,15 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from protocol import (
+from inkface.protocol import (
     NEUTRAL,
     PARAM_COUNT,
     SenderSession,
+    SenderSessionConfig,
     quantise,
 )
-from protocol import SenderConfig as SessionConfig
-from protocol._auth import Signer
-from protocol._datagram import (
+from inkface.protocol._auth import Signer
+from inkface.protocol._datagram import (
     AUTH_TAG_BYTES,
     CLOCK_MODULUS,
     HEADER_BYTES,
@@ -32,7 +32,7 @@ from protocol._datagram import (
     TIMESTAMP_MODULUS,
     StreamInfo,
 )
-from sender._rate import RateControl, latency_budget_s
+from inkface.sender._rate import RateControl, latency_budget_s
 
 __all__ = [
     "Decimator",
@@ -70,7 +70,7 @@ def make_decimator(factor: int) -> Decimator:
     An output frame's time is its group's last capture time (when it could first be
     sent); a partial group at the end is dropped, as the protocol specifies.
     """
-    from protocol import Decimator as ProtocolDecimator
+    from inkface.protocol import Decimator as ProtocolDecimator
 
     inner = ProtocolDecimator(factor)
 
@@ -132,7 +132,7 @@ class _OursEncoder:
         paced = bool(link_baud) and per == 1
         tag_bytes = AUTH_TAG_BYTES if signer else 0
         self.session = SenderSession(
-            SessionConfig(
+            SenderSessionConfig(
                 fps=fps,
                 frames_per_datagram=per,
                 key_interval=keys or key_interval(fps, link_baud if paced else None, tag_bytes),
@@ -197,7 +197,7 @@ class _FapEncoder:
     def encode(
         self, params: FloatArray | None, tracked: bool, now: float
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
-        from protocol._fap_packet import fap_frame_from_parameters
+        from inkface.protocol._fap_packet import fap_frame_from_parameters
 
         frame = None
         if tracked and params is not None:
@@ -207,7 +207,7 @@ class _FapEncoder:
         return self._last.copy(), (self.flush(now) if len(self._batch) >= self.per else [])
 
     def flush(self, now: float) -> list[bytes]:
-        from protocol._fap_packet import FapDatagram, encode_fap_datagram
+        from inkface.protocol._fap_packet import FapDatagram, encode_fap_datagram
 
         if not self._batch:
             return []
@@ -257,7 +257,7 @@ class VmcEncoder:
     def encode(
         self, params: FloatArray | None, tracked: bool, now: float
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
-        from protocol import vmc_bundles
+        from inkface.protocol import vmc_bundles
 
         if not tracked or params is None:
             return self._last.copy(), []

@@ -15,14 +15,16 @@ from typing import Any, Literal, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from protocol import (
+from inkface.protocol import (
     InkfaceError,
-    SenderConfig,
+    OsfInput,
+    OursInput,
     SenderSession,
+    SenderSessionConfig,
+    VmcInput,
     check_output,
     vmc_bundles,
 )
-from sender.bridges import OsfInput, OursInput, VmcInput
 
 __all__ = ["BridgeConfig", "BridgeCore", "BridgeError", "Format", "Source"]
 
@@ -164,7 +166,7 @@ class BridgeCore:
         self._latest, self._latest_mono, self._latest_used = frames[-1], mono, False
         if self._next_tick is None:  # first input, or input again after going quiet
             if self._session is None:
-                self._session = SenderSession(SenderConfig(fps=self.config.fps))
+                self._session = SenderSession(SenderSessionConfig(fps=self.config.fps))
             else:
                 self._session.restart()
             self.streams += 1

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from protocol import InkfaceError
+from inkface.protocol import InkfaceError
 
 __all__ = ["IMAGE_SUFFIXES", "Source", "SourceError", "open_source"]
 

@@ -25,12 +25,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from protocol import InkfaceError
-from sender import _wire as wire
-
-from ._record import RecordFile
-from ._send_config import SenderConfig, SendError
-from ._send_pipeline import SenderPipeline
+from inkface.protocol import InkfaceError
+from inkface.sender import _wire as wire
+from inkface.sender._record import RecordFile
+from inkface.sender._send_config import SenderConfig, SendError
+from inkface.sender._send_pipeline import SenderPipeline
 
 __all__ = [
     "SendError",
@@ -38,7 +37,6 @@ __all__ = [
     "SenderPipeline",
     "SenderDaemon",
     "SenderStats",
-    "resolve_source",
 ]
 
 logger = logging.getLogger(__name__)
@@ -98,17 +96,6 @@ class SenderStats:
         }
 
 
-def resolve_source(spec: str, *, progress: Callable[[int, int], None] | None = None) -> str:
-    """``sample`` (when no such file exists) -> the built-in sample video's path, rendered
-    into the cache on first use (``progress(done, total)`` told of each frame: pass a
-    ``sender.sample_video.ProgressLine`` to show it; default: quiet)."""
-    if spec == "sample" and not Path(spec).exists():
-        from sender.sample_video import sample_video_path
-
-        return str(sample_video_path(progress=progress))
-    return spec
-
-
 _END = object()
 
 
@@ -120,16 +107,15 @@ class SenderDaemon:
         config: SenderConfig,
         *,
         on_frame: Callable[[int, npt.NDArray[np.uint8], float], None] | None = None,
-        progress: Callable[[int, int], None] | None = None,
     ) -> None:
-        from sender.capture import open_source
+        from inkface.sender.capture import open_source
 
         self.config = config
         self.stats = SenderStats()
         self._stop = threading.Event()
         self._first_done = threading.Event()
         self._on_frame = on_frame
-        spec = resolve_source(config.source, progress=progress)
+        spec = config.source
         self._live = spec.strip().isdigit()
         self.source = open_source(spec)
         self.tracker = _make_tracker(config.profile)
@@ -392,7 +378,7 @@ def _limited(frames: Iterator[Any], limit: int | None) -> Iterator[Any]:
 
 
 def _make_tracker(profile: Path | None) -> Any:
-    from sender import tracker as tracker_module
+    from inkface.sender import tracker as tracker_module
 
     return (
         tracker_module.make_tracker(profile)
@@ -406,7 +392,7 @@ def _make_tracker(profile: Path | None) -> Any:
 def _load_profile(path: Path | None) -> Any:
     if path is None:
         return None
-    from sender import profile as profile_module
+    from inkface.sender import profile as profile_module
 
     if Path(path).exists():
         return profile_module.load_profile(path)

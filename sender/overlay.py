@@ -20,9 +20,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from protocol import FileError, InkfaceError, check_output
-
-from .tracker import Measurement
+from inkface.protocol import FileError, InkfaceError, check_output
+from inkface.sender.tracker import Measurement
 
 __all__ = ["OverlayWriter", "draw_measurement"]
 

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from protocol import (
+from inkface.protocol import (
     NEUTRAL,
     PARAM_COUNT,
     PARAMETERS,

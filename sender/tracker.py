@@ -42,11 +42,15 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from protocol import PARAM_COUNT
-
-from ._track_colour import Gaussian
-from ._track_detect import PUPIL_LEFT_IN_BOX, PUPIL_RIGHT_IN_BOX, Detector, FaceBox
-from ._track_eyes import (
+from inkface.protocol import PARAM_COUNT, FaceGeometry, parameters_from_geometry
+from inkface.sender._track_colour import Gaussian
+from inkface.sender._track_detect import (
+    PUPIL_LEFT_IN_BOX,
+    PUPIL_RIGHT_IN_BOX,
+    Detector,
+    FaceBox,
+)
+from inkface.sender._track_eyes import (
     EyeModel,
     EyeResult,
     adapt_model,
@@ -55,7 +59,7 @@ from ._track_eyes import (
     refine_model,
     track_eye,
 )
-from ._track_mouth import (
+from inkface.sender._track_mouth import (
     MouthModel,
     MouthResult,
     learn_mouth,
@@ -63,9 +67,8 @@ from ._track_mouth import (
     skin_fraction,
     track_mouth,
 )
-from ._track_util import FaceAxes, FloatArray
-from .landmarks import FaceGeometry, parameters_from_geometry
-from .profile import Profile
+from inkface.sender._track_util import FaceAxes, FloatArray
+from inkface.sender.profile import Profile
 
 __all__ = ["FEATURE_COLUMNS", "Features", "FaceTracker", "Measurement", "TrackerConfig"]
 

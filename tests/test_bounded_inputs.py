@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL, Recording, write_recording
-from receiver.cli import main
+from inkface.cli import main
+from inkface.protocol import NEUTRAL, Recording, write_recording
 
 
 def _within(seconds: float, argv: list[str]) -> int:

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from receiver import cli
+from inkface import cli
 
 
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:
@@ -29,7 +29,7 @@ def test_help_lists_every_registered_command(capsys: pytest.CaptureFixture[str])
 
 def test_console_script_runs() -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "receiver.cli", "--version"],
+        [sys.executable, "-m", "inkface.cli", "--version"],
         capture_output=True,
         text=True,
         check=False,

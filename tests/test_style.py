@@ -1,4 +1,5 @@
-"""The code style the project holds itself to: ruff (lint + format) and strict mypy on protocol/."""
+"""The code style the project holds itself to: ruff (lint + format) and strict mypy on every
+package (``tests/typecheck.py``: the packages as the wheel lays them out)."""
 
 from __future__ import annotations
 
@@ -27,8 +28,9 @@ def test_ruff(args: list[str]) -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_mypy_strict_on_protocol() -> None:
-    result = subprocess.run(
-        [_tool("mypy"), "protocol"], cwd=REPO, capture_output=True, text=True, check=False
-    )
+def test_mypy_strict_on_every_package() -> None:
+    _tool("mypy")
+    from typecheck import run_mypy
+
+    result = run_mypy(["inkface"])
     assert result.returncode == 0, result.stdout + result.stderr

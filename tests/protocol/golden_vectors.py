@@ -15,7 +15,7 @@ from pathlib import Path
 
 import msgpack
 
-from protocol import (
+from inkface.protocol import (
     NEUTRAL,
     Datagram,
     DeltaFrame,

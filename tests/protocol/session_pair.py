@@ -13,15 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from protocol import (
+from inkface.protocol import (
     NEUTRAL,
     Event,
     FrameReceived,
     FramesLost,
-    ReceiverConfig,
     ReceiverSession,
-    SenderConfig,
+    ReceiverSessionConfig,
     SenderSession,
+    SenderSessionConfig,
     quantise,
 )
 
@@ -58,12 +58,12 @@ class Sent:
 class SessionPair:
     def __init__(
         self,
-        sender: SenderConfig | None = None,
-        receiver: ReceiverConfig | None = None,
+        sender: SenderSessionConfig | None = None,
+        receiver: ReceiverSessionConfig | None = None,
         *,
         latency: float = 0.005,
     ) -> None:
-        self.sender = SenderSession(sender or SenderConfig(stream_id=1))
+        self.sender = SenderSession(sender or SenderSessionConfig(stream_id=1))
         self.receiver = ReceiverSession(receiver)
         self.latency = latency
         self.sent: list[Sent] = []

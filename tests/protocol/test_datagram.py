@@ -11,7 +11,7 @@ from golden_vectors import DATA, DATAGRAMS, datagram_files, invalid_datagrams
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol import (
+from inkface.protocol import (
     KIND_FAP,
     Datagram,
     DatagramHeader,
@@ -32,9 +32,9 @@ from protocol import (
     refresh_index,
     split_datagram,
 )
-from protocol._datagram import FrameRecord
+from inkface.protocol._datagram import FrameRecord
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "inkface.protocol.md"
 
 
 def parse_or_refuse(data: bytes) -> Datagram | None:

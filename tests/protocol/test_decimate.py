@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from protocol import NEUTRAL, PARAMETERS, Decimator, ProtocolError, decimate, quantise
+from inkface.protocol import NEUTRAL, PARAMETERS, Decimator, ProtocolError, decimate, quantise
 
 LOW = np.array([p.low for p in PARAMETERS])
 HIGH = np.array([p.high for p in PARAMETERS])

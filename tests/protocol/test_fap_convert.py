@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol import NEUTRAL, ProtocolError, dequantise, param_index, quantise
-from protocol._fap import (
+from inkface.protocol import NEUTRAL, ProtocolError, dequantise, param_index, quantise
+from inkface.protocol._fap import (
     AU,
     DEFAULT_CALIBRATION,
     FAP_COUNT,

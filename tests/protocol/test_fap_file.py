@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol import ProtocolError
-from protocol._fap_file import FapSequence, format_fap, parse_fap, read_fap, write_fap
+from inkface.protocol import ProtocolError
+from inkface.protocol._fap_file import FapSequence, format_fap, parse_fap, read_fap, write_fap
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "fap"
 

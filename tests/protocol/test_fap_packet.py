@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol import ProtocolError, dequantise, quantise
-from protocol._bits import BitWriter
-from protocol._datagram import KIND_FAP, StreamInfo, split_datagram
-from protocol._fap import FAP_UNITS, NEUTRAL_ON_GRID
-from protocol._fap_packet import (
+from inkface.protocol import ProtocolError, dequantise, quantise
+from inkface.protocol._bits import BitWriter
+from inkface.protocol._datagram import KIND_FAP, StreamInfo, split_datagram
+from inkface.protocol._fap import FAP_UNITS, NEUTRAL_ON_GRID
+from inkface.protocol._fap_packet import (
     FAP_STEPS,
     STREAM_FAPS,
     FapDatagram,
@@ -237,9 +237,9 @@ def test_encoder_refusals() -> None:
 
 
 def test_receiver_session_renders_fap_datagrams_as_parameter_frames() -> None:
-    from protocol._events import FrameReceived
-    from protocol._fap_packet import FapBodyDecoder
-    from protocol._session import ReceiverSession
+    from inkface.protocol._events import FrameReceived
+    from inkface.protocol._fap_packet import FapBodyDecoder
+    from inkface.protocol._session import ReceiverSession
 
     rng = np.random.default_rng(8)
     codes = rng.integers(0, 256, (6, 10)).astype(np.uint8)
@@ -272,7 +272,7 @@ def test_every_code_of_every_parameter_survives_the_packet() -> None:
 
 
 def test_docs_carry_the_vectors() -> None:
-    docs = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "inkface.protocol.md").read_text()
     section = docs[docs.index("## 7. FAPs") : docs.index("## 8.")]
     for _, hex_ in (*FRAME_VECTORS.values(), *DATAGRAM_VECTORS.values()):
         assert f"`{hex_}`" in section

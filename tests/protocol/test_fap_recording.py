@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import (
+from inkface.cli import main
+from inkface.protocol import (
     NEUTRAL,
     PARAMETERS,
     FaceCalibration,
@@ -30,8 +31,7 @@ from protocol import (
     write_fap,
     write_recording,
 )
-from protocol._fap import PARAMETER_FAPS
-from receiver.cli import main
+from inkface.protocol._fap import PARAMETER_FAPS
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "fap"
 SHARED = sorted(
@@ -330,7 +330,7 @@ def test_the_extra_record_holds_the_unused_faps_of_any_readable_fap_file() -> No
     """The limits fit together: the largest .fap read_fap takes imports and reads back."""
     import msgpack
 
-    from protocol import EXTRA_LIMIT, FAP_FILE_LIMIT, IFP_FILE_LIMIT
+    from inkface.protocol import EXTRA_LIMIT, FAP_FILE_LIMIT, IFP_FILE_LIMIT
 
     def extra_bytes(frames: int) -> int:
         sequence = FapSequence(25.0, np.zeros((frames, 68), bool), np.zeros((frames, 68)))

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import (
+from inkface.protocol import (
     FAP_FILE_LIMIT,
     IFP_FILE_LIMIT,
     FileError,

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from protocol import SenderConfig, SenderSession, split_datagram
+from inkface.protocol import SenderSession, SenderSessionConfig, split_datagram
 
 NEUTRAL = (128, 115, 128, 88, 88, 89, 89, 131, 128, 88)
 
 
 def test_key_due_predicts_every_datagram_kind() -> None:
-    session = SenderSession(SenderConfig(fps=10, key_interval=5, startup_keys=2))
+    session = SenderSession(SenderSessionConfig(fps=10, key_interval=5, startup_keys=2))
     predicted, actual = [], []
     for i in range(23):
         predicted.append(session.key_due)
@@ -20,7 +20,7 @@ def test_key_due_predicts_every_datagram_kind() -> None:
 
 
 def test_key_due_after_restart() -> None:
-    session = SenderSession(SenderConfig(fps=30))
+    session = SenderSession(SenderSessionConfig(fps=30))
     for i in range(3):
         session.push(NEUTRAL, True, i / 30)
     assert not session.key_due
@@ -29,7 +29,7 @@ def test_key_due_after_restart() -> None:
 
 
 def test_request_key_makes_the_next_datagram_a_key_and_only_that_one() -> None:
-    session = SenderSession(SenderConfig(fps=10, key_interval=30, startup_keys=1))
+    session = SenderSession(SenderSessionConfig(fps=10, key_interval=30, startup_keys=1))
     kinds = []
     for i in range(6):
         if i == 3:

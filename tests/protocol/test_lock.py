@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from protocol import LockConfig, SourceLock
+from inkface.protocol import LockConfig, SourceLock
 
 REAL, STRANGER = ("10.0.0.1", 5000), ("10.0.0.9", 6000)
 FPS = 30.0

@@ -10,10 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import OSF_RECORD_SIZE, OsfRecord, ProtocolError, decode_osf, encode_osf
-from protocol._osf import OSF_FEATURE_NAMES
-from sender.bridges import OsfInput, parameters_from_osf
-from sender.landmarks import parameters_from_landmarks
+from inkface.protocol import (
+    OSF_RECORD_SIZE,
+    OsfInput,
+    OsfRecord,
+    ProtocolError,
+    decode_osf,
+    encode_osf,
+    parameters_from_landmarks,
+    parameters_from_osf,
+)
+from inkface.protocol._osf import OSF_FEATURE_NAMES
 
 FIRST_ROW = 100  # packets_d18.bin holds frames 100-159 of liveportrait_d18.mp4
 

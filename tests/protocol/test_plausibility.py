@@ -8,16 +8,16 @@ import random
 
 from session_pair import SessionPair, frames_received, walk
 
-from protocol import (
+from inkface.protocol import (
     Datagram,
     DatagramImplausible,
     FrameReceived,
-    SenderConfig,
+    SenderSessionConfig,
     StreamInfo,
     decode_datagram,
     encode_datagram,
 )
-from protocol._datagram import HeldFrame, KeyFrame
+from inkface.protocol._datagram import HeldFrame, KeyFrame
 
 FPS = 30.0
 
@@ -51,7 +51,7 @@ def _wrong_exact(pair: SessionPair, frames: list[FrameReceived]) -> int:
 def test_one_forged_datagram_far_ahead_costs_no_frames() -> None:
     # was: a 3-byte datagram 60 sequence numbers ahead was taken as a gap of 60 lost
     # datagrams; the real ones after it were late: 2 s of frames, and a negative latency
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
     arrivals = _arrivals(pair, 180)
     arrivals.append((arrivals[50][0] + 0.001, _held(decode_datagram(arrivals[50][1]).seq + 60)))
     frames = _run(pair, arrivals)
@@ -64,7 +64,7 @@ def test_one_forged_datagram_far_ahead_costs_no_frames() -> None:
 def test_a_flood_of_forged_datagrams_keeps_lost_within_what_could_be_sent() -> None:
     # was: 2,000 forged 3-byte datagrams made `lost` thousands for 360 frames sent, the
     # latency went negative and most real frames were refused as late
-    pair = SessionPair(SenderConfig(key_interval=30, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=30, stream_id=1))
     arrivals = _arrivals(pair, 360)
     rng = random.Random(3)
     end = arrivals[-1][0]
@@ -81,7 +81,7 @@ def test_a_flood_of_forged_datagrams_keeps_lost_within_what_could_be_sent() -> N
 def test_replays_of_a_few_seconds_ago_are_refused() -> None:
     # was: a copy of every datagram replayed 2-8 s later showed stale frames (those whose
     # sequence number wrapped to just ahead of the stream looked like the future)
-    pair = SessionPair(SenderConfig(stream_id=1))
+    pair = SessionPair(SenderSessionConfig(stream_id=1))
     arrivals = _arrivals(pair, 600)
     rng = random.Random(5)
     replays = [(at + rng.uniform(2.0, 8.0), data) for at, data in arrivals]
@@ -94,7 +94,7 @@ def test_replays_of_a_few_seconds_ago_are_refused() -> None:
 def test_a_forged_key_from_the_future_does_not_make_the_latency_negative() -> None:
     # was: any key datagram re-anchored the latency estimate: a timestamp 5 s ahead made
     # every latency after it about -5 s until the next key
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1), latency=0.02)
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1), latency=0.02)
     arrivals = _arrivals(pair, 90)
     at, data = arrivals[41]
     stream = StreamInfo(1, 3000, 41, (round(at * 1000) + 5000) % 65536)  # 5 s ahead
@@ -107,7 +107,7 @@ def test_a_forged_key_from_the_future_does_not_make_the_latency_negative() -> No
 def test_a_key_far_behind_is_refused_while_the_stream_is_live() -> None:
     # was: a key datagram of the same stream more than 256 frames behind (a replay of
     # 9 s ago) was taken as a restart: the stream jumped back 9 s
-    pair = SessionPair(SenderConfig(key_interval=30, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=30, stream_id=1))
     arrivals = _arrivals(pair, 900)
     old_key = next(d for _, d in arrivals[:10] if decode_datagram(d).is_key)
     arrivals.append((arrivals[800][0] + 0.001, old_key))  # 16 keys later: not a known one
@@ -119,7 +119,7 @@ def test_a_key_far_behind_is_refused_while_the_stream_is_live() -> None:
 def test_a_delta_with_more_frames_than_the_keys_is_refused() -> None:
     # was: a forged in-sequence datagram of 8 held frames moved the frame clock 7 frames
     # past the sender's, and every key datagram after it was "late"
-    pair = SessionPair(SenderConfig(key_interval=30, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=30, stream_id=1))
     arrivals = _arrivals(pair, 120)
     seq = decode_datagram(arrivals[10][1]).seq
     arrivals.insert(10, (arrivals[10][0] - 0.001, _held(seq)))
@@ -132,7 +132,7 @@ def test_a_delta_with_more_frames_than_the_keys_is_refused() -> None:
 def test_a_sender_faster_than_its_rate_still_decodes_everything() -> None:
     # inkface play --speed 0: every datagram comes before its time, in sequence
     for wary in (False, True):
-        pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+        pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
         sent = pair.push(walk(100))
         receiver = pair.receiver
         events = []

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from protocol import (
+from inkface.protocol import (
     EXTRA_LIMIT,
     MAX_FPS,
     MAX_GAP_MS,
@@ -40,7 +40,7 @@ from protocol import (
     write_recording,
 )
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "inkface.protocol.md"
 NEUTRAL_CODES = tuple(int(c) for c in quantise(NEUTRAL))
 MOVED = (129, 115, 127, 88, 88, 91, 91, 131, 125, 93)
 

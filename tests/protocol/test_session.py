@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from session_pair import NEUTRAL_CODES, Faults, SessionPair, frames_received, lost_count, walk
 
-from protocol import (
+from inkface.protocol import (
     KIND_FAP,
     REFRESH_CYCLE,
     DatagramHeader,
@@ -23,10 +23,10 @@ from protocol import (
     LateDropped,
     ProtocolError,
     RawDatagram,
-    ReceiverConfig,
     ReceiverSession,
-    SenderConfig,
+    ReceiverSessionConfig,
     SenderSession,
+    SenderSessionConfig,
     StreamInfo,
     StreamRestarted,
     StreamStarted,
@@ -71,7 +71,7 @@ def test_clean_stream_decodes_every_frame_in_order() -> None:
 
 @pytest.mark.parametrize("per_datagram", [1, 2, 3, 8])
 def test_several_frames_per_datagram(per_datagram: int) -> None:
-    pair = SessionPair(SenderConfig(frames_per_datagram=per_datagram, stream_id=3))
+    pair = SessionPair(SenderSessionConfig(frames_per_datagram=per_datagram, stream_id=3))
     pair.run(walk(61, untracked_rate=0.2))
     got = check_truthful(pair)
     assert len(got) == 61
@@ -92,7 +92,7 @@ def test_untracked_frames_hold_the_previous_codes() -> None:
 
 
 def test_lost_delta_datagram_loses_only_its_frames_and_the_next_key_makes_all_exact() -> None:
-    pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=10, stream_id=1))
     sent = pair.push(walk(40))
     keys = [s.index for s in sent if decode_datagram(s.data).is_key]
     assert keys == [0, 1, 11, 21, 31]
@@ -107,7 +107,7 @@ def test_lost_delta_datagram_loses_only_its_frames_and_the_next_key_makes_all_ex
 
 def test_refresh_slots_make_every_parameter_exact_within_one_cycle() -> None:
     """No key for a long time: ten delta datagrams after the loss renew all ten codes."""
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
     sent = pair.push(walk(60))
     events = pair.deliver(sent, Faults(drop={20}))
     assert FramesLost(first_clock=20, count=1) in events
@@ -128,7 +128,7 @@ def test_refresh_slots_make_every_parameter_exact_within_one_cycle() -> None:
 def test_every_single_loss_costs_its_own_frames_and_at_most_one_refresh_cycle() -> None:
     for per_datagram in (1, 2, 3):
         pair = SessionPair(
-            SenderConfig(key_interval=1000, frames_per_datagram=per_datagram, stream_id=1)
+            SenderSessionConfig(key_interval=1000, frames_per_datagram=per_datagram, stream_id=1)
         )
         sent = pair.push(walk(120))
         for drop in range(2, len(sent) - 12):
@@ -153,7 +153,7 @@ def test_duplicates_are_dropped_and_counted() -> None:
 
 
 def test_reordered_datagrams_wait_for_the_missing_one_within_the_window() -> None:
-    pair = SessionPair(receiver=ReceiverConfig(reorder_s=0.1))
+    pair = SessionPair(receiver=ReceiverSessionConfig(reorder_s=0.1))
     sent = pair.push(walk(60))
     # datagram 20 arrives after 21 and 22 (delayed by 2.5 frame periods): no loss
     events = pair.deliver(sent, Faults(delay={20: 2.5 / 30}))
@@ -166,7 +166,7 @@ def test_reordered_datagrams_wait_for_the_missing_one_within_the_window() -> Non
 def test_a_reordered_datagram_repairs_the_codes_when_it_comes() -> None:
     """Default: no waiting. 21 and 22 are shown at once (approximate), 20 is never shown,
     and when it comes the codes are exact again without waiting for the refresh slots."""
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
     sent = pair.push(walk(60))
     events = pair.deliver(sent, Faults(delay={20: 2.5 / 30}))
     got = check_truthful(pair)
@@ -178,7 +178,7 @@ def test_a_reordered_datagram_repairs_the_codes_when_it_comes() -> None:
 
 
 def test_repair_after_several_gaps_and_a_refresh_in_between() -> None:
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
     sent = pair.push(walk(80))
     # 20 and 24 arrive late (after 26 and 27); 21..23 refresh parameters 5..7 meanwhile
     pair.deliver(sent, Faults(delay={20: 0.2, 24: 0.1}))
@@ -189,7 +189,7 @@ def test_repair_after_several_gaps_and_a_refresh_in_between() -> None:
 
 
 def test_a_datagram_that_comes_after_the_next_key_is_late() -> None:
-    pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=10, stream_id=1))
     sent = pair.push(walk(30))
     # datagram 10 (clock 10) arrives after the key datagram 11
     events = pair.deliver(sent, Faults(delay={10: 1.5 / 30}))
@@ -200,7 +200,7 @@ def test_a_datagram_that_comes_after_the_next_key_is_late() -> None:
 
 
 def test_sequence_numbers_wrap_around() -> None:
-    pair = SessionPair(SenderConfig(first_seq=120, first_clock=(1 << 24) - 50, stream_id=9))
+    pair = SessionPair(SenderSessionConfig(first_seq=120, first_clock=(1 << 24) - 50, stream_id=9))
     frames = walk(1000, seed=4, untracked_rate=0.05)
     sent = pair.push(frames)
     assert len({decode_datagram(s.data).seq for s in sent}) == 128
@@ -226,9 +226,9 @@ def test_sender_restart_is_reported() -> None:
 
 def test_new_sender_process_with_the_same_stream_id() -> None:
     """A restarted process (clock back at 0) that drew the same id is still a restart."""
-    pair = SessionPair(SenderConfig(stream_id=5))
+    pair = SessionPair(SenderSessionConfig(stream_id=5))
     pair.run(walk(600))
-    fresh = SenderSession(SenderConfig(stream_id=5))
+    fresh = SenderSession(SenderSessionConfig(stream_id=5))
     events = []
     for i, (codes, tracked) in enumerate(walk(40, seed=2)):
         for data in fresh.push(np.array(codes), tracked, 100.0 + i / 30):
@@ -238,7 +238,7 @@ def test_new_sender_process_with_the_same_stream_id() -> None:
 
 
 def test_receiver_that_joins_late_starts_at_a_key() -> None:
-    pair = SessionPair(SenderConfig(key_interval=10, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=10, stream_id=1))
     sent = pair.push(walk(40))
     events = pair.deliver(sent[5:])  # datagrams 5..10 are deltas before the key at 11
     assert events[0] == StreamStarted(stream_id=1, fps=30.0, clock=11)
@@ -248,7 +248,7 @@ def test_receiver_that_joins_late_starts_at_a_key() -> None:
 
 
 def test_delta_that_overtakes_the_first_key_is_decoded_after_it() -> None:
-    pair = SessionPair(receiver=ReceiverConfig(reorder_s=0.1))
+    pair = SessionPair(receiver=ReceiverSessionConfig(reorder_s=0.1))
     sent = pair.push(walk(10))
     events = pair.deliver(sent, Faults(delay={0: 0.08, 1: 0.08}))  # both startup keys late
     assert lost_count(events) == 0
@@ -274,7 +274,8 @@ def test_malformed_datagrams_change_nothing() -> None:
 
 def test_too_many_waiting_datagrams_give_the_gap_up() -> None:
     pair = SessionPair(
-        SenderConfig(key_interval=60, stream_id=1), ReceiverConfig(max_pending=4, reorder_s=10.0)
+        SenderSessionConfig(key_interval=60, stream_id=1),
+        ReceiverSessionConfig(max_pending=4, reorder_s=10.0),
     )
     sent = pair.push(walk(100))
     events = pair.deliver(sent, Faults(drop={10}))
@@ -290,7 +291,9 @@ def test_too_many_waiting_datagrams_give_the_gap_up() -> None:
 
 
 def test_a_gap_is_given_up_after_the_reordering_window() -> None:
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1), ReceiverConfig(reorder_s=0.05))
+    pair = SessionPair(
+        SenderSessionConfig(key_interval=1000, stream_id=1), ReceiverSessionConfig(reorder_s=0.05)
+    )
     sent = pair.push(walk(14))
     receiver = pair.receiver
     for item in sent[:10]:
@@ -309,7 +312,7 @@ def test_a_gap_is_given_up_after_the_reordering_window() -> None:
 def test_long_outage_of_exactly_one_sequence_cycle_never_misdecodes() -> None:
     """128 lost datagrams bring the same sequence number back: the time that passed does
     not agree with it, so the deltas wait for the next key datagram."""
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
     sent = pair.push(walk(400))
     events = pair.deliver(sent, Faults(drop=set(range(50, 178))))
     got = check_truthful(pair)
@@ -318,7 +321,7 @@ def test_long_outage_of_exactly_one_sequence_cycle_never_misdecodes() -> None:
 
 
 def test_after_a_long_outage_the_next_key_datagram_counts_what_was_lost() -> None:
-    pair = SessionPair(SenderConfig(key_interval=100, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=100, stream_id=1))
     sent = pair.push(walk(400))
     events = pair.deliver(sent, Faults(drop=set(range(50, 178))))
     got = check_truthful(pair)
@@ -331,7 +334,7 @@ def test_after_a_long_outage_the_next_key_datagram_counts_what_was_lost() -> Non
 def test_a_sender_that_pauses_goes_on_where_it_stopped() -> None:
     """1.5 s without datagrams and nothing lost (a stalled camera): the time that passed
     agrees with the next sequence number, so decoding goes on at once, exactly."""
-    pair = SessionPair(SenderConfig(key_interval=1000, stream_id=1))
+    pair = SessionPair(SenderSessionConfig(key_interval=1000, stream_id=1))
     first = pair.push(walk(40))
     later = pair.push(walk(40, seed=1), start=1.5)
     pair.deliver(first + later)
@@ -349,7 +352,7 @@ def test_latency_estimate_on_one_clock() -> None:
 
 
 def test_latency_includes_waiting_for_a_reordered_datagram() -> None:
-    pair = SessionPair(receiver=ReceiverConfig(reorder_s=0.2), latency=0.010)
+    pair = SessionPair(receiver=ReceiverSessionConfig(reorder_s=0.2), latency=0.010)
     sent = pair.push(walk(10))
     events = pair.deliver(sent, Faults(delay={4: 0.1}))
     by_clock = {f.clock: f.latency_ms for f in frames_received(events)}
@@ -367,9 +370,9 @@ def test_authenticated_stream() -> None:
     def verify(data: bytes, tag: bytes) -> bool:
         return hmac.compare_digest(sign(data), tag)
 
-    sender = SenderSession(SenderConfig(stream_id=1), authenticator=sign)
+    sender = SenderSession(SenderSessionConfig(stream_id=1), authenticator=sign)
     receiver = ReceiverSession(verifier=verify)
-    plain = SenderSession(SenderConfig(stream_id=1))
+    plain = SenderSession(SenderSessionConfig(stream_id=1))
     events = []
     for i, (codes, tracked) in enumerate(walk(20)):
         for data in sender.push(np.array(codes), tracked, i / 30):
@@ -413,9 +416,9 @@ def test_sender_refuses_bad_input() -> None:
     with pytest.raises(ProtocolError, match="shape"):
         sender.push(np.zeros(9, dtype=np.uint8), True, 0.0)
     with pytest.raises(ProtocolError, match="frames_per_datagram is 9"):
-        SenderConfig(frames_per_datagram=9)
+        SenderSessionConfig(frames_per_datagram=9)
     with pytest.raises(ProtocolError, match="fps is 0"):
-        SenderConfig(fps=0)
+        SenderSessionConfig(fps=0)
     assert sender.push_parameters(None, False, 0.0)  # untracked: values not needed
 
 
@@ -432,7 +435,7 @@ def test_random_faults_never_show_a_wrong_frame(
     seed: int, per_datagram: int, key_interval: int, loss: float, dup: float, reorder: float
 ) -> None:
     pair = SessionPair(
-        SenderConfig(
+        SenderSessionConfig(
             frames_per_datagram=per_datagram, key_interval=key_interval, stream_id=seed % 256
         )
     )

@@ -11,8 +11,16 @@ import numpy as np
 import pytest
 from pythonosc import osc_bundle, osc_bundle_builder, osc_message, osc_message_builder
 
-from protocol import NEUTRAL, PARAMETERS, ProtocolError, VmcReceiver, parse_vmc, vmc_bundles
-from protocol._vmc import (
+from inkface.protocol import (
+    NEUTRAL,
+    PARAMETERS,
+    ProtocolError,
+    VmcInput,
+    VmcReceiver,
+    parse_vmc,
+    vmc_bundles,
+)
+from inkface.protocol._vmc import (
     ARKIT_BLENDSHAPES,
     FULL_SCALE,
     VMC_ADDRESS_APPLY,
@@ -21,7 +29,6 @@ from protocol._vmc import (
     canonical_blendshape,
     parameters_from_blendshapes,
 )
-from sender.bridges import VmcInput
 
 F32 = 2e-7  # relative precision of an OSC float
 

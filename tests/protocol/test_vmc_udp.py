@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from pythonosc import dispatcher, osc_server, udp_client
 
-from protocol import NEUTRAL, VmcReceiver, vmc_bundles
-from protocol._vmc import FULL_SCALE, blendshapes_from_parameters
+from inkface.protocol import NEUTRAL, VmcReceiver, vmc_bundles
+from inkface.protocol._vmc import FULL_SCALE, blendshapes_from_parameters
 
 TIMEOUT = 5.0
 

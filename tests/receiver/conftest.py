@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from receiver.artset import ArtSet, load_artset
-from receiver.synthetic import make_tiny_artset
+from inkface.receiver.artset import ArtSet, load_artset
+from inkface.receiver.synthetic import make_tiny_artset
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from receiver import artset as artset_module
-from receiver.artset import ArtSet, ArtSetError, Problem, load_artset, validate_artset
-from receiver.images import read_png, write_png
-from receiver.synthetic import make_tiny_artset
+from inkface.receiver import artset as artset_module
+from inkface.receiver.artset import ArtSet, ArtSetError, Problem, load_artset, validate_artset
+from inkface.receiver.images import read_png, write_png
+from inkface.receiver.synthetic import make_tiny_artset
 
 
 @pytest.fixture()
@@ -291,7 +291,7 @@ def test_crop_past_the_edge_is_transparent_and_size_checked(editable: Path) -> N
 
 
 def artset_module_crop(image: np.ndarray, x: int, y: int, w: int, h: int) -> np.ndarray:
-    from receiver._artset_images import _crop
+    from inkface.receiver._artset_images import _crop
 
     return _crop(image, x, y, w, h)
 
@@ -338,7 +338,7 @@ def test_the_real_installed_root_is_the_artsets_package() -> None:
 
 
 def test_toml_line_numbers_survive_tricky_syntax() -> None:
-    from receiver._tomllines import TomlLines
+    from inkface.receiver._tomllines import TomlLines
 
     text = "\n".join(
         [
@@ -385,7 +385,7 @@ def test_png_round_trip_and_formats(tmp_path: Path) -> None:
     deep = (rng.integers(0, 65536, (5, 6, 3))).astype(np.uint16)
     cv2.imwrite(str(tmp_path / "d.png"), deep)
     assert np.abs(read_png(tmp_path / "d.png")[..., 0].astype(int) - (deep[..., 2] >> 8)).max() <= 1
-    from receiver.images import ImageError
+    from inkface.receiver.images import ImageError
 
     (tmp_path / "bad.png").write_bytes((tmp_path / "a.png").read_bytes()[:60])
     with pytest.raises(ImageError, match="bad.png"):

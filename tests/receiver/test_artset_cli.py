@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from receiver import artset as artset_module
-from receiver import cli, cmd_artset
-from receiver.synthetic import make_tiny_artset
+from inkface import cli
+from inkface.commands import artset as cmd_artset
+from inkface.receiver import artset as artset_module
+from inkface.receiver.synthetic import make_tiny_artset
 
 
 def test_validate_a_good_set_exits_zero(
@@ -111,7 +112,7 @@ def test_every_action_has_configure_and_run(action: str) -> None:
 
 def test_validate_from_a_real_process(tiny_artset_path: Path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "receiver.cli", "artset", "validate", str(tiny_artset_path)],
+        [sys.executable, "-m", "inkface.cli", "artset", "validate", str(tiny_artset_path)],
         capture_output=True,
         text=True,
         check=False,

@@ -31,15 +31,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from receiver import artset as artset_module
-from receiver.artset import (
+from inkface.receiver import artset as artset_module
+from inkface.receiver.artset import (
     ArtSetError,
     RenderLimits,
     check_render_limits,
     load_artset,
     validate_artset,
 )
-from receiver.images import ImageError, png_header, png_size, read_png
+from inkface.receiver.images import ImageError, png_header, png_size, read_png
 
 AS_LIMIT = 2**30  # RLIMIT_AS of the child that validates the hostile sets
 PEAK_LIMIT_MIB = 400  # no case may grow the child's resident set past this
@@ -255,7 +255,7 @@ CASES = {**REFUSED, "worst-near-limit": _worst_near_limit}
 _HARNESS = r"""
 import json, os, resource, sys, time, traceback
 resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[1]), int(sys.argv[1])))
-from receiver.artset import validate_artset
+from inkface.receiver.artset import validate_artset
 assert validate_artset(sys.argv[2]) == []  # a good set first: every lazy import, once
 page_mib = os.sysconf("SC_PAGE_SIZE") / 2**20
 results = {}
@@ -270,7 +270,7 @@ for folder in sys.argv[3:]:
         try:
             if folder.startswith("tables:"):  # tables:L:D - warp tables at the line cap
                 import numpy as np
-                from receiver.warp import WarpTables
+                from inkface.receiver.warp import WarpTables
                 _, count, drawings = folder.split(":")
                 rng = np.random.default_rng(0)
                 lines = rng.uniform(1, 70, (int(drawings), int(count), 2, 2)).astype("f4")
@@ -478,7 +478,7 @@ def test_load_artset_raises_one_line_errors(tiny_artset_path: Path, tmp_path: Pa
 def test_cli_prints_the_problem_without_a_traceback(
     tiny_artset_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from receiver import cli
+    from inkface import cli
 
     folder = Path(shutil.copytree(tiny_artset_path, tmp_path / "deep"))
     _nested_tables(folder)
@@ -570,7 +570,7 @@ def test_png_reader_refuses_special_files(tmp_path: Path) -> None:
 
 
 def test_gl_limits_cover_the_fixed_ceiling(gl_context: Any) -> None:
-    from receiver.gl import render_limits
+    from inkface.receiver.gl import render_limits
 
     limits = render_limits(gl_context)
     ceiling = RenderLimits()
@@ -581,7 +581,7 @@ def test_gl_limits_cover_the_fixed_ceiling(gl_context: Any) -> None:
 def test_wide_canvas_is_refused_against_the_gl_limits_too(
     gl_context: Any, tiny_artset_path: Path, tmp_path: Path
 ) -> None:
-    from receiver.gl import render_limits
+    from inkface.receiver.gl import render_limits
 
     limits = render_limits(gl_context)
     folder = Path(shutil.copytree(tiny_artset_path, tmp_path / "wide"))
@@ -596,13 +596,13 @@ def test_a_canvas_at_the_ceiling_renders(
     gl_context: Any, tiny_artset_path: Path, tmp_path: Path
 ) -> None:
     """What validates with the fixed ceiling (no context) renders on this GL."""
-    from receiver.gl import Renderer
+    from inkface.receiver.gl import Renderer
 
     side = artset_module.MAX_SIDE
     folder = Path(shutil.copytree(tiny_artset_path, tmp_path / "edge"))
     _edit(folder, "canvas = [256, 256]", f"canvas = [{side}, 256]")
     head = np.zeros((256, side, 4), np.uint8)
-    from receiver.images import write_png
+    from inkface.receiver.images import write_png
 
     for name in ("head_0.png", "head_1.png"):
         write_png(folder / name, head)
@@ -619,8 +619,9 @@ def test_exact_preview_is_banded_and_matches_the_reference(
     tiny_artset: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """``artset preview --method exact`` was O(region pixels x control lines) in one call."""
-    from receiver import artset_preview, warp
-    from receiver.reference import render_part
+    from inkface.authoring import preview as artset_preview
+    from inkface.receiver import warp
+    from inkface.receiver.reference import render_part
 
     part = tiny_artset.mouths
     blend = part.mapping.blend(np.array([0.9, 0.2, 0.3]))

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from receiver.artsets import draw
 
-from receiver.artset import installed_artsets, installed_root, load_artset, validate_artset
-from receiver.cli import main
-from receiver.images import read_png
-from receiver.reference import compose_canvas, render_reference
+from inkface.artsets import draw
+from inkface.cli import main
+from inkface.receiver.artset import installed_artsets, installed_root, load_artset, validate_artset
+from inkface.receiver.images import read_png
+from inkface.receiver.reference import compose_canvas, render_reference
 
 BUNDLED = ("ink", "wavy", "blue", "monster")
 EYES = ("neutral", "closed", "wide", "angry")

@@ -11,8 +11,8 @@ import av
 import numpy as np
 import pytest
 
-from receiver.clocked_sink import ClockedSink
-from receiver.sinks import NullSink, Sink, SinkError, VideoSink
+from inkface.receiver.clocked_sink import ClockedSink
+from inkface.receiver.sinks import NullSink, Sink, SinkError, VideoSink
 
 SIZE = (64, 48)
 
@@ -142,7 +142,7 @@ def test_the_end_of_a_session_learnt_a_little_late_still_ends_the_file_there() -
 def test_a_reader_that_went_away_is_a_stop_not_a_failure() -> None:
     import io
 
-    from receiver.sinks import RawSink, SinkClosed
+    from inkface.receiver.sinks import RawSink, SinkClosed
 
     class Gone(io.RawIOBase):
         def writable(self) -> bool:

@@ -10,9 +10,9 @@ from collections.abc import Iterator
 
 import pytest
 
-from receiver._flood import FloodConfig, FloodGuard
-from receiver._udp import FilterSpec, attach_filter, detach_filter, filter_program
-from receiver.bench_flood import _junk, flood
+from inkface.bench.flood import _junk, flood
+from inkface.receiver._flood import FloodConfig, FloodGuard
+from inkface.receiver.udp import FilterSpec, attach_filter, detach_filter, filter_program
 
 linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_ATTACH_FILTER")
 
@@ -103,7 +103,7 @@ def test_keyed_junk_carries_the_auth_flag() -> None:
 def test_bench_flood_prints_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
     import json
 
-    from receiver import cli
+    from inkface import cli
 
     argv = ["bench", "flood", "--rate", "20000", "--seconds", "3", "--flood-after", "0.5"]
     assert cli.main([*argv, "--json"]) == 0

@@ -7,11 +7,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL, PARAMETERS
-from receiver.artset import ArtSet
-from receiver.reference import render_reference
+from inkface.protocol import NEUTRAL, PARAMETERS
+from inkface.receiver.artset import ArtSet
+from inkface.receiver.reference import render_reference
 
-gl = pytest.importorskip("receiver.gl")
+gl = pytest.importorskip("inkface.receiver.gl")
 
 LOW = np.array([p.low for p in PARAMETERS])
 HIGH = np.array([p.high for p in PARAMETERS])
@@ -219,7 +219,7 @@ def test_release_is_idempotent(gl_context: Any, tiny_artset: ArtSet) -> None:
 
 
 def test_strip_indices_make_the_tables_triangles(tiny_artset: ArtSet) -> None:
-    from receiver.warp import WarpTables
+    from inkface.receiver.warp import WarpTables
 
     rows, cols = 5, 7
     strip = gl.strip_indices(rows, cols)
@@ -237,8 +237,8 @@ def test_strip_indices_make_the_tables_triangles(tiny_artset: ArtSet) -> None:
 
 def test_degenerate_sets_match_reference(gl_context: Any, tmp_path: Any) -> None:
     """One mouth, two eyes, one head: the mapping's fallbacks render like the reference."""
-    from receiver.artset import load_artset
-    from receiver.synthetic import make_tiny_artset
+    from inkface.receiver.artset import load_artset
+    from inkface.receiver.synthetic import make_tiny_artset
 
     artset = load_artset(make_tiny_artset(tmp_path / "few", mouths=1, eyes=2, heads=1))
     with gl.Renderer(gl_context, artset, size=(320, 240)) as r:
@@ -255,7 +255,7 @@ def test_matches_reference_on_bundled_art(gl_context: Any) -> None:
 
     One set: building a set's warp tables takes seconds (bench render covers the rest).
     """
-    from receiver.artset import installed_artsets, load_artset
+    from inkface.receiver.artset import installed_artsets, load_artset
 
     names = installed_artsets()
     if not names:
@@ -278,8 +278,8 @@ def test_canvas_outline_follows_the_reference_rule(
     """
     import dataclasses
 
-    from receiver.artset import Head
-    from receiver.reference import FIT
+    from inkface.receiver.artset import Head
+    from inkface.receiver.reference import FIT
 
     opaque = tiny_artset.heads[0].image.copy()
     opaque[..., :3] = (20, 120, 40)

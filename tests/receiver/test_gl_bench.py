@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from receiver import cli
+from inkface import cli
 
 pytest.importorskip("moderngl")
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from receiver.artset import ArtSet
-from receiver.mapping import Blend, PartMapping
+from inkface.receiver.artset import ArtSet
+from inkface.receiver.mapping import Blend, PartMapping
 
 RNG = np.random.default_rng(7)
 MOUTHS = np.array(

@@ -3,7 +3,7 @@ back up when there is room (time is passed in; no clock)."""
 
 from __future__ import annotations
 
-from receiver.pacing import GovernorConfig, Level, RenderGovernor
+from inkface.receiver.pacing import GovernorConfig, Level, RenderGovernor
 
 
 def _feed(governor: RenderGovernor, cost: float, start: float, seconds: float) -> float:

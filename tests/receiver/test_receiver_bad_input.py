@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from protocol import Recording, write_recording
-from receiver import cli
-from receiver.artset import ArtSetError, resolve_artset
-from receiver.artset_preview import parse_grid
-from receiver.images import write_png
+from inkface import cli
+from inkface.authoring.preview import parse_grid
+from inkface.protocol import Recording, write_recording
+from inkface.receiver.artset import ArtSetError, resolve_artset
+from inkface.receiver.images import write_png
 
 
 def _fails(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
@@ -105,7 +105,7 @@ def test_bench_counts_are_checked(
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")
 def test_sink_open_failure_names_the_output_not_the_temporary() -> None:
     # was: "No such file or directory: /proc/.out.mp4.66ph7pn5.tmp"
-    from receiver.sinks import SinkError, open_sink
+    from inkface.receiver.sinks import SinkError, open_sink
 
     for spec, what in (("/proc/inkface-q.mp4", "video"), ("/proc/inkface-q/", "PNG sequence")):
         with pytest.raises(SinkError, match=f"cannot write {what} /proc/inkface-q") as info:
@@ -115,7 +115,7 @@ def test_sink_open_failure_names_the_output_not_the_temporary() -> None:
 
 def test_sink_parent_that_is_a_file(tmp_path: Path) -> None:
     # was: "folder x.ifp does not exist" for a parent that exists but is a file
-    from receiver.sinks import SinkError, open_sink
+    from inkface.receiver.sinks import SinkError, open_sink
 
     (tmp_path / "x.ifp").write_bytes(b"")
     with pytest.raises(SinkError, match=r"x\.ifp is not a folder"):
@@ -123,7 +123,7 @@ def test_sink_parent_that_is_a_file(tmp_path: Path) -> None:
 
 
 def test_training_profile_that_is_a_folder(tmp_path: Path) -> None:
-    from receiver.training import TrainingError, load_training
+    from inkface.receiver.training import TrainingError, load_training
 
     with pytest.raises(TrainingError, match="is a folder, not a training profile"):
         load_training(tmp_path)

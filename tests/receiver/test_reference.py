@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL
-from receiver import cli
-from receiver.artset import ArtSet, load_artset
-from receiver.mapping import Blend
-from receiver.reference import (
+from inkface import cli
+from inkface.protocol import NEUTRAL
+from inkface.receiver.artset import ArtSet, load_artset
+from inkface.receiver.mapping import Blend
+from inkface.receiver.reference import (
     FIT,
     canvas_to_output,
     compose_canvas,
@@ -22,7 +22,7 @@ from receiver.reference import (
     render_reference,
     sample_bilinear,
 )
-from receiver.synthetic import make_tiny_artset
+from inkface.receiver.synthetic import make_tiny_artset
 
 
 def _vertex_blend(d: int, count: int) -> Blend:
@@ -31,7 +31,7 @@ def _vertex_blend(d: int, count: int) -> Blend:
 
 
 def _params(**values: float) -> np.ndarray:
-    from protocol import param_index
+    from inkface.protocol import param_index
 
     params = NEUTRAL.copy()
     for name, value in values.items():

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL, Recording, param_index, write_recording
-from receiver import cli
-from receiver.artset import ArtSet
+from inkface import cli
+from inkface.protocol import NEUTRAL, Recording, param_index, write_recording
+from inkface.receiver.artset import ArtSet
 
 pytest.importorskip("moderngl")
 
@@ -52,7 +52,7 @@ def _decode(path: Path) -> tuple[list[np.ndarray], tuple[str, str, object]]:
 
 def _cli(recording: Path, artset: Path) -> list[str]:
     """The command line of ``inkface render REC --artset ART`` in a child process."""
-    return [sys.executable, "-m", "receiver.cli", "render", str(recording), "--artset", str(artset)]
+    return [sys.executable, "-m", "inkface.cli", "render", str(recording), "--artset", str(artset)]
 
 
 def _render(*words: object) -> int:
@@ -61,7 +61,7 @@ def _render(*words: object) -> int:
 
 def _output_box(artset: ArtSet, region: object) -> tuple[slice, slice]:
     """Rows and columns of the output that a canvas region covers in the neutral pose (+2 px)."""
-    from receiver.reference import canvas_to_output
+    from inkface.receiver.reference import canvas_to_output
 
     r = region
     corners = np.array(
@@ -145,7 +145,7 @@ def test_webm_and_null(recording: Path, tiny_artset_path: Path, tmp_path: Path) 
 
 
 def test_schedule_holds_frames() -> None:
-    from receiver.cmd_render import frame_schedule
+    from inkface.commands.render import frame_schedule
 
     rec = Recording.from_parameters(10.0, np.tile(NEUTRAL, (5, 1)))
     assert frame_schedule(rec, 10.0).tolist() == [0, 1, 2, 3, 4]
@@ -210,7 +210,7 @@ def test_fap_input(tiny_artset_path: Path, tmp_path: Path) -> None:
 def test_training_profile_changes_the_output(
     recording: Path, tiny_artset: ArtSet, tmp_path: Path
 ) -> None:
-    training = pytest.importorskip("receiver.training")
+    training = pytest.importorskip("inkface.receiver.training")
     mouths = tiny_artset.mouths
     names = [d.name for d in mouths.drawings]
     # This user's "neutral" face is the open-mouth drawing and vice versa.
@@ -246,7 +246,7 @@ def test_training_profile_changes_the_output(
 
 
 def test_background_flag(recording: Path, tiny_artset_path: Path, tmp_path: Path) -> None:
-    from receiver.cmd_render import RenderError, parse_background
+    from inkface.commands.render import RenderError, parse_background
 
     assert parse_background("#102030") == (16, 32, 48)
     assert parse_background("#10203040") == (16, 32, 48, 64)

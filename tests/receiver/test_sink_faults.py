@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from receiver import _partial
-from receiver.clocked_sink import ClockedSink
-from receiver.sinks import SinkError, SinkFull, VideoSink, open_sink
+from inkface.receiver import _partial
+from inkface.receiver.clocked_sink import ClockedSink
+from inkface.receiver.sinks import SinkError, SinkFull, VideoSink, open_sink
 
 SIZE = (320, 240)  # noise at this size: about 100 KiB a frame, a 2 MiB disk fills in ~20
 FPS = 30.0
@@ -120,7 +120,7 @@ def test_a_full_disk_keeps_the_whole_png_frames(small_disk: Path) -> None:
     assert sorted(os.listdir(small_disk)) == ["frames"]
     names = sorted(os.listdir(out))
     assert names == [f"frame_{i:06d}.png" for i in range(taken)]
-    from receiver.images import read_png
+    from inkface.receiver.images import read_png
 
     assert read_png(out / names[-1]).shape[:2] == (SIZE[1], SIZE[0])  # whole, readable
 
@@ -132,7 +132,7 @@ def test_the_file_size_limit_closes_the_video_too(tmp_path: Path) -> None:
         f"""
         import resource, sys
         import numpy as np
-        from receiver.sinks import SinkFull, VideoSink
+        from inkface.receiver.sinks import SinkFull, VideoSink
         resource.setrlimit(resource.RLIMIT_FSIZE, (2 * 2**20, resource.RLIM_INFINITY))
         sink = VideoSink({str(out)!r}, {SIZE!r}, {FPS})
         rng = np.random.default_rng(0)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from receiver.sinks import (
+from inkface.receiver.sinks import (
     FolderSink,
     NullSink,
     RawSink,
@@ -232,7 +232,7 @@ def test_raw_frames_through_a_real_pipe() -> None:
     script = textwrap.dedent(
         f"""
         import numpy as np
-        from receiver.sinks import open_sink
+        from inkface.receiver.sinks import open_sink
         with open_sink("-", ({width}, {height}), 25) as sink:
             for i in range(5):
                 sink.write(np.full(({height}, {width}, 4), i * 40, np.uint8))
@@ -251,7 +251,7 @@ def test_raw_reader_leaving_is_sink_closed_not_a_traceback() -> None:
     script = textwrap.dedent(
         """
         import numpy as np
-        from receiver.sinks import open_sink, SinkClosed
+        from inkface.receiver.sinks import open_sink, SinkClosed
         sink = open_sink("-", (640, 480), 25)
         try:
             for i in range(1000):
@@ -315,7 +315,7 @@ def test_no_display_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_unreachable_display_is_a_clear_error() -> None:
     script = textwrap.dedent(
         """
-        from receiver.sinks import open_sink, SinkError
+        from inkface.receiver.sinks import open_sink, SinkError
         try:
             open_sink("window", (64, 48), 25)
         except SinkError as error:
@@ -342,7 +342,7 @@ needs_display = pytest.mark.skipif(
 
 @needs_display
 def test_window_shows_the_frames() -> None:
-    from receiver.window import WindowSink, screenshot
+    from inkface.receiver.window import WindowSink, screenshot
 
     frames = _frames(3, (160, 120))
     rng = np.random.default_rng(5)
@@ -375,9 +375,9 @@ def test_closed_window_raises_sink_closed() -> None:
 @needs_display
 def test_window_shows_the_gl_frame(gl_context: object, tiny_artset: object) -> None:
     """The FBO frame of the EGL renderer (this thread) on a GLX window (its own thread)."""
-    from protocol import NEUTRAL
-    from receiver.gl import Renderer
-    from receiver.window import screenshot
+    from inkface.protocol import NEUTRAL
+    from inkface.receiver.gl import Renderer
+    from inkface.receiver.window import screenshot
 
     params = NEUTRAL.copy()
     params[[2, 9]] = (0.2, 0.6)

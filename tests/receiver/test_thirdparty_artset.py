@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL
-from receiver.artset import load_artset, validate_artset
-from receiver.reference import compose_canvas, render_reference
+from inkface.protocol import NEUTRAL
+from inkface.receiver.artset import load_artset, validate_artset
+from inkface.receiver.reference import compose_canvas, render_reference
 
 SET = Path(__file__).resolve().parents[1] / "data" / "thirdparty_artset"
 SKIN = np.array([254, 218, 181])

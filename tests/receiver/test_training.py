@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from receiver.artset import ArtSet
-from receiver.training import (
+from inkface.receiver.artset import ArtSet
+from inkface.receiver.training import (
     TrainingError,
     TrainingPick,
     TrainingProfile,

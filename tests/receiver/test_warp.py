@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from receiver import warp
-from receiver.artset import ArtSet
-from receiver.warp import (
+from inkface.protocol import cache_dir
+from inkface.receiver import warp
+from inkface.receiver.artset import ArtSet
+from inkface.receiver.warp import (
     WarpParams,
     WarpTables,
     approximation_errors,
@@ -194,10 +195,10 @@ def test_tables_are_cached_on_disk_atomically(
     tiny_artset: ArtSet, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert warp.cache_dir() == tmp_path / "xdg" / "inkface"
+    assert cache_dir("warp") == tmp_path / "xdg" / "inkface" / "warp"
     warp._MEMORY.clear()
     first = WarpTables.build(tiny_artset.eyes, grid=(8, 8), alphas=3)
-    files = list((tmp_path / "xdg" / "inkface").iterdir())
+    files = list((tmp_path / "xdg" / "inkface" / "warp").iterdir())
     assert [f.name for f in files] == [f"warp-{first.key}.npz"]
     warp._MEMORY.clear()
     again = WarpTables.build(tiny_artset.eyes, grid=(8, 8), alphas=3)

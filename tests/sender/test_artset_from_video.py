@@ -7,18 +7,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import MOUTH_SLICE
-from receiver.artset import load_artset, validate_artset
-from receiver.cli import main
-from receiver.reference import render_reference
-from sender.artset_from_video import (
+from inkface.authoring.from_video import (
     FromVideoError,
     _most_neutral,
     _Sample,
     _spread,
     build_from_video,
 )
-from sender.tracker import Features
+from inkface.cli import main
+from inkface.protocol import MOUTH_SLICE
+from inkface.receiver.artset import load_artset, validate_artset
+from inkface.receiver.reference import render_reference
+from inkface.sender.tracker import Features
 
 VIDEO = "video/liveportrait_d18.mp4"  # 216 frames, frontal: pursed lips, wide open, smiles
 

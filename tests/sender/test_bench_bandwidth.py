@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import PARAMETERS, Recording, quantisation_step, write_recording
-from receiver import cli
-from sender import bench_bandwidth
+from inkface import cli
+from inkface.bench import bandwidth as bench_bandwidth
+from inkface.protocol import PARAMETERS, Recording, quantisation_step, write_recording
 
 
 def run_json(capsys: pytest.CaptureFixture[str], *extra: str) -> dict[str, object]:

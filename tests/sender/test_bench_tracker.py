@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import trackhelpers
 
-from receiver import cli
-from sender import bench_tracker
+from inkface import cli
+from inkface.bench import tracker as bench_tracker
 
 LABELS = Path(__file__).resolve().parents[1] / "data" / "blinks.json"
 
@@ -30,7 +30,7 @@ def test_blink_labels_are_well_formed(shared_data: Path) -> None:
 
 
 def test_blink_scoring_counts_hits_and_false_alarms() -> None:
-    from sender.tracker import Measurement
+    from inkface.sender.tracker import Measurement
 
     def m(closed: bool) -> Measurement:
         import numpy as np

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import trackhelpers
 
-from protocol import InkfaceError
-from sender.capture import SourceError, open_source
+from inkface.protocol import InkfaceError
+from inkface.sender.capture import SourceError, open_source
 
 
 def test_video_file_frames_fps_size(shared_data: Path) -> None:

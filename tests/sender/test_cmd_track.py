@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import trackhelpers
 
-from protocol import read_recording
-from receiver import cli
-from sender.profile import load_profile
-from sender.tracker import FEATURE_COLUMNS
+from inkface import cli
+from inkface.protocol import read_recording
+from inkface.sender.profile import load_profile
+from inkface.sender.tracker import FEATURE_COLUMNS
 
 FRAMES = 30
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import Recording, RecordingDecoder, write_recording
-from receiver.cli import main
+from inkface.cli import main
+from inkface.protocol import Recording, RecordingDecoder, write_recording
 
 
 def test_truncated_recording_plays_whole_frames_and_warns(

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL, PARAMETERS
-from sender.profile import (
+from inkface.protocol import NEUTRAL, PARAMETERS
+from inkface.sender.profile import (
     PROFILE_FORMAT,
     PROFILE_VERSION,
     TYPICAL_SPAN_UP,
@@ -134,7 +134,7 @@ def test_denormalise_inverts_normalise() -> None:
 
 
 def test_live_calibrator() -> None:
-    from sender.profile import Calibrator
+    from inkface.sender.profile import Calibrator
 
     calibrator = Calibrator(frames=12, source="webcam 0")
     raw = _raw(30)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from protocol import Datagram, encode_datagram, frame_records, refresh_index
-from sender._rate import RateControl, delta_datagram_bits, latency_budget_s
+from inkface.protocol import Datagram, encode_datagram, frame_records, refresh_index
+from inkface.sender._rate import RateControl, delta_datagram_bits, latency_budget_s
 
 
 def _encoded_bits(previous: np.ndarray, codes: np.ndarray, seq: int) -> int:

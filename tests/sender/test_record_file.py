@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import FileError, Recording, read_recording, recording_bytes
-from sender._record import RecordFile
+from inkface.protocol import FileError, Recording, read_recording, recording_bytes
+from inkface.sender._record import RecordFile
 
 CODES = np.random.default_rng(3).integers(0, 256, (90, 10), dtype=np.uint8)
 TRACKED = np.arange(90) % 7 != 0

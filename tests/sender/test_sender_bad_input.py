@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from receiver import cli
-from sender.artset_from_video import FromVideoError, build_from_video
-from sender.cmd_bridge import BridgeConfig, BridgeDaemon, BridgeError
+from inkface import cli
+from inkface.authoring.from_video import FromVideoError, build_from_video
+from inkface.commands.bridge import BridgeConfig, BridgeDaemon, BridgeError
 
 
 def _fails(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:

@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 import pytest
 
-from receiver import cli
-from receiver._addr import host_port, peer
-from sender import cmd_bridge
-from sender.capture import open_source
+from inkface import cli
+from inkface._addr import host_port, peer
+from inkface.commands import bridge as cmd_bridge
+from inkface.sender.capture import open_source
 
 
 def _fails(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
@@ -70,7 +70,7 @@ def test_video_truncated_half_way_ends_with_a_warning(
     data = _video(tmp_path / "whole.avi", 40).read_bytes()
     half = tmp_path / "half.avi"
     half.write_bytes(data[: len(data) // 2])
-    with caplog.at_level(logging.WARNING, "sender.capture"), open_source(half) as source:
+    with caplog.at_level(logging.WARNING, "inkface.sender.capture"), open_source(half) as source:
         frames = sum(1 for _ in source)
     assert 5 < frames < 40
     assert [r.getMessage() for r in caplog.records] == [
@@ -204,8 +204,8 @@ def test_overlay_error_names_the_overlay_not_its_temp_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # was: "inkface: error: No such file or directory: /proc/.o.0hxddlnj.mp4"
-    from protocol import FileError
-    from sender.overlay import OverlayWriter
+    from inkface.protocol import FileError
+    from inkface.sender.overlay import OverlayWriter
 
     with pytest.raises(FileError, match=r"^cannot write overlay video /proc/o\.mp4: "):
         OverlayWriter("/proc/o.mp4", 30.0, (64, 48))

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import trackhelpers
 
-from protocol import PARAMETERS
-from sender.capture import open_source
-from sender.profile import calibrate
-from sender.tracker import FEATURE_COLUMNS, FaceTracker, TrackerConfig
+from inkface.protocol import PARAMETERS
+from inkface.sender.capture import open_source
+from inkface.sender.profile import calibrate
+from inkface.sender.tracker import FEATURE_COLUMNS, FaceTracker, TrackerConfig
 
 LOW = np.array([p.low for p in PARAMETERS])
 HIGH = np.array([p.high for p in PARAMETERS])

@@ -9,12 +9,12 @@ import cv2
 import numpy as np
 import pytest
 
-from receiver.artset import ArtSet, load_artset
-from receiver.cli import main
-from receiver.training import apply_training, load_training
-from sender.capture import open_source
-from sender.landmarks import parameters_from_landmarks
-from sender.tracker import FaceTracker
+from inkface.cli import main
+from inkface.protocol import parameters_from_landmarks
+from inkface.receiver.artset import ArtSet, load_artset
+from inkface.receiver.training import apply_training, load_training
+from inkface.sender.capture import open_source
+from inkface.sender.tracker import FaceTracker
 
 CLIP = "liveportrait_d0"  # neutral, a broad smile, a blink, back to neutral
 

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from sender.capture import open_source
+from inkface.sender.capture import open_source
 
 CLIP = "liveportrait_d18.mp4"  # 480x480, frontal, plain background: the short real clip
 

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 from syshelpers import truth_recording
 
-from protocol import write_recording
-from receiver.synthetic import make_tiny_artset
-from sender import sample_video
+from inkface import sample_video
+from inkface.protocol import write_recording
+from inkface.receiver.synthetic import make_tiny_artset
 
 
 @pytest.fixture(scope="session")
@@ -53,8 +53,8 @@ def truth_ifp(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture()
 def renderer_factory(gl_context: object, artset_path: Path) -> Iterator[object]:
     """make(size) -> a GL Renderer of the generated art set on the test GL context."""
-    from receiver.artset import load_artset
-    from receiver.gl import Renderer
+    from inkface.receiver.artset import load_artset
+    from inkface.receiver.gl import Renderer
 
     made: list[Renderer] = []
     artset = load_artset(artset_path)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol import Recording
-from sender import sample_video
+from inkface import sample_video
+from inkface.protocol import Recording
 
 
 def truth_recording(seconds: float = 3.0, fps: float = 30.0) -> Recording:
@@ -42,8 +42,8 @@ def run_receiver(daemon: object, *, during: object = None) -> dict[str, object]:
 
 def null_daemon(renderer: object, fps: float = 30.0, **kwargs: object) -> object:
     """A UDP ReceiverDaemon on 127.0.0.1 port 0 with ``renderer`` and a null sink."""
-    from receiver.daemon import ReceiverConfig, ReceiverDaemon
-    from receiver.sinks import NullSink
+    from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
+    from inkface.receiver.sinks import NullSink
 
     size = renderer.size  # type: ignore[attr-defined]
     config = ReceiverConfig(

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from protocol import dequantise
-from receiver.bench_link import _view_error
+from inkface.bench.link import _view_error
+from inkface.protocol import dequantise
 
 
 def _receiver(frames: dict[int, tuple[int, ...]], arrivals: dict[int, float]) -> Any:
@@ -49,11 +49,13 @@ def test_a_late_stream_shows_the_previous_frame_for_its_latency() -> None:
 def test_the_frames_behind_each_key_datagram_are_told_apart() -> None:
     """Frames of a key datagram and of the datagram right after it are marked (on a slow
     line both wait for the key's 21 bytes); with three frames per datagram, all three."""
-    from protocol import SenderConfig, SenderSession
-    from receiver.bench_link import _Sent
+    from inkface.bench.link import _Sent
+    from inkface.protocol import SenderSession, SenderSessionConfig
 
     for per, expected in ((1, {0, 1, 4, 5}), (3, {0, 1, 2, 3, 4, 5, 12, 13, 14, 15, 16, 17})):
-        session = SenderSession(SenderConfig(fps=10, frames_per_datagram=per, startup_keys=1))
+        session = SenderSession(
+            SenderSessionConfig(fps=10, frames_per_datagram=per, startup_keys=1)
+        )
         sent = _Sent()
         for i in range(8 * per):
             if i == 4 * per:
@@ -68,9 +70,9 @@ def test_late_frames_are_split_by_what_made_them_late() -> None:
     """Ten frames 100 ms apart, decoded 70 ms after capture, except: the key datagram's
     frame and the next (210, 140 ms), frame 5 (130 ms, of which the receiver's thread woke
     50 ms late) and frame 7 (130 ms, 10 ms of it the receiver's)."""
-    from receiver._bench_link_far import FarEndResult
-    from receiver.bench_link import _latency, _Sent
-    from receiver.linkemu import LinkStats
+    from inkface.bench._link_far import FarEndResult
+    from inkface.bench.link import _latency, _Sent
+    from inkface.bench.linkemu import LinkStats
 
     sent = _Sent(times=[i * 0.1 for i in range(10)], behind_keys={0, 1})
     delay = {0: 0.21, 1: 0.14, 5: 0.13, 7: 0.13}

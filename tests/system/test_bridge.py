@@ -25,21 +25,21 @@ import numpy as np
 import pytest
 from pythonosc import dispatcher, osc_server, udp_client
 
-from protocol import (
+from inkface import cli
+from inkface.commands.bridge import BridgeConfig, BridgeCore, BridgeDaemon, BridgeError
+from inkface.protocol import (
     NEUTRAL,
     FrameReceived,
     ReceiverSession,
-    SenderConfig,
     SenderSession,
+    SenderSessionConfig,
     VmcReceiver,
     decode_osf,
     dequantise,
+    parameters_from_osf,
     quantise,
 )
-from protocol._vmc import blendshapes_from_parameters, parameters_from_blendshapes
-from receiver import cli
-from sender.bridges import parameters_from_osf
-from sender.cmd_bridge import BridgeConfig, BridgeCore, BridgeDaemon, BridgeError
+from inkface.protocol._vmc import blendshapes_from_parameters, parameters_from_blendshapes
 
 REPO = Path(__file__).resolve().parents[2]
 FPS = 30.0
@@ -211,7 +211,7 @@ def test_cli_osf_to_our_stream_in_a_subprocess_ends_cleanly_on_sigterm(
     command = [
         sys.executable,
         "-m",
-        "receiver.cli",
+        "inkface.cli",
         "bridge",
         "osf",
         "--listen",
@@ -330,7 +330,7 @@ def test_receiver_renders_real_openseeface_packets_through_the_bridge(
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     stats, frames_dir = tmp_path / "receive.json", tmp_path / "frames"
-    command = [sys.executable, "-m", "receiver.cli", "receive", "--listen", f"127.0.0.1:{port}"]
+    command = [sys.executable, "-m", "inkface.cli", "receive", "--listen", f"127.0.0.1:{port}"]
     command += ["--artset", "ink", "--sink", f"{frames_dir}/", "--size", "160x120"]
     command += ["--duration", "30", "--stats-json", str(stats)]
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -394,7 +394,7 @@ def test_our_stream_to_vmc(rx: socket.socket) -> None:
     )
     daemon, thread, result = start_bridge(config)
     collector = Collector(rx, "vmc")
-    session = SenderSession(SenderConfig(fps=FPS))
+    session = SenderSession(SenderSessionConfig(fps=FPS))
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
         for params in sent:
             for datagram in session.push_parameters(params, True, time.time()):
@@ -438,7 +438,7 @@ def test_vmc_tracker_to_our_stream(rx: socket.socket) -> None:
 def test_cli_ends_cleanly_on_sigint(tmp_path: Path, rx: socket.socket) -> None:
     stats = tmp_path / "s.json"
     to = f"127.0.0.1:{rx.getsockname()[1]}"
-    command = [sys.executable, "-m", "receiver.cli", "bridge", "ours", "--listen", "127.0.0.1:0"]
+    command = [sys.executable, "-m", "inkface.cli", "bridge", "ours", "--listen", "127.0.0.1:0"]
     command += ["--to", to, "--stats-json", str(stats)]
     env = dict(os.environ, PYTHONPATH=str(REPO))
     process = subprocess.Popen(command, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True)

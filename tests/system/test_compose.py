@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from receiver import cli
+from inkface import cli
 
 yaml = pytest.importorskip("yaml")
 
@@ -47,7 +47,7 @@ def test_receiver_writes_a_video_to_a_volume(compose: dict[str, object]) -> None
     assert args.command == "receive"
     assert args.sink.endswith(".mp4") and str(Path(args.sink).parent) in mounts
     assert args.listen == ("0.0.0.0", 5005)
-    assert args.artset in __import__("receiver.artset", fromlist=["x"]).installed_artsets()
+    assert args.artset in __import__("inkface.receiver.artset", fromlist=["x"]).installed_artsets()
 
 
 def test_sender_sends_to_the_receiver_by_name(compose: dict[str, object]) -> None:

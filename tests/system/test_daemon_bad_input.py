@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from syshelpers import run_receiver, truth_recording
 
-from protocol import write_recording
-from receiver import cli
-from receiver.daemon import ReceiverConfig, ReceiverDaemon
-from receiver.sinks import NullSink
-from sender.cmd_play import play_udp
+from inkface import cli
+from inkface.commands.play import play_udp
+from inkface.protocol import write_recording
+from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
+from inkface.receiver.sinks import NullSink
 
-INKFACE = [sys.executable, "-m", "receiver.cli"]
+INKFACE = [sys.executable, "-m", "inkface.cli"]
 
 
 def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
@@ -32,7 +32,7 @@ def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def _write_png(path: Path, height: int, width: int) -> None:
-    from receiver.images import write_png
+    from inkface.receiver.images import write_png
 
     write_png(path, np.zeros((height, width, 3), np.uint8))
 
@@ -114,8 +114,8 @@ def test_bench_link_refuses_numbers_out_of_range(
 
 
 def test_link_config_refuses_nonsense() -> None:
-    from protocol import InkfaceError
-    from receiver.linkemu import LinkConfig, LinkModel
+    from inkface.bench.linkemu import LinkConfig, LinkModel
+    from inkface.protocol import InkfaceError
 
     with pytest.raises(InkfaceError, match="loss is 1.5, it must be a probability in 0..1"):
         LinkConfig(loss=1.5)
@@ -146,7 +146,7 @@ def test_demo_without_a_face_fails_and_writes_nothing(
 def test_send_and_receive_over_ipv6_loopback(renderer_factory: object, short_video: Path) -> None:
     # was: "Address family for hostname not supported" both ways (AF_INET sockets only)
     _ipv6_loopback()
-    from sender.daemon import SenderConfig, SenderDaemon
+    from inkface.sender.daemon import SenderConfig, SenderDaemon
 
     renderer = renderer_factory()  # type: ignore[operator]
     config = ReceiverConfig(
@@ -168,7 +168,7 @@ def test_send_and_receive_over_ipv6_loopback(renderer_factory: object, short_vid
 
 def test_send_cli_to_ipv6_and_receive_listen_ipv6(short_video: Path) -> None:
     _ipv6_loopback()
-    from receiver.cmd_receive import _listen_address
+    from inkface.commands.receive import _listen_address
 
     assert _listen_address(("::1", 0)) == ("::1", 0)
     with socket.socket(socket.AF_INET6, socket.SOCK_DGRAM) as server:

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from syshelpers import run_receiver, truth_recording
 
-from protocol import read_recording
-from receiver import cli
-from receiver.daemon import ReceiverConfig, ReceiverDaemon
-from receiver.sinks import NullSink
-from sender.cmd_play import play_udp
+from inkface import cli
+from inkface.commands.play import play_udp
+from inkface.protocol import read_recording
+from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
+from inkface.receiver.sinks import NullSink
 
 STATS_KEYS = {
     "datagrams",
@@ -37,7 +37,7 @@ STATS_KEYS = {
     "latency_ms_p50",
     "latency_ms_p95",
 }
-INKFACE = [sys.executable, "-m", "receiver.cli"]
+INKFACE = [sys.executable, "-m", "inkface.cli"]
 
 
 def _daemon(renderer: object, **kwargs: object) -> ReceiverDaemon:
@@ -137,7 +137,7 @@ def test_udp_loopback_play_to_receive(renderer_factory: object, tmp_path: Path) 
 def test_send_tracks_a_video_and_streams_it(
     renderer_factory: object, short_video: Path, tmp_path: Path
 ) -> None:
-    from sender.daemon import SenderConfig, SenderDaemon
+    from inkface.sender.daemon import SenderConfig, SenderDaemon
 
     daemon = _daemon(renderer_factory(), idle_exit_s=0.6)  # type: ignore[operator]
     record = tmp_path / "sent.ifp"
@@ -160,7 +160,7 @@ def test_send_tracks_a_video_and_streams_it(
 
 
 def test_send_decimates_to_10_fps(renderer_factory: object, short_video: Path) -> None:
-    from sender.daemon import SenderConfig, SenderDaemon
+    from inkface.sender.daemon import SenderConfig, SenderDaemon
 
     daemon = _daemon(renderer_factory(), idle_exit_s=0.6)  # type: ignore[operator]
     address = daemon.address
@@ -233,7 +233,7 @@ def test_peer_allow_list_refuses_other_senders(renderer_factory: object) -> None
 
 
 def _capture_datagrams(recording: object, key: bytes | None) -> list[bytes]:
-    from sender._wire import make_encoder
+    from inkface.sender._wire import make_encoder
 
     encoder = make_encoder(30.0, "ours", key, clock=time.time)
     out: list[bytes] = []
@@ -312,7 +312,7 @@ def test_command_line_errors_are_one_line(artset_path: Path, truth_ifp: Path) ->
 
 @pytest.mark.parametrize("speed", [0.0, 2.0])
 def test_play_speed(truth_ifp: Path, speed: float) -> None:
-    from sender.cmd_play import play_stream
+    from inkface.commands.play import play_stream
 
     class Sink:
         def __init__(self) -> None:

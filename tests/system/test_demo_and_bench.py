@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from syshelpers import truth_recording
 
-from receiver import cli
-from receiver.bench_link import run_link
+from inkface import cli
+from inkface.bench.link import run_link
 
 BENCH_KEYS = {
     "baud",
@@ -72,7 +72,7 @@ def test_demo_summary_is_text_for_a_person(
 def test_demo_fails_when_nothing_arrived_and_warns_when_much_was_lost(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
-    from receiver.cmd_demo import DemoError, _check_delivery
+    from inkface.commands.demo import DemoError, _check_delivery
 
     with pytest.raises(DemoError, match="decoded none of the 75 frames sent to it"):
         _check_delivery({"frames_decoded": 0, "datagrams": 0}, 75)
@@ -126,7 +126,7 @@ def test_link_bench_cli_json(
 @pytest.mark.parametrize(("baud", "fps"), [(2400, 30), (800, 10)])
 def test_link_targets_on_a_real_tracked_stream(baud: int, fps: int) -> None:
     """The issue's targets: every frame delivered, the queue not growing, p95 <= 100 ms."""
-    from receiver.bench_link import tracked_recording
+    from inkface.bench.link import tracked_recording
 
     result = run_link(tracked_recording(), baud=baud, fps=fps)
     print(json.dumps(result))

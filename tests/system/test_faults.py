@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from syshelpers import null_daemon, run_receiver, truth_recording
 
-from protocol import ReceiverSession
-from receiver.daemon import ReceiverDaemon
-from receiver.linkemu import LinkConfig, LinkRelay
-from sender.cmd_play import play_udp
+from inkface.bench.linkemu import LinkConfig, LinkRelay
+from inkface.commands.play import play_udp
+from inkface.protocol import ReceiverSession
+from inkface.receiver.daemon import ReceiverDaemon
 
 FPS = 30.0
 
@@ -111,7 +111,7 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
 _SENDER = """
 import os, socket, sys, time
 import numpy as np
-from sender._wire import make_encoder
+from inkface.sender._wire import make_encoder
 from syshelpers import truth_recording
 target, seconds = (sys.argv[1], int(sys.argv[2])), float(sys.argv[3])
 junk_on = sys.argv[4] == "junk"
@@ -205,7 +205,7 @@ def test_a_stats_file_that_cannot_be_written_is_a_warning_not_the_end(
     import shutil
     import socket
 
-    from protocol import SenderConfig, SenderSession
+    from inkface.protocol import SenderSession, SenderSessionConfig
 
     folder = tmp_path / "stats"
     folder.mkdir()
@@ -215,7 +215,7 @@ def test_a_stats_file_that_cannot_be_written_is_a_warning_not_the_end(
     assert address is not None
 
     def send() -> None:
-        session = SenderSession(SenderConfig(fps=FPS))
+        session = SenderSession(SenderSessionConfig(fps=FPS))
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             for i in range(45):
                 if i == 10:

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from receiver.linkemu import (
+from inkface.bench.linkemu import (
     LinkConfig,
     LinkModel,
     LinkRelay,
@@ -158,12 +158,12 @@ def test_the_bench_far_end_puts_a_datagram_on_the_line_when_it_was_sent() -> Non
     """The far end's thread reads two 21-byte key datagrams 300 ms late: on an 800-baud
     line they leave 210 and 420 ms after they were sent, not after they were read, and
     each frame is decoded when its datagram has left the line, never before."""
-    from protocol import SenderConfig, SenderSession
-    from receiver._bench_link_far import _Receiver
+    from inkface.bench._link_far import _Receiver
+    from inkface.protocol import SenderSession, SenderSessionConfig
 
     far = _Receiver(LinkConfig(baud=800), None)
     _until_stamped(far.sock)
-    session = SenderSession(SenderConfig(fps=10, startup_keys=2))
+    session = SenderSession(SenderSessionConfig(fps=10, startup_keys=2))
     keys = [d for i in range(2) for d in session.push((100,) * 10, True, i / 10)]
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sent, sent_wall = time.monotonic(), time.time()
@@ -187,7 +187,7 @@ def test_the_bench_far_end_puts_a_datagram_on_the_line_when_it_was_sent() -> Non
 def test_the_bench_far_end_waits_on_two_cpus_where_it_can() -> None:
     import os
 
-    from receiver._bench_link_far import _cpus
+    from inkface.bench._link_far import _cpus
 
     cpus = _cpus(2)
     allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()

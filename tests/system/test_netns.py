@@ -67,7 +67,7 @@ def two_hosts() -> Iterator[tuple[str, str, str, str]]:
 
 
 def _inkface(ns: str, *args: str) -> list[str]:
-    return ["ip", "netns", "exec", ns, sys.executable, "-m", "receiver.cli", *args]
+    return ["ip", "netns", "exec", ns, sys.executable, "-m", "inkface.cli", *args]
 
 
 def test_sender_and_receiver_in_two_namespaces(

@@ -17,11 +17,11 @@ from contextlib import contextmanager
 import pytest
 from syshelpers import null_daemon, run_receiver, truth_recording
 
-from protocol import Datagram, decode_datagram, encode_datagram
-from protocol._datagram import HeldFrame
-from receiver import cmd_receive
-from receiver.daemon import ReceiverConfig, ReceiverDaemon
-from sender._wire import make_encoder
+from inkface.commands import receive as cmd_receive
+from inkface.protocol import Datagram, decode_datagram, encode_datagram
+from inkface.protocol._datagram import HeldFrame
+from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
+from inkface.sender._wire import make_encoder
 
 FPS = 30.0
 
@@ -220,7 +220,7 @@ def test_receive_prints_the_warning_at_start(
             pass
 
     monkeypatch.setattr(cmd_receive, "ReceiverDaemon", Daemon)
-    from receiver import cli
+    from inkface import cli
 
     argv = ["receive", "--listen", "0.0.0.0:0", "--artset", str(artset_path), "--sink", "null"]
     assert cli.main(argv) == 0

@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import Recording, read_recording, write_recording
-from receiver import cli
-from receiver._partial import PARTIAL_TAG
-from receiver.sinks import open_sink
+from inkface import cli
+from inkface.protocol import Recording, read_recording, write_recording
+from inkface.receiver._partial import PARTIAL_TAG
+from inkface.receiver.sinks import open_sink
 
-INKFACE = [sys.executable, "-m", "receiver.cli"]
+INKFACE = [sys.executable, "-m", "inkface.cli"]
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from protocol import NEUTRAL
-from receiver.playout import Playout, PlayoutConfig
+from inkface.protocol import NEUTRAL
+from inkface.receiver.playout import Playout, PlayoutConfig
 
 DT = 1 / 30
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from syshelpers import truth_recording
 
-from protocol import write_recording
-from receiver.bench_receive import hogs, latency_growth_ms, run_receive
+from inkface.bench.receive import hogs, latency_growth_ms, run_receive
+from inkface.protocol import write_recording
 
 SECONDS = 4.0
 
@@ -70,7 +70,7 @@ def test_receive_daemon_beside_busy_processes_reports_its_live_figures(
     out = tmp_path / "out.mp4"
     with hogs(2):
         receiver = subprocess.Popen(
-            [sys.executable, "-m", "receiver.cli", "receive", "--listen", "127.0.0.1:0"]
+            [sys.executable, "-m", "inkface.cli", "receive", "--listen", "127.0.0.1:0"]
             + ["--artset", "ink", "--sink", str(out), "--stats-json", str(stats)]
             + ["--idle-exit", "1", "--duration", "60", "--status"],
             stderr=subprocess.PIPE,
@@ -79,7 +79,7 @@ def test_receive_daemon_beside_busy_processes_reports_its_live_figures(
         try:
             port = _wait_for_port(receiver, stats)
             play = subprocess.run(
-                [sys.executable, "-m", "receiver.cli", "play", str(stream_ifp)]
+                [sys.executable, "-m", "inkface.cli", "play", str(stream_ifp)]
                 + ["--to", f"127.0.0.1:{port}"],
                 capture_output=True,
                 timeout=60,

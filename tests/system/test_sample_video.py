@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol import PARAMETERS
-from sender import sample_video
-from sender.capture import open_source
+from inkface import sample_video
+from inkface.protocol import PARAMETERS
+from inkface.sender.capture import open_source
 
 
 def test_frames_are_deterministic_and_shaded() -> None:
@@ -73,7 +73,7 @@ def test_sample_path_is_cached(tmp_path: Path) -> None:
 
 def test_the_tracker_follows_the_sample_face(short_video: Path) -> None:
     """The demo's premise: the colour tracker reads the sample's own parameters back."""
-    from sender.tracker import FaceTracker, TrackerConfig
+    from inkface.sender.tracker import FaceTracker, TrackerConfig
 
     tracker = FaceTracker(TrackerConfig())
     got, truth = [], []
@@ -151,7 +151,7 @@ def test_progress_line_writes_a_few_plain_lines_to_a_file() -> None:
 def test_a_library_render_is_quiet_but_logs_quarters(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
 ) -> None:
-    with caplog.at_level(logging.INFO, logger="sender.sample_video"):
+    with caplog.at_level(logging.INFO, logger="inkface.sample_video"):
         sample_video.write_sample_video(tmp_path / "s.mp4", seconds=0.2)
     assert capsys.readouterr() == ("", "")
     assert [r.getMessage().rsplit(" ", 2)[-2] for r in caplog.records] == [

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 from pythonosc import dispatcher, osc_server
 
-from protocol import VMC_PORT, dequantise, parse_vmc, read_recording
-from protocol._vmc import blendshapes_from_parameters
-from receiver import cli
-from sender._wire import VmcEncoder
-from sender.cmd_send import _destination
-from sender.daemon import SenderConfig, SenderPipeline, SendError
+from inkface import cli
+from inkface.commands.send import _destination
+from inkface.protocol import VMC_PORT, dequantise, parse_vmc, read_recording
+from inkface.protocol._vmc import blendshapes_from_parameters
+from inkface.sender._wire import VmcEncoder
+from inkface.sender.daemon import SenderConfig, SenderPipeline, SendError
 
 FRAMES = 36
 VIDEO = "video/liveportrait_d18.mp4"

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from syshelpers import truth_recording
 
-from protocol import FrameReceived, ReceiverSession, dequantise
-from protocol._auth import ReplayGuard, Signer
-from receiver.linkemu import LinkConfig, LinkModel
-from sender._wire import make_encoder
-from sender.daemon import SenderPipeline
+from inkface.bench.linkemu import LinkConfig, LinkModel
+from inkface.protocol import FrameReceived, ReceiverSession, dequantise
+from inkface.protocol._auth import ReplayGuard, Signer
+from inkface.sender._wire import make_encoder
+from inkface.sender.daemon import SenderPipeline
 
 
 def _decode(datagrams: list[bytes], verifier: object = None) -> list[FrameReceived]:

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from protocol import dequantise, quantise, read_recording
-from sender._send_pipeline import TrackedFrame, fill_frame
-from sender.capture import open_source
-from sender.daemon import SenderConfig, SenderDaemon, SenderPipeline, SenderStats
+from inkface.protocol import dequantise, quantise, read_recording
+from inkface.sender._send_pipeline import TrackedFrame, fill_frame
+from inkface.sender.capture import open_source
+from inkface.sender.daemon import SenderConfig, SenderDaemon, SenderPipeline, SenderStats
 
 STEP = dequantise(np.ones(10, np.uint8)) - dequantise(np.zeros(10, np.uint8))
 
@@ -95,7 +95,7 @@ class _SlowTracker:
 
 
 def _offline_tracked(path: Path) -> tuple[int, int]:
-    from sender.tracker import FaceTracker, TrackerConfig
+    from inkface.sender.tracker import FaceTracker, TrackerConfig
 
     tracker = FaceTracker(TrackerConfig())
     with open_source(str(path)) as source:

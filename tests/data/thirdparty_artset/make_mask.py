@@ -16,7 +16,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from receiver.artsets.draw import Layout, cut_holes
+
+from inkface.artsets.draw import Layout, cut_holes
 
 HERE = Path(__file__).resolve().parent
 

@@ -1,0 +1,1 @@
+"""``inkface bench ...``: benchmarks that print their figures as JSON."""

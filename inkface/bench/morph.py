@@ -1,0 +1,123 @@
+"""``inkface bench morph``: the fast path's error, the mapping's cost, the reference's cost.
+
+This file knows how to measure receiver.warp / receiver.mapping / receiver.reference on
+one art set (the first installed one, or the generated test set); it prints one JSON
+object with ``--json``.
+
+Figures: ``approx_error_px_median`` / ``_p99``: displacement (drawing pixels) between the
+exact 3-way Beier–Neely inverse map and the warp-table approximation (sum of two
+interpolated 2-way warps on the 32x32 mesh), over every Delaunay triangle of both parts,
+a barycentric weight grid of step 0.1 and pixel centres every 4 px;
+``mapping_us_per_query``: mean time of ``PartMapping.blend`` over random queries spanning
+each parameter's full range (inside and outside the hull); ``reference_ms_per_frame``:
+median time of ``render_reference(method="tables")`` at the output size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from inkface.bench.render import add_common_options, pick_artset
+from inkface.protocol import NEUTRAL, PARAMETERS, InkfaceError
+from inkface.receiver.artset import ArtSet
+from inkface.receiver.reference import render_reference
+from inkface.receiver.sinks import parse_size
+from inkface.receiver.warp import WarpTables, approximation_errors
+
+_LOW = np.array([p.low for p in PARAMETERS])
+_HIGH = np.array([p.high for p in PARAMETERS])
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_common_options(parser)
+    parser.add_argument(
+        "--frames", type=int, default=10, metavar="N", help="reference frames to time (default 10)"
+    )
+    parser.add_argument(
+        "--queries",
+        type=int,
+        default=2000,
+        metavar="N",
+        help="mapping queries to time (default 2000)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    size = parse_size(args.size)
+    for option, value in (("--frames", args.frames), ("--queries", args.queries)):
+        if value < 1:
+            raise InkfaceError(f"{option} is {value}, it must be at least 1")
+    with tempfile.TemporaryDirectory(prefix="inkface-bench-") as temp:
+        artset, source = pick_artset(args.artset, Path(temp))
+        result = measure(artset, size, frames=args.frames, queries=args.queries)
+    result = {**result, "artset": artset.name, "artset_source": source}
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(
+            f"art set {artset.name} ({source}), {size[0]}x{size[1]}: "
+            f"fast-path error median {result['approx_error_px_median']:.3f} px, "
+            f"p99 {result['approx_error_px_p99']:.3f} px; "
+            f"mapping {result['mapping_us_per_query']:.1f} us/query; "
+            f"reference {result['reference_ms_per_frame']:.1f} ms/frame"
+        )
+    return 0
+
+
+def measure(
+    artset: ArtSet, size: tuple[int, int], frames: int = 10, queries: int = 2000, seed: int = 0
+) -> dict[str, object]:
+    """All the figures for one art set (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    start = time.perf_counter()
+    tables = {part.name: WarpTables.build(part, cache=False) for part in artset.parts}
+    build_ms = (time.perf_counter() - start) * 1000
+    errors = np.concatenate(
+        [
+            approximation_errors(
+                tables[p.name], p.lines, _triples(p.mapping.triangles, len(p.drawings)), stride=4
+            )
+            for p in artset.parts
+        ]
+    )
+    mapping_us = {}
+    for part in artset.parts:
+        sl = part.parameter_slice
+        batch = rng.uniform(_LOW[sl], _HIGH[sl], size=(queries, sl.stop - sl.start))
+        part.mapping.blend(batch[0])
+        start = time.perf_counter()
+        for query in batch:
+            part.mapping.blend(query)
+        mapping_us[part.name] = (time.perf_counter() - start) / queries * 1e6
+    render_reference(artset, NEUTRAL, size)  # warm the table cache
+    times = []
+    for n in range(frames):
+        params = NEUTRAL + rng.uniform(-0.25, 0.25, size=NEUTRAL.shape) * (_HIGH - _LOW)
+        params = np.clip(params, _LOW, _HIGH)
+        start = time.perf_counter()
+        render_reference(artset, params, size, head_index=n)
+        times.append((time.perf_counter() - start) * 1000)
+    return {
+        "approx_error_px_median": float(np.median(errors)),
+        "approx_error_px_p99": float(np.percentile(errors, 99)),
+        "approx_error_px_max": float(errors.max()),
+        "mapping_us_per_query": float(np.mean(list(mapping_us.values()))),
+        "mapping_us_per_query_by_part": mapping_us,
+        "reference_ms_per_frame": float(np.median(times)),
+        "table_build_ms": build_ms,
+        "width": size[0],
+        "height": size[1],
+    }
+
+
+def _triples(triangles: np.ndarray, count: int) -> np.ndarray:
+    """The mapping's triangles, or consecutive triples for a degenerate mapping."""
+    if len(triangles):
+        return triangles
+    return np.array([[d, (d + 1) % count, (d + 2) % count] for d in range(count)])

@@ -1,0 +1,242 @@
+"""``inkface receive``: render a stream of face parameters with an art set.
+
+Input: ``--listen HOST:PORT`` (UDP), ``--stdin`` (an .ifp stream, e.g. from
+``inkface play --stdout``) or a recording path (.ifp / .fap).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import json
+import logging
+import math
+import socket
+import sys
+from pathlib import Path
+
+from inkface._addr import host_port, peer, read_key, resolve, show
+from inkface._signals import stop_on_signals
+from inkface.protocol import InkfaceError
+from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
+
+__all__ = ["ReceiveError", "configure", "listen_warning", "run", "STATS_KEYS"]
+
+logger = logging.getLogger(__name__)
+
+
+class ReceiveError(InkfaceError):
+    """A bad ``inkface receive`` option (names the option and the value)."""
+
+
+STATS_KEYS = (
+    "datagrams",
+    "frames_decoded",
+    "malformed",
+    "foreign",
+    "lost",
+    "duplicates",
+    "late",
+    "rendered",
+    "render_ms_p50",
+    "render_ms_p95",
+    "latency_ms_p50",
+    "latency_ms_p95",
+    "display_latency_ms_p50",
+    "display_latency_ms_p95",
+    "render_fps",
+    "degraded",
+    "repeated_frames",
+    "input_backlog_max",
+)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "input", nargs="?", type=Path, metavar="PATH", help="a recording to render (.ifp or .fap)"
+    )
+    parser.add_argument(
+        "--listen",
+        type=host_port,
+        metavar="HOST:PORT",
+        help="UDP address to bind (the only one bound)",
+    )
+    parser.add_argument(
+        "--stdin", action="store_true", help="read an .ifp stream from standard input"
+    )
+    parser.add_argument(
+        "--input",
+        dest="input_format",
+        choices=("ours", "osf", "vmc"),
+        default="ours",
+        help="UDP payload: our stream (default), OpenSeeFace packets, or VMC blendshapes",
+    )
+    parser.add_argument("--artset", required=True, metavar="NAME", help="art set name or folder")
+    parser.add_argument(
+        "--sink",
+        required=True,
+        metavar="SINK",
+        help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/",
+    )
+    parser.add_argument("--frames", type=int, metavar="N", help="stop after N rendered frames")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
+    parser.add_argument(
+        "--idle-exit",
+        type=float,
+        metavar="S",
+        help="stop S seconds after the last datagram, once one came (UDP)",
+    )
+    parser.add_argument(
+        "--stats-json", type=Path, metavar="FILE", help="write stats here every second and at exit"
+    )
+    parser.add_argument("--fps", type=float, default=30.0, help="render rate (default 30)")
+    parser.add_argument(
+        "--size", default="640x480", metavar="WxH", help="output size (default 640x480)"
+    )
+    parser.add_argument(
+        "--peer",
+        type=peer,
+        action="append",
+        default=[],
+        metavar="HOST[:PORT]",
+        help="accept only this sender (repeatable); default: the first sender",
+    )
+    parser.add_argument(
+        "--key-file",
+        type=Path,
+        metavar="FILE",
+        help="pre-shared key: accept only authenticated datagrams",
+    )
+    parser.add_argument(
+        "--training",
+        type=Path,
+        metavar="PROFILE",
+        help="training profile: per-part training points replacing the art set's",
+    )
+    parser.add_argument(
+        "--status",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a live status line on standard error (default: when it is a terminal)",
+    )
+    parser.add_argument(
+        "--degrade",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="when the CPU is short, render fewer frames, then smaller ones, and step back"
+        " up when it can (default: on; UDP input)",
+    )
+
+
+def _sources(args: argparse.Namespace) -> int:
+    return sum(
+        1 for given in (args.listen is not None, args.stdin, args.input is not None) if given
+    )
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """--frames, --duration, --idle-exit and --fps: positive (finite) or absent."""
+    if args.frames is not None and args.frames < 1:
+        raise ReceiveError(f"--frames is {args.frames}, it must be 1 or more")
+    for option, value in (
+        ("--duration", args.duration),
+        ("--idle-exit", args.idle_exit),
+        ("--fps", args.fps),
+    ):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ReceiveError(f"{option} is {value:g}, it must be a positive number")
+    from inkface.protocol import MAX_FPS, MIN_FPS
+
+    if not MIN_FPS <= args.fps <= MAX_FPS:
+        raise ReceiveError(f"--fps is {args.fps:g}, it must be {MIN_FPS:g}..{MAX_FPS:g}")
+
+
+def _peer(host: str, port: int | None, family: int) -> tuple[str, int | None]:
+    """A ``--peer`` with its host resolved in the listening socket's family."""
+    _, (numeric, _) = resolve((host, port or 0), "--peer", family)
+    return numeric, port
+
+
+def _listen_address(listen: tuple[str, int]) -> tuple[str, int]:
+    """``--listen`` resolved (IPv4 or IPv6) and checked free, so a bad one fails with its name."""
+    family, address = resolve(listen, "--listen")
+    with socket.socket(family, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.bind(address)
+        except OSError as error:
+            reason = error.strerror or error
+            raise ReceiveError(f"cannot listen on {show(listen)}: {reason}") from None
+    return address
+
+
+def listen_warning(listen: tuple[str, int], key: bytes | None, input_format: str) -> str | None:
+    """What to warn about when ``listen`` can be reached from other machines and nothing
+    but the first datagram says who may drive the face (docs/protocol.md 4.5)."""
+    try:
+        loopback = ipaddress.ip_address(listen[0].split("%")[0]).is_loopback
+    except ValueError:
+        loopback = False
+    if loopback or (key is not None and input_format == "ours"):
+        return None
+    if input_format == "ours":
+        what, remedy = "without --key-file", "--key-file FILE (the same on the sender)"
+    else:
+        what, remedy = f"for {input_format} packets (never authenticated)", "--peer HOST"
+    return (
+        f"listening on {show(listen)} {what}: anyone who can reach it can send the "
+        f"face, and the first sender keeps it until it falls silent; use {remedy}"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    if _sources(args) != 1:
+        raise ReceiveError(
+            "give exactly one input: --listen HOST:PORT, --stdin or a recording PATH"
+        )
+    if args.stdin and sys.stdin.isatty():
+        raise ReceiveError(
+            "--stdin reads an .ifp stream: pipe one in "
+            "(inkface play REC.ifp --stdout | inkface receive --stdin ...)"
+        )
+    from inkface.protocol import check_not_input, check_output
+    from inkface.receiver.sinks import parse_size
+
+    if args.stats_json is not None:
+        check_output(args.stats_json, "stats file")
+        check_not_input(args.stats_json, (args.input, args.training, args.key_file), "stats file")
+    if args.sink not in ("window", "null", "-"):
+        check_not_input(args.sink, (args.input, args.training, args.key_file), "sink")
+    _check_numbers(args)
+    listen = None if args.listen is None else _listen_address(args.listen)
+    family = socket.AF_INET6 if listen is not None and ":" in listen[0] else socket.AF_INET
+    peers = tuple(_peer(host, port, family) for host, port in args.peer or ())
+    config = ReceiverConfig(
+        artset=args.artset,
+        sink=args.sink,
+        listen=listen,
+        stdin=args.stdin,
+        path=args.input,
+        frames=args.frames,
+        duration_s=args.duration,
+        idle_exit_s=args.idle_exit,
+        input_format=args.input_format,
+        stats_json=args.stats_json,
+        fps=args.fps,
+        size=parse_size(args.size),
+        peers=peers,
+        key=read_key(args.key_file),
+        training=args.training,
+        status=sys.stderr.isatty() if args.status is None else args.status,
+        degrade=args.degrade,
+    )
+    daemon = ReceiverDaemon(config)
+    if daemon.address is not None:
+        print(f"inkface receive: listening on {show(daemon.address)}", file=sys.stderr)
+        warning = listen_warning(daemon.address, config.key, config.input_format)
+        if warning is not None:
+            logger.warning(warning)
+    with stop_on_signals(daemon.stop):
+        stats = daemon.run()
+    if args.sink != "-":
+        print(json.dumps({k: stats.get(k) for k in STATS_KEYS}), file=sys.stderr)
+    return 0

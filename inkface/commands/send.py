@@ -1,0 +1,158 @@
+"""``inkface send SOURCE --to HOST:PORT``: track a face and stream its parameters over UDP.
+
+``--output ours`` (default) sends our stream, its payload chosen by ``--format ours|fap``
+(with ``--key-file``, ``--key-interval``, ``--link-baud``); ``--output vmc`` sends each
+tracked frame as VMC blendshape bundles to a VSeeFace/Warudo/VNyan VMC receiver (``--to
+HOST`` means port 39539), shaped by ``--vmc-shapes``, ``--vmc-emotions``, ``--vmc-head``.
+Options of one output given with the other are refused (``sender.daemon.SendError``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from inkface._addr import peer, read_key, resolve
+from inkface._signals import stop_on_signals
+from inkface.protocol import VMC_PORT
+from inkface.sender.daemon import SenderConfig, SenderDaemon, SendError
+
+__all__ = ["configure", "run"]
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="video file, image folder, webcam index, or 'sample' (the built-in sample video)",
+    )
+    parser.add_argument(
+        "--to",
+        required=True,
+        type=peer,
+        metavar="HOST:PORT",
+        help=f"the receiver's UDP address (--output vmc: HOST alone means port {VMC_PORT})",
+    )
+    parser.add_argument(
+        "--output",
+        choices=("ours", "vmc"),
+        default="ours",
+        help="our 80-bit stream (default) or VMC blendshapes for a VMC avatar app",
+    )
+    parser.add_argument(
+        "--fps",
+        type=int,
+        choices=(30, 15, 10),
+        default=30,
+        help="stream rate; the source rate is averaged down to it (default 30)",
+    )
+    parser.add_argument(
+        "--record", type=Path, metavar="REC.ifp", help="also write the frames sent as a recording"
+    )
+    parser.add_argument("--profile", type=Path, metavar="FILE", help="tracker calibration profile")
+    parser.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="pace file sources at their frame rate (default: yes for files)",
+    )
+    parser.add_argument(
+        "--format",
+        choices=("ours", "fap"),
+        default="ours",
+        help="--output ours payload: the ten parameters (ours) or MPEG-4 FAP frames",
+    )
+    parser.add_argument(
+        "--key-file", type=Path, metavar="FILE", help="pre-shared key: authenticate every datagram"
+    )
+    parser.add_argument(
+        "--key-interval",
+        type=int,
+        metavar="FRAMES",
+        help="frames between key datagrams, which let a receiver join (default: one second;"
+        " 20 s with --link-baud on a line where a key outlasts the latency budget, e.g. 800)",
+    )
+    parser.add_argument(
+        "--link-baud",
+        type=float,
+        metavar="B",
+        help="rate control for a slow link of B bit/s of UDP payload (e.g. 2400)",
+    )
+    parser.add_argument("--frames", type=int, metavar="N", help="stop after N source frames")
+    parser.add_argument(
+        "--vmc-shapes",
+        default="vrm,arkit",
+        metavar="SETS",
+        help="--output vmc name sets: vrm, arkit or vrm,arkit (default both)",
+    )
+    parser.add_argument(
+        "--vmc-emotions", action="store_true", help="--output vmc: also send VRM Joy/Sorrow/Angry"
+    )
+    parser.add_argument(
+        "--vmc-head", action="store_true", help="--output vmc: also send the Head bone (roll)"
+    )
+
+
+def _destination(address: tuple[str, int | None], output: str) -> tuple[str, int]:
+    """``--to`` with its port: HOST alone is the VMC port for ``--output vmc``."""
+    host, port = address
+    if port is None:
+        if output != "vmc":
+            raise SendError(f"--to {host}: --output {output} needs HOST:PORT")
+        port = VMC_PORT
+    return _resolve((host, port))
+
+
+def _resolve(address: tuple[str, int]) -> tuple[str, int]:
+    """``--to`` as a numeric address, IPv4 or IPv6 (the socket follows its family)."""
+    return resolve(address, "--to")[1]
+
+
+def _progress() -> Callable[[int, int], None]:
+    """A progress line for the first-use rendering of the sample, on a terminal."""
+    from inkface.sample_video import ProgressLine
+
+    return ProgressLine("inkface send: rendering the built-in sample video (first use)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from inkface.sample_video import resolve_source
+
+    if args.record is not None:
+        from inkface.protocol import check_not_input
+
+        inputs = (args.source, args.profile, args.key_file)
+        check_not_input(args.record, inputs, "recording")  # it is replaced at start
+    config = SenderConfig(
+        source=resolve_source(args.source, progress=_progress()),
+        to=_destination(args.to, args.output),
+        fps=args.fps,
+        record=args.record,
+        profile=args.profile,
+        realtime=args.realtime,
+        format=args.format,
+        key=read_key(args.key_file),
+        max_frames=args.frames,
+        status=sys.stderr.isatty(),
+        link_baud=args.link_baud,
+        key_interval=args.key_interval,
+        output=args.output,
+        vmc_shapes=tuple(s.strip() for s in args.vmc_shapes.split(",") if s.strip()),
+        vmc_emotions=args.vmc_emotions,
+        vmc_head=args.vmc_head,
+    )
+    daemon = SenderDaemon(config)
+    with stop_on_signals(daemon.stop):
+        stats = daemon.run()
+    if not config.status:
+        s = stats.as_dict()
+        what = "VMC frames" if config.output == "vmc" else "frames"
+        print(
+            f"inkface send: {s['frames_sent']} {what} in {s['datagrams']} datagrams, "
+            f"face in {s['tracked']}/{s['tracker_frames']} tracked frames; of "
+            f"{s['source_frames']} captured, {s['dropped']} dropped for lack of CPU",
+            file=sys.stderr,
+        )
+    return 0

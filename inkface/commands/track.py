@@ -1,0 +1,197 @@
+"""``inkface track SOURCE -o REC.ifp``: track a face in a video, image folder or webcam.
+
+Writes the ten parameters per frame as an .ifp recording (``protocol.write_recording``),
+and optionally the tracked pixel features as CSV (``--measurements``: one row per frame,
+source-frame pixels, empty cells where no face was tracked) and the video with the
+features drawn on it (``--overlay``, H.264 MP4). Every output is written atomically and
+only when at least one frame was tracked. Ctrl-C or SIGTERM stops the tracking and writes
+what was tracked so far.
+
+``--profile FILE``: if FILE exists, the tracker normalises the parameters with that
+calibration profile; if not, the source is tracked raw, a profile is calibrated from it
+(``sender.profile.calibrate``), saved to FILE, and used to normalise this recording.
+
+This file knows the command line and the output files; the tracking is sender.tracker.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from inkface._signals import interrupt_on_signals
+from inkface.protocol import (
+    MAX_FPS,
+    MIN_FPS,
+    InkfaceError,
+    Recording,
+    check_not_input,
+    check_output,
+    write_atomic,
+    write_recording,
+)
+from inkface.sender.capture import open_source
+from inkface.sender.profile import (
+    Profile,
+    calibrate,
+    load_profile,
+    save_profile,
+)
+from inkface.sender.tracker import (
+    FEATURE_COLUMNS,
+    FaceTracker,
+    Measurement,
+    TrackerConfig,
+)
+
+logger = logging.getLogger(__name__)
+
+
+class TrackError(InkfaceError):
+    """Tracking produced nothing usable (no face in any frame)."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "source", help="video file, image folder, image, or webcam index (0, 1, ...)"
+    )
+    parser.add_argument(
+        "-o", "--output", required=True, type=Path, metavar="REC.ifp", help="recording to write"
+    )
+    parser.add_argument(
+        "--measurements", type=Path, metavar="M.csv", help="per-frame pixel features as CSV"
+    )
+    parser.add_argument(
+        "--overlay", type=Path, metavar="OUT.mp4", help="the video with the tracked features drawn"
+    )
+    parser.add_argument(
+        "--profile",
+        type=Path,
+        metavar="FILE",
+        help="calibration profile: used if it exists, else calibrated from this source and saved",
+    )
+    parser.add_argument(
+        "--max-frames", type=int, default=0, metavar="N", help="stop after N frames (webcams)"
+    )
+    parser.add_argument(
+        "--fps", type=float, default=None, help="frame rate of an image folder (default 30)"
+    )
+
+
+def format_row(index: int, m: Measurement) -> list[str]:
+    """One CSV row: frame index, tracked 0/1, then the feature columns (empty if untracked)."""
+    if not m.tracked or m.features is None:
+        return [str(index), "0"] + [""] * (len(FEATURE_COLUMNS) - 2)
+    return [str(index), "1"] + [f"{v:.3f}" for v in m.features.row()]
+
+
+def measurements_csv(measurements: list[Measurement]) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(FEATURE_COLUMNS)
+    for index, m in enumerate(measurements):
+        writer.writerow(format_row(index, m))
+    return out.getvalue()
+
+
+def _check_outputs(args: argparse.Namespace) -> Profile | None:
+    """Check every output before any work; the profile to use if ``--profile`` exists.
+
+    An output that is an input (the source, an existing profile) is refused.
+    """
+    inputs = (args.source, args.profile)
+    for path, what in (
+        (args.output, "recording"),
+        (args.measurements, "measurements"),
+        (args.overlay, "overlay video"),
+    ):
+        if path is not None:
+            check_output(path, what)
+            check_not_input(path, inputs, what)
+    if args.max_frames < 0:
+        raise TrackError(f"--max-frames is {args.max_frames}, it must be 0 (all) or more")
+    if args.fps is not None and not MIN_FPS <= args.fps <= MAX_FPS:
+        raise TrackError(f"--fps is {args.fps:g}, it must be {MIN_FPS:g}..{MAX_FPS:g}")
+    if args.profile is None:
+        return None
+    if args.profile.exists():
+        return load_profile(args.profile)
+    check_output(args.profile, "profile")
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    with interrupt_on_signals():  # SIGTERM as Ctrl-C: what was tracked is written
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    profile = _check_outputs(args)
+    source = open_source(args.source, fps=args.fps)
+    if not MIN_FPS <= source.fps <= MAX_FPS:
+        source.close()
+        raise TrackError(
+            f"{source.description} runs at {source.fps:g} fps; a recording holds "
+            f"{MIN_FPS:g}..{MAX_FPS:g}"
+        )
+    tracker = FaceTracker(TrackerConfig(), profile=profile)
+    measurements: list[Measurement] = []
+    overlay = None
+    try:
+        if args.overlay is not None:
+            from inkface.sender.overlay import OverlayWriter, draw_measurement
+
+            overlay = OverlayWriter(args.overlay, source.fps, source.size)
+        try:
+            for frame in source:
+                m = tracker.update(frame)
+                measurements.append(m)
+                if overlay is not None:
+                    overlay.write(draw_measurement(frame, m, str(len(measurements) - 1)))
+                if args.max_frames and len(measurements) >= args.max_frames:
+                    break
+        except KeyboardInterrupt:
+            logger.warning(
+                "interrupted after %d frames; writing what was tracked", len(measurements)
+            )
+        tracked = np.array([m.tracked for m in measurements], dtype=bool)
+        if not tracked.any():
+            raise TrackError(f"no face found in {source.description} ({len(measurements)} frames)")
+        raw = np.array([m.raw_parameters for m in measurements], dtype=np.float64)
+        if args.profile is not None and profile is None:
+            profile = calibrate(raw, tracked, source=source.description)
+            save_profile(args.profile, profile)
+            logger.info("calibrated %s from %d tracked frames", args.profile, profile.frames)
+            params = profile.normalise(raw)
+        else:
+            params = np.array([m.parameters for m in measurements], dtype=np.float64)
+        metadata: dict[str, object] = {
+            "source": source.description,
+            "tool": "inkface track",
+            "size": list(source.size),
+            "normalised": profile is not None,
+        }
+        if args.profile is not None:
+            metadata["profile"] = str(args.profile)
+        recording = Recording.from_parameters(source.fps, params, tracked, metadata=metadata)
+        if overlay is not None:
+            overlay.close()
+            overlay = None
+        write_recording(args.output, recording)
+        if args.measurements is not None:
+            data = measurements_csv(measurements).encode("utf-8")
+            write_atomic(args.measurements, data, "measurements")
+    finally:
+        if overlay is not None:
+            overlay.abort()
+        source.close()
+    print(
+        f"{args.output}: {len(measurements)} frames, {int(tracked.sum())} tracked "
+        f"({100.0 * tracked.mean():.1f}%) at {source.fps:g} fps"
+    )
+    return 0

@@ -213,7 +213,8 @@ class WarpTables:
     ) -> WarpTables:
         """Tables for ``part`` (an ``artset.Part``): from memory, the disk cache, or computed.
 
-        cache: True = ``cache_dir("warp")`` (protocol's); a path = that folder; False = compute, store nothing.
+        cache: True = ``cache_dir("warp")`` (protocol's); a path = that folder; False =
+        compute, store nothing.
         The cache file is written atomically; an unwritable cache is only logged.
         """
         return cls.from_lines(part.lines, part.size, grid, alphas, params, cache)

@@ -124,8 +124,7 @@ def tracked_recording(video: Path | None = None) -> Any:
 
 
 def _tracked_one(path: Path) -> Any:
-    from inkface.protocol import Recording, read_recording, write_recording
-    from inkface.protocol import cache_dir
+    from inkface.protocol import Recording, cache_dir, read_recording, write_recording
     from inkface.sender.capture import open_source
     from inkface.sender.tracker import FaceTracker, TrackerConfig
 

@@ -26,14 +26,17 @@ ACTIONS: dict[str, tuple[str, str]] = {
         "build an art set from a video of your face (photoreal)",
     ),
     "list": (
-        "receiver.cmd_artset:ListAction",
+        "inkface.commands.artset:ListAction",
         "print the installed art sets, one per line, name first",
     ),
     "preview": (
         "inkface.authoring.preview",
         "write a contact sheet: drawings, control lines, in-betweens",
     ),
-    "validate": ("receiver.cmd_artset:ValidateAction", "check art sets and print every problem"),
+    "validate": (
+        "inkface.commands.artset:ValidateAction",
+        "check art sets and print every problem",
+    ),
 }
 
 

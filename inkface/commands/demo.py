@@ -72,8 +72,8 @@ def _default_artset() -> str:
             return preferred
     if names:
         return names[0]
-    from inkface.receiver.synthetic import make_tiny_artset
     from inkface.protocol import cache_dir
+    from inkface.receiver.synthetic import make_tiny_artset
 
     folder = cache_dir("demo-artset")
     if not (folder / "artset.toml").is_file():

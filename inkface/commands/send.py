@@ -10,6 +10,7 @@ Options of one output given with the other are refused (``sender.daemon.SendErro
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -110,10 +111,12 @@ def _resolve(address: tuple[str, int]) -> tuple[str, int]:
     return resolve(address, "--to")[1]
 
 
-def _progress() -> Callable[[int, int], None]:
-    """A progress line for the first-use rendering of the sample, on a terminal."""
+def _progress() -> Callable[[int, int], None] | None:
+    """A progress line for the first-use rendering of the sample, on a terminal only."""
     from inkface.sample_video import ProgressLine
 
+    if not sys.stderr.isatty():
+        return None
     return ProgressLine("inkface send: rendering the built-in sample video (first use)")
 
 
@@ -126,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         inputs = (args.source, args.profile, args.key_file)
         check_not_input(args.record, inputs, "recording")  # it is replaced at start
     config = SenderConfig(
-        source=resolve_source(args.source, progress=_progress()),
+        source=args.source,
         to=_destination(args.to, args.output),
         fps=args.fps,
         record=args.record,
@@ -143,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         vmc_emotions=args.vmc_emotions,
         vmc_head=args.vmc_head,
     )
+    config = dataclasses.replace(config, source=resolve_source(args.source, progress=_progress()))
     daemon = SenderDaemon(config)
     with stop_on_signals(daemon.stop):
         stats = daemon.run()

@@ -34,7 +34,7 @@ from inkface.protocol import (
 )
 from inkface.protocol._datagram import FrameRecord
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "inkface.protocol.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
 
 
 def parse_or_refuse(data: bytes) -> Datagram | None:

@@ -272,7 +272,7 @@ def test_every_code_of_every_parameter_survives_the_packet() -> None:
 
 
 def test_docs_carry_the_vectors() -> None:
-    docs = (Path(__file__).resolve().parents[2] / "docs" / "inkface.protocol.md").read_text()
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
     section = docs[docs.index("## 7. FAPs") : docs.index("## 8.")]
     for _, hex_ in (*FRAME_VECTORS.values(), *DATAGRAM_VECTORS.values()):
         assert f"`{hex_}`" in section

@@ -40,7 +40,7 @@ from inkface.protocol import (
     write_recording,
 )
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "inkface.protocol.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
 NEUTRAL_CODES = tuple(int(c) for c in quantise(NEUTRAL))
 MOVED = (129, 115, 127, 88, 88, 91, 91, 131, 125, 93)
 

@@ -277,7 +277,7 @@ def test_raw_refuses_a_terminal() -> None:
         fd_master, fd_slave = os.openpty()
     except OSError:
         pytest.skip("no pseudo-terminal here")
-    script = "from receiver.sinks import open_sink; open_sink('-', (64, 48), 25)"
+    script = "from inkface.receiver.sinks import open_sink; open_sink('-', (64, 48), 25)"
     try:
         result = subprocess.run(
             [sys.executable, "-c", script],

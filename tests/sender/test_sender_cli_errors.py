@@ -46,7 +46,7 @@ def test_corrupt_video_is_one_clean_line(tmp_path: Path) -> None:
     bad = tmp_path / "corrupt.mp4"
     bad.write_bytes(np.random.default_rng(1).bytes(20000))
     argv = ["track", str(bad), "-o", "x.ifp"]
-    code = f"from receiver.cli import main; raise SystemExit(main({argv!r}))"
+    code = f"from inkface.cli import main; raise SystemExit(main({argv!r}))"
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=60
     )
@@ -195,7 +195,7 @@ def test_one_address_parser_refuses(text: str) -> None:
 
 
 def test_bridge_uses_the_same_parser() -> None:
-    # was: cmd_bridge.parse_address, a copy that differed from receiver._addr.host_port
+    # was: cmd_bridge.parse_address, a copy that differed from inkface._addr.host_port
     assert cmd_bridge.host_port is host_port
     assert not hasattr(cmd_bridge, "parse_address")
 

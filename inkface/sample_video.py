@@ -6,7 +6,7 @@ knows nothing about tracking or the network. Everything is deterministic (seeded
 no clock), so the same version writes the same frames; the video is generated on demand
 into a cache folder (``sample_video_path()``) and never committed. ``truth(t)`` gives
 the ten parameters the drawing was made from, measured with the protocol's own
-geometry (``sender.landmarks.parameters_from_geometry``), eyelids at the pupil column.
+geometry (``protocol.parameters_from_geometry``), eyelids at the pupil column.
 Rendering the full video takes from seconds to a minute: ``write_sample_video`` and
 ``sample_video_path`` take a ``progress(done, total)`` callback (``ProgressLine`` draws
 one on a terminal) and otherwise only log, at INFO, every quarter.

@@ -29,7 +29,7 @@ The same size is hard-coded in the project's Unity receiver (``Unity/OpenSee.cs`
 accepts a datagram only when its length is a multiple of it; so do we. The landmark
 numbering (OSF 68) is described in ``sender/landmarks.py`` and in the reference data's
 README; turning a record into the ten parameters needs that geometry and is done by
-``sender.bridges.parameters_from_osf`` (protocol/ never imports sender/).
+``protocol.parameters_from_osf`` (protocol/ never imports sender/).
 
 Decoding is strict: a record that is not what a real tracker sends raises
 :class:`ProtocolError` naming the record, the field, the value and the limit. This file is

@@ -5,7 +5,7 @@ This file knows where frames come from and who may send them; it knows nothing a
 rendering or sinks (``receiver/daemon.py``). The socket itself (batches, stamps, the
 kernel filter) is ``receiver/_udp.py``, flood mode ``receiver/_flood.py``, the lock's
 rules ``protocol.SourceLock``. The OpenSeeFace / VMC inputs come from
-``sender.bridges`` (they need the landmark geometry of sender/).
+``protocol.OsfInput`` and ``protocol.VmcInput``.
 """
 
 from __future__ import annotations

@@ -275,7 +275,7 @@ class ArtSet:
 
 
 def installed_root() -> Path:
-    """The folder of the installed package ``receiver.artsets`` (the bundled sets)."""
+    """The folder of the installed package ``artsets`` (the bundled sets)."""
     import inkface.artsets as bundled
 
     return Path(bundled.__file__).resolve().parent

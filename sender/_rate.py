@@ -55,7 +55,7 @@ class RateControl:
     """Keeps each frame's delay on a serial link of ``baud`` under ``max_latency_s``.
 
     The sender mirrors the link as a serial line (the receiver's side of the line is the
-    same model as ``receiver.linkemu``): a datagram waits for the ones before it, then
+    same model as ``inkface.bench.linkemu``): a datagram waits for the ones before it, then
     takes bits/baud. Before a frame is sent, the smallest *deadband* is chosen such that
     the frame's datagram would arrive within ``max_latency_s``: code changes of at most
     the deadband are held at the previous frame's codes (fewer, smaller deltas). With room

@@ -2,7 +2,7 @@
 
 This file knows the relay rules (hold, idle, peer locking, which frame goes out when);
 it knows nothing about sockets, signals or the clock: every time is passed in.
-``sender.cmd_bridge`` owns the sockets and the command line.
+``inkface.commands.bridge`` owns the sockets and the command line.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ clock, no IO, no threads; it keeps its state between calls. Per frame it tracks
   spanning polygon),
 
 in small face-aligned patches, and turns the feature points into the ten protocol
-parameters through ``sender.landmarks.parameters_from_geometry``.
+parameters through ``protocol.parameters_from_geometry``.
 
 Initialisation is automatic: OpenCV Haar cascades find the face and eyes, the iris
 detector places the pupils, the line between the lips locates the mouth, and the skin

@@ -2,7 +2,7 @@
 
 This file knows the canvas layout of a photoreal set (pupils at fixed canvas points, IPD
 128 px) and turns tracked features into pixels; it knows nothing about picking frames or
-writing files (``sender.artset_from_video``).
+writing files (``inkface.authoring.from_video``).
 """
 
 from __future__ import annotations

@@ -4,14 +4,14 @@ their own, as on another machine.
 In one process the sender's real-time loop, the line and the receiver share one GIL and
 wake each other late: on a 2-core VM that put 50-90 ms hiccups into a 100 ms latency
 budget. Here the line's end and the receiver are one: each datagram enters the line
-model (``receiver.linkemu.LinkModel``) at its kernel receive timestamp, i.e. when the
+model (``inkface.bench.linkemu.LinkModel``) at its kernel receive timestamp, i.e. when the
 sender sent it, and the receiver sleeps until the line delivers it, then decodes it, as a
 receiver on the far side of a real line wakes when the bytes come in. A relay thread in
 between (``LinkRelay``) would add two wake-ups of its own (reading, forwarding) that no
 real line has: on a loaded 2-core VM each comes 50-100 ms late for a few % of the
 datagrams. Two threads on two CPUs wait for each delivery, and the first awake takes it
 (``_Receiver``). This file knows how to run the far end and bring back what it saw; the
-figures are computed by ``receiver.bench_link``.
+figures are computed by ``inkface.bench.link``.
 """
 
 from __future__ import annotations
@@ -181,7 +181,7 @@ def _serve(link: LinkConfig, key: bytes | None, commands: BinaryIO, replies: Bin
 
 
 def main() -> None:
-    """``python -m receiver._bench_link_far``: (LinkConfig, key) pickled on stdin."""
+    """``python -m inkface.bench._link_far``: (LinkConfig, key) pickled on stdin."""
     commands, replies = sys.stdin.buffer, sys.stdout.buffer
     link, key = pickle.load(commands)
     _serve(link, key, commands, replies)

@@ -4,7 +4,7 @@ This file knows how to turn a stream of parameters into datagrams and count them
 codec and sessions are protocol's. By default the stream is what our own tracker
 (sender.tracker.FaceTracker) measures on the real 30 fps clips in ../shared/data/video;
 ``--reference`` derives it from OpenSeeFace landmarks of the same clips
-(../shared/data/reference_osf, via sender.landmarks.parameters_from_landmarks) instead,
+(../shared/data/reference_osf, via protocol.parameters_from_landmarks) instead,
 and ``--input REC.ifp`` measures a recording.
 """
 
@@ -251,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
         source = (
             "OpenSeeFace landmarks of real video (shared/data/reference_osf: "
             + ", ".join(REFERENCE_CLIPS)
-            + ", 30 fps) -> sender.landmarks.parameters_from_landmarks; "
+            + ", 30 fps) -> protocol.parameters_from_landmarks; "
             "each clip sent as its own stream, lower rates decimated by averaging"
         )
     else:

@@ -224,7 +224,7 @@ def run_flood(
 
         def start_flood() -> subprocess.Popen[str]:
             side["flood_start"] = time.monotonic()
-            worker = "from receiver.bench_flood import _flood_main; _flood_main()"
+            worker = "from inkface.bench.flood import _flood_main; _flood_main()"
             seconds = length - flood_after  # until the stream's end
             args = [address[0], str(address[1]), str(rate), str(int(rate * seconds)), str(seconds)]
             args += [junk, "1" if key is not None else "0"]

@@ -8,7 +8,7 @@ one clip is 118 frames, too few for a 95th percentile that the start-up key data
 (two late frames each on an 800-baud line) don't decide alone. The
 path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession, rate
 control) paced in real time -> UDP on loopback -> the far end, another process: the line
-(``receiver.linkemu.LinkModel``: ``--baud`` of UDP payload, serialisation and queueing,
+(``inkface.bench.linkemu.LinkModel``: ``--baud`` of UDP payload, serialisation and queueing,
 ``--loss``, ``--jitter-ms``; each datagram enters it at its kernel receive timestamp) and a
 ReceiverSession that wakes when the line delivers (``_bench_link_far``).
 Latency is each frame's own capture timestamp at the sender to the moment it is decoded

@@ -4,7 +4,7 @@
     inkface bridge vmc  --listen 127.0.0.1:39540 --to HOST:PORT            (VMC in, ours out)
     inkface bridge ours --listen 0.0.0.0:PORT   --to HOST:39539 [--format vmc]
 
-Input: OpenSeeFace records (``sender.bridges.OsfInput``), VMC blendshapes
+Input: OpenSeeFace records (``protocol.OsfInput``), VMC blendshapes
 (``VmcInput``) or our stream (``OursInput``). Output: our stream (``protocol.SenderSession``
 at a steady ``--fps``: each tick sends the newest input frame, so the frame clock runs at
 the declared rate whatever the tracker's rate; a tick with no fresh input sends an

@@ -1,7 +1,7 @@
 """``inkface demo``: the whole system on a built-in sample, written as a side-by-side video.
 
 A sender (capture -> tracker -> decimate -> encode) runs on the procedural sample face
-video (``sender.sample_video``, rendered into the cache on first use, with progress) or
+video (``inkface.sample_video``, rendered into the cache on first use, with progress) or
 on ``--source``, in real time, and sends over UDP to 127.0.0.1; a receiver (input
 thread -> session -> playout -> GL render, stepping its rate and size down when the CPU
 is short) on a loopback port renders with an art set. Each rendered frame is kept with

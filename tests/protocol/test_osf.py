@@ -1,5 +1,5 @@
 """OpenSeeFace datagrams: the real packets of liveportrait_d18, strictness, fuzzing, and the
-conversion of records to our ten parameters (sender.bridges) against the reference .npz."""
+conversion of records to our ten parameters (protocol, OSF/VMC to parameters) against the reference .npz."""
 
 from __future__ import annotations
 
@@ -269,7 +269,7 @@ def test_fuzzed_packets_decode_or_raise_protocol_error(packets: list[bytes]) -> 
     assert accepted > 500 and refused > 500
 
 
-# --- records to parameters (sender.bridges) ----------------------------------------------
+# --- records to parameters (protocol, OSF/VMC to parameters) ----------------------------------------------
 
 
 def test_converted_parameters_equal_the_geometry_on_the_npz_landmarks(

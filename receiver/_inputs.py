@@ -3,7 +3,7 @@ recording streams (an .ifp / .fap path, an .ifp stream on standard input).
 
 This file knows where frames come from and who may send them; it knows nothing about
 rendering or sinks (``receiver/daemon.py``). The socket itself (batches, stamps, the
-kernel filter) is ``receiver/_udp.py``, flood mode ``receiver/_flood.py``, the lock's
+kernel filter) is ``receiver/udp.py``, flood mode ``receiver/_flood.py``, the lock's
 rules ``protocol.SourceLock``. The OpenSeeFace / VMC inputs come from
 ``protocol.OsfInput`` and ``protocol.VmcInput``.
 """

@@ -107,7 +107,8 @@ class ReceiverConfig:
     """Show a one-line live status on standard error, rewritten every second."""
     input_format: str = "ours"
     """What arrives over UDP: our datagrams ("ours"), OpenSeeFace packets ("osf") or VMC
-    (OSC) blendshapes ("vmc"); the last two through ``protocol.OsfInput`` and ``protocol.VmcInput``."""
+    (OSC) blendshapes ("vmc"); the last two through ``protocol.OsfInput`` and
+    ``protocol.VmcInput``."""
 
 
 @dataclass(slots=True)

@@ -1,5 +1,6 @@
 """OpenSeeFace datagrams: the real packets of liveportrait_d18, strictness, fuzzing, and the
-conversion of records to our ten parameters (protocol, OSF/VMC to parameters) against the reference .npz."""
+conversion of records to our ten parameters (protocol.parameters_from_osf) against the
+reference .npz."""
 
 from __future__ import annotations
 
@@ -269,7 +270,7 @@ def test_fuzzed_packets_decode_or_raise_protocol_error(packets: list[bytes]) -> 
     assert accepted > 500 and refused > 500
 
 
-# --- records to parameters (protocol, OSF/VMC to parameters) ----------------------------------------------
+# --- records to parameters (protocol.parameters_from_osf) ------------------------------
 
 
 def test_converted_parameters_equal_the_geometry_on_the_npz_landmarks(

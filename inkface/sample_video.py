@@ -292,7 +292,8 @@ def _mouth_curves(p: Pose) -> dict[str, Points]:
 def _to_image(p: Pose, pts: Points) -> Points:
     c, s = np.cos(p.roll), np.sin(p.roll)
     rot = np.array([[c, s], [-s, c]]) * p.scale
-    return np.asarray(pts, np.float64) @ rot.T + np.array([p.cx, p.cy])
+    moved: Points = np.asarray(pts, np.float64) @ rot.T + np.array([p.cx, p.cy])
+    return moved
 
 
 def _geometry(p: Pose) -> FaceGeometry:
@@ -431,9 +432,9 @@ class _Painter:
         self._face(canvas, p, face)
         self._hair(canvas, p)
         self._features(canvas, p)
-        img = canvas.img + self.noise[index % len(self.noise)]
-        img = cv2.GaussianBlur(img, (3, 3), 0.6)
-        return np.clip(img, 0, 255).astype(np.uint8)
+        noisy = canvas.img + self.noise[index % len(self.noise)]
+        blurred = np.asarray(cv2.GaussianBlur(noisy, (3, 3), 0.6))
+        return np.asarray(np.clip(blurred, 0, 255), dtype=np.uint8)
 
     def _shadow(self, canvas: _Canvas, shapes: list[Points]) -> None:
         w, h = self.size
@@ -441,7 +442,7 @@ class _Painter:
         for pts in shapes:
             cv2.fillPoly(small, [np.round(pts * 4).astype(np.int32)], 255, cv2.LINE_AA, shift=4)
         blurred = cv2.GaussianBlur(small.astype(np.float32) / 255.0, (0, 0), 4)
-        shift = np.float32([[1, 0, 20], [0, 1, 14]])
+        shift = np.array([[1, 0, 20], [0, 1, 14]], dtype=np.float32)
         shadow = cv2.warpAffine(cv2.resize(blurred, (w, h)), shift, (w, h))
         canvas.img *= (1 - 0.35 * shadow)[..., None]
 

@@ -6,7 +6,7 @@ docs/protocol.md is the normative description.
 
 from __future__ import annotations
 
-from ._auth import KEY_FILE_LIMIT, load_key
+from ._auth import KEY_FILE_LIMIT, ReplayGuard, Signer, load_key
 from ._bridges import OsfInput, OursInput, VmcInput, parameters_from_osf
 from ._datagram import (
     AUTH_TAG_BYTES,
@@ -31,6 +31,9 @@ from ._datagram import (
     refresh_index,
     split_datagram,
 )
+from ._datagram import HEADER_BYTES as DATAGRAM_HEADER_BYTES
+from ._datagram import VERSION as DATAGRAM_VERSION
+from ._datagram_size import delta_datagram_bits, key_datagram_bytes
 from ._decimate import Decimator, decimate
 from ._errors import InkfaceError, ProtocolError
 from ._events import (
@@ -81,6 +84,7 @@ from ._fap_packet import (
 )
 from ._fap_recording import (
     fap_from_recording,
+    read_any_recording,
     read_fap_recording,
     recording_calibration,
     recording_from_fap,
@@ -185,6 +189,8 @@ __all__ = [
     "ProtocolError",
     # datagrams
     "AUTH_TAG_BYTES",
+    "DATAGRAM_HEADER_BYTES",
+    "DATAGRAM_VERSION",
     "KIND_FAP",
     "KIND_PARAMETERS",
     "MAX_FRAMES_PER_DATAGRAM",
@@ -199,10 +205,12 @@ __all__ = [
     "StreamInfo",
     "apply_frames",
     "decode_datagram",
+    "delta_datagram_bits",
     "delta_frame",
     "encode_datagram",
     "frame_records",
     "join_datagram",
+    "key_datagram_bytes",
     "refresh_index",
     "split_datagram",
     # sessions and their events
@@ -243,6 +251,7 @@ __all__ = [
     "RecordingItem",
     "RecordingTruncated",
     "iter_recording_bytes",
+    "read_any_recording",
     "read_recording",
     "recording_bytes",
     "recording_from_bytes",
@@ -281,8 +290,10 @@ __all__ = [
     "recording_calibration",
     "recording_from_fap",
     "write_fap",
-    # authentication (the key file; the tags are the sessions' business)
+    # authentication: the key file, and the sessions' authenticator and verifier
     "KEY_FILE_LIMIT",
+    "ReplayGuard",
+    "Signer",
     "load_key",
     # bridges: OpenSeeFace and VMC
     "OSF_PORT",

@@ -40,6 +40,7 @@ __all__ = [
     "FapBodyDecoder",
     "FapDatagram",
     "FapFrame",
+    "check_fap_frame",
     "decode_fap_datagram",
     "decode_fap_frame",
     "encode_fap_datagram",
@@ -90,7 +91,8 @@ def _step(number: int) -> int:
     return FAP_STEPS[FAP_UNITS[number - 1]]
 
 
-def _check(frame: FapFrame) -> None:
+def check_fap_frame(frame: FapFrame) -> None:
+    """ProtocolError naming the field when ``frame`` cannot be encoded (numbers, steps, range)."""
     previous = 2
     for number, value in frame.faps:
         if not previous < number <= FAP_COUNT:
@@ -111,7 +113,7 @@ def _check(frame: FapFrame) -> None:
 
 def write_fap_frame(writer: BitWriter, frame: FapFrame) -> None:
     """Append ``frame``'s fields (no padding) to ``writer``; ProtocolError if not encodable."""
-    _check(frame)
+    check_fap_frame(frame)
     numbers = tuple(number for number, _ in frame.faps)
     kind = MASK_STREAM if numbers == STREAM_FAPS else MASK_EXPLICIT
     writer.write(kind, 2)

@@ -1,14 +1,16 @@
 """.fap sequences <-> .ifp recordings (the ten parameters as 8-bit codes).
 
 This file knows how a FapSequence becomes a Recording and back, keeping the FAPs we do
-not use in the recording's extra data (per frame, so never in the 64 KiB header); it
-knows nothing about text layout or time.
+not use in the recording's extra data (per frame, so never in the 64 KiB header), and
+which of the two readers a recording file needs; it knows nothing about text layout or
+time.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Final
 
 import numpy as np
@@ -25,10 +27,11 @@ from ._fap import (
 )
 from ._fap_file import VALUE_LIMIT, FapSequence, read_fap
 from ._params import NEUTRAL, quantise
-from ._recording import Recording
+from ._recording import Recording, read_recording
 
 __all__ = [
     "fap_from_recording",
+    "read_any_recording",
     "read_fap_recording",
     "recording_calibration",
     "recording_from_fap",
@@ -118,6 +121,20 @@ def read_fap_recording(
         return recording_from_fap(sequence, calibration, source=os.fspath(path))
     except ProtocolError as error:
         raise ProtocolError(f"{os.fspath(path)}: {error}") from None
+
+
+def read_any_recording(path: str | os.PathLike[str]) -> Recording:
+    """Read a parameter recording: a ``.fap`` file (by its extension, any case) through
+    ``read_fap_recording``, anything else as an ``.ifp`` through ``read_recording``.
+
+    Each reader keeps its own bounded read (FAP_FILE_LIMIT, IFP_FILE_LIMIT) and its errors:
+    FileError for a missing or unreadable path, InputRefused for a device, FIFO or an
+    oversized file, ProtocolError naming the file when it is malformed. A truncated
+    ``.ifp`` gives its whole frames with ``truncated=True`` (the caller says so).
+    """
+    if Path(path).suffix.lower() == ".fap":
+        return read_fap_recording(path)
+    return read_recording(path)
 
 
 def _stored(recording: Recording) -> Mapping[str, object] | None:

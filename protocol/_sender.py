@@ -1,8 +1,9 @@
 """Sender session: frames -> datagrams (sequence numbers, frame clock, key datagrams).
 
-This file knows how a stream is cut into datagrams and when a key datagram is due; it
-knows nothing about sockets or clocks: the capture time ``now`` (seconds) is passed in.
-docs/protocol.md section 4.1.
+This file knows how a stream is cut into datagrams, when a key datagram is due and how
+a datagram is signed, for both payload kinds (parameter frames, FAP frames; their bit
+layouts are _datagram.py's and _fap_packet.py's); it knows nothing about sockets or
+clocks: the capture time ``now`` (seconds) is passed in. docs/protocol.md section 4.1.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import numpy.typing as npt
 from ._datagram import (
     AUTH_TAG_BYTES,
     CLOCK_MODULUS,
+    KIND_FAP,
+    KIND_PARAMETERS,
     MAX_FRAMES_PER_DATAGRAM,
     SEQ_MODULUS,
     TIMESTAMP_MODULUS,
@@ -27,6 +30,7 @@ from ._datagram import (
     frame_records,
 )
 from ._errors import ProtocolError
+from ._fap_packet import FapDatagram, FapFrame, check_fap_frame, encode_fap_datagram
 from ._params import NEUTRAL, PARAM_COUNT, quantise
 
 __all__ = ["Authenticator", "SenderSessionConfig", "SenderCounters", "SenderSession"]
@@ -36,6 +40,8 @@ Authenticator = Callable[[bytes], bytes]
 """Given a datagram up to (not including) its tag, with the auth flag set: the 4-byte tag."""
 
 _NEUTRAL_CODES: Codes = tuple(int(c) for c in quantise(NEUTRAL))
+_PUSH = {KIND_PARAMETERS: ("push", "parameter frames"), KIND_FAP: ("push_fap", "FAP frames")}
+"""Payload kind -> (the method that adds its frames, what it carries)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +63,10 @@ class SenderSessionConfig:
     """Frame clock of the first frame, 0 .. 2**24-1."""
     first_seq: int = 0
     """Sequence number of the first datagram, 0..127."""
+    kind: int = KIND_PARAMETERS
+    """Payload kind of every datagram: KIND_PARAMETERS (0, our ten codes as key/delta
+    frames, added by ``push``) or KIND_FAP (1, FAP frames that each stand alone, added by
+    ``push_fap``). The sequencing, keys and signing are the same for both."""
 
     def __post_init__(self) -> None:
         fps_centi = round(self.fps * 100)
@@ -79,6 +89,11 @@ class SenderSessionConfig:
             )
         if not 0 <= self.first_seq < SEQ_MODULUS:
             raise ProtocolError(f"first_seq is {self.first_seq}, it must be 0..{SEQ_MODULUS - 1}")
+        if self.kind not in _PUSH:
+            raise ProtocolError(
+                f"kind is {self.kind}, it must be {KIND_PARAMETERS} (parameter frames) "
+                f"or {KIND_FAP} (FAP frames)"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,11 +105,13 @@ class SenderCounters:
 
 
 class SenderSession:
-    """Turns frames (ten codes + tracked flag, with the capture time) into datagrams.
+    """Turns frames, with their capture times, into datagrams of one payload kind.
 
-    ``push`` returns the datagrams that became complete (0 or 1); ``flush`` sends a
-    partial one. An untracked frame's codes are ignored: it repeats the previous codes
-    (neutral at the start), which is what the receiver shows and records.
+    Parameter frames (``config.kind`` KIND_PARAMETERS): ``push`` ten codes and a tracked
+    flag; an untracked frame's codes are ignored: it repeats the previous codes (neutral
+    at the start), which is what the receiver shows and records. FAP frames (KIND_FAP):
+    ``push_fap`` a FapFrame, or None where there was no face. Either returns the
+    datagrams that became complete (0 or 1); ``flush`` sends a partial one.
     """
 
     def __init__(
@@ -114,7 +131,9 @@ class SenderSession:
     def _start_stream(self, stream_id: int | None) -> None:
         self.stream_id = secrets.randbelow(256) if stream_id is None else stream_id
         self._previous: Codes = _NEUTRAL_CODES
-        self._batch: list[tuple[Codes, bool, float]] = []
+        self._times: list[float] = []  # capture times of the frames not sent yet
+        self._codes: list[tuple[Codes, bool]] = []  # their payload: parameter frames
+        self._faps: list[FapFrame | None] = []  # or FAP frames
         self._refresh = True
         self._keys_left = self.config.startup_keys
         self._last_key_clock: int | None = None
@@ -126,7 +145,7 @@ class SenderSession:
     @property
     def clock(self) -> int:
         """Frame clock (mod 2**24) the next pushed frame will get."""
-        return (self._clock + len(self._batch)) % CLOCK_MODULUS
+        return (self._clock + len(self._times)) % CLOCK_MODULUS
 
     @property
     def seq(self) -> int:
@@ -148,37 +167,26 @@ class SenderSession:
 
     def restart(self, stream_id: int | None = None) -> None:
         """Start a new stream: new id, the next datagrams are keys; unsent frames are dropped."""
-        self._clock = (self._clock + len(self._batch)) % CLOCK_MODULUS
+        self._clock = (self._clock + len(self._times)) % CLOCK_MODULUS
         self._start_stream(stream_id)
 
     def push(
         self, codes: npt.ArrayLike, tracked: bool, now: float, *, refresh: bool = True
     ) -> list[bytes]:
-        """Add one frame captured at ``now`` (seconds); the datagrams now ready to send.
+        """Add one parameter frame captured at ``now`` (seconds); the datagrams now ready.
 
         ``refresh=False``: if this frame would carry the datagram's refresh slot and its
         codes are the previous frame's, send it as a 2-bit repeat frame instead (a rate
         controller on a busy line; the rotation goes on with the next datagram).
         """
+        self._expect(KIND_PARAMETERS)
         self._refresh = self._refresh and refresh
         if tracked:
-            array = np.asarray(codes)
-            if array.shape != (PARAM_COUNT,) or not np.issubdtype(array.dtype, np.integer):
-                raise ProtocolError(
-                    f"codes have shape {array.shape} and dtype {array.dtype}, "
-                    f"expected ({PARAM_COUNT},) integers"
-                )
-            if array.min() < 0 or array.max() > 255:
-                raise ProtocolError(
-                    f"codes range {array.min()}..{array.max()}, they must be 0..255"
-                )
-            value: Codes = tuple(int(c) for c in array)
+            value = _checked_codes(codes)
         else:
-            value = self._batch[-1][0] if self._batch else self._previous
-        self._batch.append((value, bool(tracked), float(now)))
-        if len(self._batch) >= self.config.frames_per_datagram:
-            return self.flush()
-        return []
+            value = self._codes[-1][0] if self._codes else self._previous
+        self._codes.append((value, bool(tracked)))
+        return self._add(now)
 
     def push_parameters(
         self, values: npt.ArrayLike | None, tracked: bool, now: float
@@ -191,43 +199,68 @@ class SenderSession:
         )
         return self.push(codes, tracked, now)
 
+    def push_fap(self, frame: FapFrame | None, now: float) -> list[bytes]:
+        """Add one FAP frame captured at ``now`` (seconds), None for no face; the datagrams
+        now ready. ProtocolError (nothing added) if ``frame`` cannot be encoded."""
+        self._expect(KIND_FAP)
+        if frame is not None:
+            check_fap_frame(frame)
+        self._faps.append(frame)
+        return self._add(now)
+
+    def _expect(self, kind: int) -> None:
+        if self.config.kind != kind:
+            method, what = _PUSH[kind]
+            ours, carried = _PUSH[self.config.kind]
+            raise ProtocolError(
+                f"{method} adds {what}, but this session sends {carried} "
+                f"(kind {self.config.kind}): use {ours}"
+            )
+
+    def _add(self, now: float) -> list[bytes]:
+        self._times.append(float(now))
+        if len(self._times) >= self.config.frames_per_datagram:
+            return self.flush()
+        return []
+
     def flush(self) -> list[bytes]:
         """Send the frames pushed so far as one datagram (nothing if there are none)."""
-        if not self._batch:
+        if not self._times:
             return []
         key = self.key_due
-        frames = frame_records(
-            self._previous,
-            [(codes, tracked) for codes, tracked, _ in self._batch],
-            key,
-            self._seq,
-            self._refresh,
-        )
-        self._refresh = True
-        previous = self._batch[-1][0]
-        stream = None
-        if key:
-            stream = StreamInfo(
-                stream_id=self.stream_id,
-                fps_centi=self._fps_centi,
-                clock=self._clock,
-                timestamp_ms=math.floor(self._batch[0][2] * 1000.0) % TIMESTAMP_MODULUS,
-            )
+        stream = self._stream_info() if key else None
         tag = bytes(AUTH_TAG_BYTES) if self._authenticator is not None else None
-        data = encode_datagram(
-            Datagram(seq=self._seq, frames=tuple(frames), stream=stream, auth_tag=tag)
-        )
+        data = self._encode(stream, tag)
         if self._authenticator is not None:
             data = self._sign(data)
         self._account(data, key)
-        self._previous = previous
-        self._clock = (self._clock + len(frames)) % CLOCK_MODULUS
-        if key:
-            self._last_key_clock = stream.clock if stream is not None else None
+        if stream is not None:
+            self._last_key_clock = stream.clock
             self._keys_left = max(0, self._keys_left - 1)
+        self._clock = (self._clock + len(self._times)) % CLOCK_MODULUS
         self._seq = (self._seq + 1) % SEQ_MODULUS
-        self._batch = []
+        self._refresh = True
+        self._previous = self._codes[-1][0] if self._codes else self._previous
+        self._times, self._codes, self._faps = [], [], []
         return [data]
+
+    def _stream_info(self) -> StreamInfo:
+        return StreamInfo(
+            stream_id=self.stream_id,
+            fps_centi=self._fps_centi,
+            clock=self._clock,
+            timestamp_ms=math.floor(self._times[0] * 1000.0) % TIMESTAMP_MODULUS,
+        )
+
+    def _encode(self, stream: StreamInfo | None, tag: bytes | None) -> bytes:
+        """The datagram of the frames not sent yet, with a zero tag where it is signed."""
+        if self.config.kind == KIND_FAP:
+            return encode_fap_datagram(FapDatagram(self._seq, tuple(self._faps), stream, tag))
+        key = stream is not None
+        frames = frame_records(self._previous, self._codes, key, self._seq, self._refresh)
+        return encode_datagram(
+            Datagram(seq=self._seq, frames=tuple(frames), stream=stream, auth_tag=tag)
+        )
 
     def _sign(self, data: bytes) -> bytes:
         assert self._authenticator is not None
@@ -244,6 +277,19 @@ class SenderSession:
         self._counters = SenderCounters(
             datagrams=c.datagrams + 1,
             key_datagrams=c.key_datagrams + int(key),
-            frames=c.frames + len(self._batch),
+            frames=c.frames + len(self._times),
             payload_bytes=c.payload_bytes + len(data),
         )
+
+
+def _checked_codes(codes: npt.ArrayLike) -> Codes:
+    """A tracked frame's ten codes as ints; ProtocolError unless (10,) integers 0..255."""
+    array = np.asarray(codes)
+    if array.shape != (PARAM_COUNT,) or not np.issubdtype(array.dtype, np.integer):
+        raise ProtocolError(
+            f"codes have shape {array.shape} and dtype {array.dtype}, "
+            f"expected ({PARAM_COUNT},) integers"
+        )
+    if array.min() < 0 or array.max() > 255:
+        raise ProtocolError(f"codes range {array.min()}..{array.max()}, they must be 0..255")
+    return tuple(int(c) for c in array)

@@ -18,13 +18,14 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import asdict
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
 
 from inkface.protocol import (
+    DATAGRAM_HEADER_BYTES,
+    DATAGRAM_VERSION,
     KIND_FAP,
     NEUTRAL,
     DatagramMalformed,
@@ -39,7 +40,6 @@ from inkface.protocol import (
     StreamStarted,
     dequantise,
 )
-from inkface.protocol._datagram import HEADER_BYTES, VERSION
 from inkface.receiver._flood import FloodGuard
 from inkface.receiver.playout import Playout
 from inkface.receiver.udp import (
@@ -60,7 +60,7 @@ __all__ = ["NetworkInput", "recording_frames", "interpolate_at"]
 
 logger = logging.getLogger(__name__)
 
-_SHORTEST = HEADER_BYTES + 1
+_SHORTEST = DATAGRAM_HEADER_BYTES + 1
 _BRIDGE_FPS = 120.0  # OpenSeeFace / VMC trackers send up to this often (the lock's rate check)
 STALE_S = 0.5
 """A datagram that waited longer than this in the socket (by its kernel stamp) is dropped
@@ -141,7 +141,7 @@ class NetworkInput:
         self.flood = FloodGuard(self.sock)
         self.guard = None
         if config.key is not None:
-            from inkface.protocol._auth import ReplayGuard
+            from inkface.protocol import ReplayGuard
 
             self.guard = ReplayGuard(config.key)
         self.sources = SourceLock(LockConfig(relock_s=config.relock_s))
@@ -465,7 +465,7 @@ class NetworkInput:
 def _first_byte(key: bytes | None) -> tuple[int, int]:
     """(mask, value) of the first header byte of our datagrams: version 1, kind 0 or 1 (FAP),
     and with a key, the auth flag set (docs/protocol.md 3.1)."""
-    version = VERSION << 6
+    version = DATAGRAM_VERSION << 6
     return (0xE8, version | 0x08) if key is not None else (0xE0, version)
 
 
@@ -486,11 +486,16 @@ def recording_frames(
     config: ReceiverConfig, counts: dict[str, int]
 ) -> Iterator[tuple[float, Any, bool]]:
     """(time s, params (10,), tracked) of a recording file or an .ifp stream on stdin."""
-    from inkface.protocol import RecordedFrame, RecordingDecoder, RecordingTruncated
+    from inkface.protocol import (
+        RecordedFrame,
+        RecordingDecoder,
+        RecordingTruncated,
+        read_any_recording,
+    )
 
     hold = NEUTRAL.copy()
     if config.path is not None and not config.stdin:
-        recording = _read_any(config.path)
+        recording = read_any_recording(config.path)
         if getattr(recording, "truncated", False):
             logger.warning(
                 "recording %s ended early: playing its %d whole frames", config.path, len(recording)
@@ -519,13 +524,3 @@ def recording_frames(
                 )
         if not chunk or decoder.finished:
             return
-
-
-def _read_any(path: Path) -> Any:
-    if Path(path).suffix.lower() == ".fap":
-        from inkface.protocol import read_fap_recording
-
-        return read_fap_recording(path)
-    from inkface.protocol import read_recording
-
-    return read_recording(path)

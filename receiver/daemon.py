@@ -11,7 +11,7 @@ Who may drive the face: only datagrams to the bound address; from the first send
 whose datagram decoded (others are ``foreign``), or only from ``peers`` when given; a
 new sender takes over only after the locked one has kept silent (``relock_s`` at most)
 and the newcomer has a valid history of its own (``protocol._lock``, docs/protocol.md
-4.5). With a key, every datagram must carry a valid tag (``protocol._auth``), and copies
+4.5). With a key, every datagram must carry a valid tag (``protocol.ReplayGuard``), and copies
 are refused.
 
 The live path has three paces that never wait on each other: the input thread

@@ -156,7 +156,8 @@ class _PartGL:
         width, height = part.size
         self.size = (width, height)
         region = part.region
-        self.viewport = tuple(round(v * scale) for v in (region.x, region.y, width, height))
+        x, y, w, h = (round(v * scale) for v in (region.x, region.y, width, height))
+        self.viewport: tuple[int, int, int, int] = (x, y, w, h)
         layers = np.stack([premultiply(d.image) for d in part.drawings])
         self.texture = ctx.texture_array((width, height, len(part.drawings)), 4, layers.tobytes())
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)

@@ -20,7 +20,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from inkface.protocol import read_input, write_atomic
+from inkface.protocol import InkfaceError, read_input, write_atomic
 
 __all__ = [
     "MAX_PNG_BYTES",
@@ -52,8 +52,9 @@ _COLOUR_TYPES: Final = {
 }
 
 
-class ImageError(ValueError):
-    """The file is not a PNG this reader can decode (message names the file)."""
+class ImageError(InkfaceError, ValueError):
+    """The file is not a PNG this reader can decode (message names the file). An
+    InkfaceError, so the commands print it as one line; a ValueError as it always was."""
 
 
 @dataclass(frozen=True)

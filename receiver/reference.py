@@ -235,4 +235,4 @@ def render_reference(
     alpha = result[..., 3:4]
     rgb = np.where(alpha > 0, result[..., :3] / np.maximum(alpha, 1e-12), 0.0)
     straight = np.concatenate([rgb, alpha], axis=-1)
-    return np.clip(np.rint(straight * 255.0), 0, 255).astype(np.uint8)
+    return np.asarray(np.clip(np.rint(straight * 255.0), 0, 255), dtype=np.uint8)

@@ -1,8 +1,8 @@
 """The sender's rate control for a slow serial line: which codes a frame can afford.
 
-This file knows the line model (bits / baud, one datagram after another) and the bit cost
-of a delta datagram (docs/protocol.md 3.3); it knows nothing about sockets, clocks or
-threads: the time of each frame is passed in.
+This file knows the line model (bits / baud, one datagram after another) and which codes
+to try; the bit cost of each is the protocol's (``protocol.delta_datagram_bits``); it
+knows nothing about sockets, clocks or threads: the time of each frame is passed in.
 """
 
 from __future__ import annotations
@@ -10,18 +10,11 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from inkface.protocol import refresh_index
-from inkface.protocol._datagram import HEADER_BYTES, RICE_BASE, RICE_ESCAPE, RICE_MAX_SHIFT
+from inkface.protocol import delta_datagram_bits, refresh_index
 
-__all__ = ["RateControl", "delta_datagram_bits", "latency_budget_s"]
+__all__ = ["RateControl", "latency_budget_s"]
 
 IntArray = npt.NDArray[np.int_]
-
-_FRAME_BITS = 4  # tracked, changed, 2-bit shift
-_REPEAT_BITS = 2
-_SLOT_BITS = 8
-_ESCAPED_BITS = RICE_ESCAPE + 8
-_SHIFTS = np.arange(RICE_MAX_SHIFT + 1)[:, None] + np.array(RICE_BASE)[None, :]  # (4, 10)
 
 
 def latency_budget_s(fps: float) -> float:
@@ -30,25 +23,6 @@ def latency_budget_s(fps: float) -> float:
     off the line: the sender's encoding, the kernel and the receiver waking up, which on
     a busy 2-core machine come 20-70 ms late for about 1 % of the frames."""
     return max(0.07, 0.7 / fps)
-
-
-def delta_datagram_bits(previous: IntArray, codes: IntArray, slot: int | None) -> IntArray:
-    """Bits of the one-frame delta datagrams taking ``previous`` (10,) to each row of
-    ``codes`` (M, 10), without an auth tag: what ``encode_datagram(Datagram(seq,
-    frame_records(previous, [(row, True)], False, seq)))`` makes, 8 x its length, for
-    ``slot = refresh_index(seq)``, computed for all rows at once (M,)."""
-    deltas = ((codes - previous[None, :] + 128) & 0xFF) - 128
-    if slot is not None:
-        deltas[:, slot] = 0
-    zigzag = np.where(deltas >= 0, 2 * deltas, -2 * deltas - 1)
-    quotient = zigzag[:, None, :] >> _SHIFTS[None, :, :]  # (M, 4 shifts, 10)
-    rice = np.where(quotient < RICE_ESCAPE, quotient + 1 + _SHIFTS[None], _ESCAPED_BITS)
-    if slot is not None:
-        rice[:, :, slot] = 0
-    body = _FRAME_BITS + rice.sum(axis=2).min(axis=1) + (0 if slot is None else _SLOT_BITS)
-    if slot is None:  # an unchanged frame without a refresh slot is a repeat frame
-        body = np.where((deltas == 0).all(axis=1), _REPEAT_BITS, body)
-    return np.asarray(8 * (HEADER_BYTES + (body + 7) // 8))
 
 
 class RateControl:
@@ -71,9 +45,9 @@ class RateControl:
     delay every frame after it). The encoder asks for ``latency_budget_s(fps)``: a
     datagram off the line within 0.7 frame intervals never delays the next frame.
 
-    All 56 candidates are costed at once with numpy (``delta_datagram_bits``): the choice
-    runs on the sender's real-time path, where every millisecond of CPU is a chance to be
-    preempted on a busy machine.
+    All 56 candidates are costed at once with numpy (``protocol.delta_datagram_bits``):
+    the choice runs on the sender's real-time path, where every millisecond of CPU is a
+    chance to be preempted on a busy machine.
     """
 
     BANDS = (0, 1, 2, 3, 4, 6, 8)  # codes; at most 8 steps (about 3 % of a range) of error
@@ -102,7 +76,7 @@ class RateControl:
         slot = refresh_index(seq)
         before = previous.astype(np.int_)
         options = self._candidates(before, exact.astype(np.int_), slot)
-        bits = delta_datagram_bits(before, options, slot) + 8 * self.tag_bytes
+        bits = delta_datagram_bits(before, options, seq) + 8 * self.tag_bytes
         fits = np.flatnonzero(backlog + bits / self.baud <= self.max_latency_s)
         if fits.size:
             candidate, refresh = options[fits[0]].astype(np.uint8), True

@@ -48,7 +48,7 @@ class SenderConfig:
     key_interval: int | None = None
     """Frames between key datagrams (stream identity and absolute codes: a receiver can
     join there; losses are repaired by the refresh slots). Default one second, 20 s on a
-    slow paced line (``sender._wire.key_interval``)."""
+    slow paced line (``sender.wire.key_interval``)."""
     link_baud: float | None = None
     """Rate control for a serial link of this many bits/s of UDP payload: keep each
     frame's delay on it under max(70 ms, 0.7 frame intervals) by coarsening changes
@@ -65,7 +65,7 @@ class SenderConfig:
     """Print a status line (fps, tracking, bit/s, frames) to standard error."""
     output: Literal["ours", "vmc"] = "ours"
     """What goes to ``to``: our stream (in ``format``) or VMC blendshape bundles (OSC, for
-    VSeeFace/Warudo/VNyan; ``sender._wire.VmcEncoder``: tracked frames only, no key, no
+    VSeeFace/Warudo/VNyan; ``sender.wire.VmcEncoder``: tracked frames only, no key, no
     rate control). Default ours."""
     vmc_shapes: tuple[str, ...] = ("vrm", "arkit")
     """``output="vmc"``: name sets sent, VRM presets and/or the 52 ARKit blendshapes."""

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from inkface.sender import _wire as wire
+from inkface.sender import wire
 
 __all__ = ["SenderPipeline", "TrackedFrame", "fill_frame"]
 
@@ -30,7 +30,7 @@ class SenderPipeline:
     tracking) are fed first, filled from their neighbours (``fill_frame``; counted in
     ``filled``), so the stream has a frame for every source frame and its clock keeps
     source time.
-    ``vmc``: a ``sender._wire.VmcEncoder`` that makes VMC bundles instead of our stream
+    ``vmc``: a ``sender.wire.VmcEncoder`` that makes VMC bundles instead of our stream
     (``--output vmc``), after the same decimation.
     """
 

@@ -1,7 +1,8 @@
 """Frame sources: a video file, a folder of images, a single image, or a webcam.
 
-``open_source(spec)`` opens one and checks that it yields a frame, so a missing or
-unreadable source fails at once with a one-line ``SourceError``. A source has ``fps``,
+``open_source(spec)`` opens one (a webcam by index, ``0``, or by path, ``/dev/video0``)
+and checks that it yields a frame, so a missing or unreadable source fails at once with a
+one-line ``SourceError``. A source has ``fps``,
 ``size`` (width, height) and ``frame_count`` (None when unknown, e.g. a webcam) and is an
 iterable of BGR uint8 frames of shape (height, width, 3). Video files are decoded with
 OpenCV (whose decode order the reference landmarks in shared/data were aligned to) and
@@ -15,6 +16,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,6 +36,7 @@ IMAGE_SUFFIXES = frozenset(
     {".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".webp"}
 )
 DEFAULT_FPS = 30.0
+_CAMERA_PATH = re.compile(r"/dev/video[0-9]+")
 
 logger = logging.getLogger(__name__)
 
@@ -242,6 +245,30 @@ def _open_webcam(index: int) -> Source:
         return _OpenCVSource(capture, f"webcam {index}", live=True)
 
 
+def _is_camera_path(path: Path) -> bool:
+    """``/dev/videoN`` (there or not), or any character device (a V4L2 ``by-id`` link)."""
+    if _CAMERA_PATH.fullmatch(str(path)):
+        return True
+    try:
+        return stat.S_ISCHR(path.stat().st_mode)
+    except OSError:
+        return False
+
+
+def _open_camera(path: Path) -> Source:
+    """A V4L2 device by its path (``/dev/video0``), as the webcam index opens it."""
+    if not path.exists():
+        raise SourceError(f"cannot open camera {path}: no such device")
+    with _quiet_opencv():
+        capture = cv2.VideoCapture(str(path), cv2.CAP_V4L2)
+        if not capture.isOpened():
+            capture.release()
+            raise SourceError(
+                f"cannot open camera {path} (not a video capture device, or it is busy)"
+            )
+        return _OpenCVSource(capture, f"camera {path}", live=True)
+
+
 def _open_video(path: Path) -> Source:
     """OpenCV first (the reference landmarks follow its decode order), else PyAV."""
     with _quiet_opencv():
@@ -259,14 +286,17 @@ def _open_video(path: Path) -> Source:
 def open_source(spec: str | int | os.PathLike[str], *, fps: float | None = None) -> Source:
     """Open a frame source.
 
-    ``spec`` is a webcam index (an int, or a string of digits), a folder of images, an
-    image file, or a video file. ``fps`` overrides the frame rate of image folders (and of
-    files whose container has none); default 30. Raises ``SourceError`` with a one-line
-    message for anything missing or unreadable.
+    ``spec`` is a webcam index (an int, or a string of digits), a camera's device path
+    (``/dev/video0``: any character device is opened as a V4L2 camera), a folder of
+    images, an image file, or a video file. ``fps`` overrides the frame rate of image
+    folders (and of files whose container has none); default 30. Raises ``SourceError``
+    with a one-line message for anything missing or unreadable.
     """
     if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
         return _open_webcam(int(spec))
     path = Path(spec)
+    if _is_camera_path(path):
+        return _open_camera(path)
     if not path.exists():
         raise SourceError(f"source not found: {path}")
     if path.is_dir():

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from inkface.protocol import InkfaceError
-from inkface.sender import _wire as wire
+from inkface.sender import wire
 from inkface.sender._record import RecordFile
 from inkface.sender._send_config import SenderConfig, SendError
 from inkface.sender._send_pipeline import SenderPipeline

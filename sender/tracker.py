@@ -49,6 +49,7 @@ from inkface.sender._track_detect import (
     PUPIL_RIGHT_IN_BOX,
     Detector,
     FaceBox,
+    box_around,
 )
 from inkface.sender._track_eyes import (
     EyeModel,
@@ -67,7 +68,7 @@ from inkface.sender._track_mouth import (
     skin_fraction,
     track_mouth,
 )
-from inkface.sender._track_util import FaceAxes, FloatArray
+from inkface.sender._track_util import FaceAxes, FloatArray, Image
 from inkface.sender.profile import Profile
 
 __all__ = ["FEATURE_COLUMNS", "Features", "FaceTracker", "Measurement", "TrackerConfig"]
@@ -75,70 +76,166 @@ __all__ = ["FEATURE_COLUMNS", "Features", "FaceTracker", "Measurement", "Tracker
 
 @dataclass(frozen=True, slots=True)
 class TrackerConfig:
-    """Tracker settings. Sizes are in units of the inter-pupil distance (IPD) unless a
-    field says pixels, so they hold for any face size.
+    """Tracker settings, one field per tuning knob. Sizes are in units of the
+    inter-pupil distance (IPD) unless a field says otherwise, so they hold for any face
+    size; "fraction of ... ref" compares with what this eye or face looked like when open
+    and tracked (adapted while tracking)."""
 
-    detect_width: frames are scaled to at most this many pixels (longer side) for the
-        Haar face detector.
-    min_face: smallest face the detector looks for, source-frame pixels (a face this wide
-        has an IPD of about 0.37 * min_face).
-    detect_every: while no face is tracked, run the detector on every n-th frame.
-    verify_every: while tracking, re-check the face with the detector near its current
-        place every n frames (0: never); a detection that disagrees with the tracked
-        pupils re-initialises there.
-    learn_frames: tracked frames after (re)initialisation whose eye pictures are averaged
-        into the templates.
-    closed_below: template correlation (-1..1) under which an eye counts as unmatched
-        (closed, or lost) and its pupil is kept from the previous frame.
-    closed_darkness: an eye whose pupil is less dark below its lids than this fraction
-        of the open eye's counts as closed (a lash line is not as dark as a pupil), and
-        its pupil is kept from the previous frame too.
-    closed_openness: an eye that looks less open than this fraction of its usual look
-        (template match, iris response and lid distance against their recent medians)
-        counts as closed in ``Measurement.eyes_closed``.
-    eye_search: how far from its previous place a pupil is searched, IPD.
-    max_roll: largest head roll accepted, radians.
-    max_scale_step, max_roll_step: largest change of the inter-pupil distance (fraction)
-        and of the roll (radians) from one frame to the next; beyond them the eye that
-        moved more is taken to have slipped and follows the other one instead.
-    lost_after: consecutive implausible frames after which the face counts as lost.
-    min_skin: smallest fraction of skin-coloured pixels on the cheeks and nose, relative
-        to the fraction at initialisation, for the face to count as present.
-    colour_adapt: per-frame rate at which lip and skin models follow the current frame.
-    max_unmatched: consecutive frames with both eyes unmatched after which the tracker
-        re-initialises (a template learnt from a bad frame heals itself this way).
-    mouth_hold: frames for which a lost mouth is held where it last was on the face
-        (while the lips are searched for again) before frames count as untracked.
-    reacquire_after: frames after which an unseen pupil is searched for again with the
-        iris detector (not the template) around where it should be.
-    """
+    # -- finding the face (Haar, then the iris detector) --------------------------------
 
     detect_width: int = 400
+    """Frames are scaled to at most this many pixels (longer side) for the Haar face
+    detector."""
     min_face: int = 48
+    """Smallest face the detector looks for, source-frame pixels (a face this wide has an
+    IPD of about 0.37 * min_face)."""
     detect_every: int = 1
-    verify_every: int = 30
+    """While no face is tracked, run the detector on every n-th frame (at least 1)."""
+    faces_tried: int = 3
+    """Detected faces (best first) tried per search before the search counts as failed."""
+    min_ipd_in_box: float = 0.25
+    """Smallest IPD of a new face, as a fraction of its detected face box's width (for the
+    Haar eyes and for the pupils found from them)."""
+    max_ipd_in_box: float = 0.55
+    """Largest IPD of a new face, fraction of the face box's width."""
+    learn_search: float = 0.22
+    """How far from where the detector puts a pupil the iris is searched for, IPD."""
+    min_iris_contrast: float = 6.0
+    """Smallest iris detector response (grey levels) for a new face's pupil to be taken."""
+    min_skin_at_start: float = 0.3
+    """Smallest fraction of skin-coloured pixels on the cheeks and nose of a new face."""
+    min_profile_open: float = 0.05
+    """Floor of the profile's open eyelid distance when it becomes an eye's reference,
+    IPD."""
     learn_frames: int = 10
-    closed_below: float = 0.55
-    closed_darkness: float = 0.55
-    closed_openness: float = 0.82
+    """Tracked frames after (re)initialisation whose eye pictures are averaged into the
+    templates."""
+
+    # -- the eyes, every frame -----------------------------------------------------------
+
     eye_search: float = 0.3
-    max_roll: float = 0.8
+    """How far from its previous place a pupil is searched, IPD."""
+    closed_below: float = 0.55
+    """Template correlation (-1..1) under which an eye counts as unmatched (closed, or
+    lost) unless the iris detector finds it (``iris_fallback_*``); its pupil is kept
+    from the previous frame."""
+    iris_fallback_search: float = 0.18
+    """How far from the prediction the iris detector looks for an unmatched eye, IPD."""
+    iris_fallback_min: float = 0.6
+    """Iris response an unmatched eye's fallback find needs, fraction of the eye's
+    open-iris response."""
+    closed_darkness: float = 0.55
+    """An eye whose pupil is less dark below its lids than this fraction of the open
+    eye's counts as closed (a lash line is not as dark as a pupil), and its pupil is kept
+    from the previous frame too."""
+    brow_search: float = 0.22
+    """How far the brow is searched from the height above the pupil it was learnt at,
+    IPD."""
+    closed_openness: float = 0.82
+    """An eye that looks less open than this fraction of its usual look (template match,
+    iris response and lid distance against their recent medians) counts as closed in
+    ``Measurement.eyes_closed``."""
     max_scale_step: float = 0.08
+    """Largest change of the IPD from one frame to the next (fraction) for a pair of
+    matched pupils; beyond it the eye that moved more is taken to have slipped and
+    follows the other one instead."""
     max_roll_step: float = 0.12
-    lost_after: int = 4
-    min_skin: float = 0.4
-    colour_adapt: float = 0.005
-    max_unmatched: int = 60
-    mouth_hold: int = 5
+    """Largest change of the roll from one frame to the next for a pair of matched pupils,
+    radians (as ``max_scale_step``)."""
     reacquire_after: int = 5
+    """Frames after which an unseen pupil is searched for again with the iris detector
+    (not the template) around where it should be."""
+    reacquire_search: float = 0.3
+    """How far from where it should be an unseen pupil is searched for again, IPD."""
+    reacquire_min_iris: float = 0.7
+    """Iris response a pupil found again needs, fraction of the eye's open-iris response."""
+    max_reacquire_scale_step: float = 0.15
+    """Largest change of the IPD (fraction) that pupils found again may make; else the
+    finds are dropped."""
+
+    # -- the eye models follow the open eye ----------------------------------------------
+
+    eye_adapt_learning: float = 0.2
+    """Per-frame rate at which an eye's open references follow it while learning."""
+    eye_adapt: float = 0.02
+    """Per-frame rate at which an eye's open references follow it after learning."""
+    adapt_min_darkness: float = 0.75
+    """An eye teaches its references only when its pupil is at least this dark, fraction
+    of the open eye's darkness..."""
+    adapt_min_opening: float = 0.5
+    """... its lids at least this far apart, fraction of the open lid distance ..."""
+    adapt_min_score: float = 0.9
+    """... and its template match at least this good, fraction of the open eye's."""
+
+    # -- is it still a face? -------------------------------------------------------------
+
+    max_roll: float = 0.8
+    """Largest head roll accepted, radians."""
+    min_scale_ratio: float = 0.75
+    """Smallest IPD of a frame's pupils (after slips are corrected), fraction of the
+    smoothed IPD, for the frame to be plausible."""
+    max_scale_ratio: float = 1.33
+    """Largest IPD of a frame's pupils, fraction of the smoothed IPD."""
+    max_roll_jump: float = 0.3
+    """Largest change of roll from the last frame for a frame to be plausible, radians."""
+    scale_smoothing: float = 0.1
+    """Per-frame rate at which the smoothed IPD follows the measured one."""
+    min_skin: float = 0.4
+    """Smallest fraction of skin-coloured pixels on the cheeks and nose, relative to the
+    fraction at initialisation, for the face to count as present."""
+    skin_sigma: float = 3.0
+    """A pixel is skin-coloured within this many standard deviations of the learnt skin
+    chroma."""
+    lost_after: int = 4
+    """Consecutive implausible frames after which the face counts as lost."""
+    max_unmatched: int = 60
+    """Consecutive frames with both eyes unmatched after which the tracker re-initialises
+    (a template learnt from a bad frame heals itself this way)."""
+
+    # -- the mouth -----------------------------------------------------------------------
+
+    min_mouth_drop: float = 0.6
+    """Highest a mouth's centre may sit, IPD below the pupils' midpoint."""
+    max_mouth_drop: float = 1.9
+    """Lowest a mouth's centre may sit, IPD below the pupils' midpoint."""
+    min_mouth_width: float = 0.3
+    """Narrowest mouth (corner to corner), IPD."""
+    max_mouth_width: float = 1.8
+    """Widest mouth (corner to corner), IPD."""
+    mouth_hold: int = 5
+    """Frames for which a lost mouth is held where it last was on the face (while the
+    lips are searched for again) before frames count as untracked."""
+    colour_adapt: float = 0.005
+    """Per-frame rate at which the lip and skin models follow the current frame."""
+    colour_every: int = 4
+    """The colour models are fitted on every n-th tracked frame (at least 1), at
+    ``colour_every * colour_adapt`` (fitting is the costliest step of a frame)."""
+    colour_from: int = 2
+    """Tracked frames after (re)initialisation before the colour models start to follow."""
+    colour_max_area: float = 1.5
+    """The colour models follow only a mouth whose blob area is at most this fraction of
+    its recent median (a blob grown onto the chin must not teach that chin is lip)."""
+
+    # -- the Haar re-check ---------------------------------------------------------------
+
+    verify_every: int = 30
+    """While tracking, re-check the face with the detector near its current place every
+    n frames (0: never)."""
+    max_drift: float = 0.6
+    """A re-check detection whose expected pupils are farther than this from the tracked
+    ones (IPD) re-initialises there."""
+    verify_failures: int = 3
+    """Re-checks in a row that find no face, while an eye is unmatched, after which the
+    face counts as lost."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, int | float) and value < 0:
                 raise ValueError(f"TrackerConfig.{f.name} must not be negative, got {value}")
-        if self.detect_every < 1:
-            raise ValueError("TrackerConfig.detect_every must be at least 1")
+        for name in ("detect_every", "colour_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"TrackerConfig.{name} must be at least 1")
 
 
 FEATURE_COLUMNS: Final = (
@@ -311,7 +408,10 @@ class FaceTracker:
     def __init__(self, config: TrackerConfig | None = None, profile: Profile | None = None) -> None:
         self.config = config or TrackerConfig()
         self.profile = profile
-        self._detector = Detector(self.config.detect_width, self.config.min_face)
+        cfg = self.config
+        self._detector = Detector(
+            cfg.detect_width, cfg.min_face, (cfg.min_ipd_in_box, cfg.max_ipd_in_box)
+        )
         self._face: _Face | None = None
         self._frames = 0
         self._since_detect = 0
@@ -323,18 +423,13 @@ class FaceTracker:
             return _SEARCHING
         return _LEARNING if self._face.learnt < self.config.learn_frames else _TRACKING
 
-    def reset(self) -> None:
-        """Forget the face (the next frame starts a new search)."""
-        self._face = None
-        self._since_detect = 0
-
     # -- the frame loop --------------------------------------------------------------
 
     def update(self, frame: npt.NDArray[np.uint8]) -> Measurement:
         """Track one BGR uint8 frame (H, W, 3); grey (H, W) frames are accepted too."""
         image = np.asarray(frame)
         if image.ndim == 2:
-            image = cast(npt.NDArray[np.uint8], cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+            image = cast(Image, cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"frame must be BGR uint8 (H, W, 3), got {image.dtype} {image.shape}")
         self._frames += 1
@@ -343,19 +438,18 @@ class FaceTracker:
             self._since_detect += 1
             if not due or not self._initialise(image):
                 return self._untracked()
-        measurement = self._track(image)
-        return measurement
+        return self._track(image)
 
     def _untracked(self) -> Measurement:
         return Measurement(False, _NAN10, _NAN10, None, (False, False), self.state)
 
     # -- initialisation --------------------------------------------------------------
 
-    def _initialise(self, frame: npt.NDArray[np.uint8], boxes: list[FaceBox] | None = None) -> bool:
-        grey = cast(npt.NDArray[np.uint8], cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
+    def _initialise(self, frame: Image, boxes: list[FaceBox] | None = None) -> bool:
+        grey = cast(Image, cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
         if boxes is None:
             boxes = self._detector.faces(grey, near=self._last_centre)
-        for box in boxes[:3]:
+        for box in boxes[: self.config.faces_tried]:
             face = self._learn(frame, grey, box)
             if face is not None:
                 self._face = face
@@ -363,131 +457,244 @@ class FaceTracker:
                 return True
         return False
 
-    def _learn(
-        self, frame: npt.NDArray[np.uint8], grey: npt.NDArray[np.uint8], box: FaceBox
-    ) -> _Face | None:
+    def _ipd_fits(self, axes: FaceAxes, box: FaceBox) -> bool:
+        cfg = self.config
+        return cfg.min_ipd_in_box * box.w <= axes.scale <= cfg.max_ipd_in_box * box.w
+
+    def _learn(self, frame: Image, grey: Image, box: FaceBox) -> _Face | None:
+        """Learn a face in a detected box: the Haar eyes (else the box's usual pupil
+        places) give the iris detector where to look."""
         priors = self._detector.eyes(grey, box)
         candidates = [priors] if priors is not None else []
         candidates.append((box.point(*PUPIL_RIGHT_IN_BOX), box.point(*PUPIL_LEFT_IN_BOX)))
         for right0, left0 in candidates:
             axes0 = FaceAxes.from_pupils(right0, left0)
-            if not 0.25 * box.w <= axes0.scale <= 0.55 * box.w:
-                continue
-            learnt_right = learn_eye(frame, right0, axes0)
-            learnt_left = learn_eye(frame, left0, axes0)
-            if learnt_right is None or learnt_left is None:
-                continue
-            (model_right, pupil_right), (model_left, pupil_left) = learnt_right, learnt_left
-            axes = FaceAxes.from_pupils(pupil_right, pupil_left)
-            if (
-                not 0.25 * box.w <= axes.scale <= 0.55 * box.w
-                or abs(axes.angle) > self.config.max_roll
-            ):
-                continue
-            skin = learn_skin(frame, axes)
-            if skin is None:
-                continue
-            mouth = learn_mouth(frame, axes)
-            if mouth is None:
-                continue
-            skin_ref = skin_fraction(frame, axes, skin)
-            if skin_ref < 0.3:
-                continue
-            if self.profile is not None:
-                model_left.open_ref = max(self.profile.eye_open[0], 0.05)
-                model_right.open_ref = max(self.profile.eye_open[1], 0.05)
-            return _Face(
-                model_left, model_right, mouth, skin, skin_ref, pupil_left, pupil_right, axes.scale
-            )
+            if self._ipd_fits(axes0, box):
+                face = self._learn_at(frame, box, axes0, right0, left0)
+                if face is not None:
+                    return face
         return None
 
-    # -- tracking ----------------------------------------------------------------------
+    def _learn_at(
+        self, frame: Image, box: FaceBox, axes0: FaceAxes, right0: FloatArray, left0: FloatArray
+    ) -> _Face | None:
+        """Learn both eyes, the skin and the lips of a face whose pupils are about at
+        ``right0`` and ``left0`` (``axes0``); None unless all of it fits a face in
+        ``box``."""
+        cfg = self.config
+        learnt_right = learn_eye(
+            frame, right0, axes0, search=cfg.learn_search, min_contrast=cfg.min_iris_contrast
+        )
+        learnt_left = learn_eye(
+            frame, left0, axes0, search=cfg.learn_search, min_contrast=cfg.min_iris_contrast
+        )
+        if learnt_right is None or learnt_left is None:
+            return None
+        (model_right, pupil_right), (model_left, pupil_left) = learnt_right, learnt_left
+        axes = FaceAxes.from_pupils(pupil_right, pupil_left)
+        if not self._ipd_fits(axes, box) or abs(axes.angle) > cfg.max_roll:
+            return None
+        skin = learn_skin(frame, axes)
+        if skin is None:
+            return None
+        mouth = learn_mouth(frame, axes)
+        if mouth is None:
+            return None
+        skin_ref = skin_fraction(frame, axes, skin, cfg.skin_sigma)
+        if skin_ref < cfg.min_skin_at_start:
+            return None
+        if self.profile is not None:
+            model_left.open_ref = max(self.profile.eye_open[0], cfg.min_profile_open)
+            model_right.open_ref = max(self.profile.eye_open[1], cfg.min_profile_open)
+        return _Face(
+            model_left, model_right, mouth, skin, skin_ref, pupil_left, pupil_right, axes.scale
+        )
 
-    def _track(self, frame: npt.NDArray[np.uint8]) -> Measurement:
+    # -- tracking: one frame, step by step -----------------------------------------------
+
+    def _track(self, frame: Image) -> Measurement:
+        """Track the face: find the eyes, place the pupils, check the geometry, find the
+        mouth, check the face is still there; then keep the frame, re-check it now and
+        then with the detector, and measure it."""
+        face = self._face
+        assert face is not None
+        predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
+        search_axes = replace(predicted, scale=face.scale)  # last frame, smoothed size
+        left, right, tracked_left, tracked_right = self._locate_eyes(
+            frame, face, predicted, search_axes
+        )
+        pupil_left, pupil_right = _place_pupils(face, left, right, tracked_left, tracked_right)
+        axes = FaceAxes.from_pupils(pupil_right, pupil_left)
+        mouth = (
+            self._find_mouth(frame, face, axes) if self._plausible(face, axes, predicted) else None
+        )
+        skin_axes = axes if mouth is not None else search_axes
+        if not self._still_there(frame, face, skin_axes, left, right, mouth is not None):
+            self._lose()
+            return self._untracked()
+        if mouth is None:
+            return self._untracked()
+        self._commit(frame, face, axes, left, right, pupil_left, pupil_right)
+        if self._verify_due(face) and not self._verify(frame, axes):
+            return self._untracked()
+        return self._measurement(frame, left, right, pupil_left, pupil_right, mouth)
+
+    def _track_eye(
+        self, frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeModel
+    ) -> EyeResult:
+        cfg = self.config
+        return track_eye(
+            frame,
+            predicted,
+            axes,
+            model,
+            closed_below=cfg.closed_below,
+            search=cfg.eye_search,
+            closed_darkness=cfg.closed_darkness,
+            fallback_search=cfg.iris_fallback_search,
+            fallback_min_iris=cfg.iris_fallback_min,
+            brow_search=cfg.brow_search,
+        )
+
+    def _locate_eyes(
+        self, frame: Image, face: _Face, predicted: FaceAxes, search_axes: FaceAxes
+    ) -> tuple[EyeResult, EyeResult, FloatArray, FloatArray]:
+        """Both eyes near last frame's pupils: (left, right, and the pupils where the eyes
+        were tracked to, before slip checks and searches). A slipped eye counts as not
+        found; pupils unseen for ``reacquire_after`` frames are searched for again."""
+        right = self._track_eye(frame, face.pupil_right, search_axes, face.eye_right)
+        left = self._track_eye(frame, face.pupil_left, search_axes, face.eye_left)
+        tracked_left, tracked_right = left.pupil, right.pupil
+        left, right = self._drop_slipped(face, predicted, left, right)
+        face.lost_left = 0 if left.found else face.lost_left + 1
+        face.lost_right = 0 if right.found else face.lost_right + 1
+        if max(face.lost_left, face.lost_right) >= self.config.reacquire_after:
+            left, right = self._reacquire(frame, search_axes, left, right)
+        return left, right, tracked_left, tracked_right
+
+    def _drop_slipped(
+        self, face: _Face, predicted: FaceAxes, left: EyeResult, right: EyeResult
+    ) -> tuple[EyeResult, EyeResult]:
+        """Both matched, but the pair must still look like the same face: the inter-pupil
+        distance changes slowly and the head does not roll 10 degrees in a frame. If not,
+        the eye that moved more is the one that slipped (onto a lash line, an eyebrow, a
+        glasses rim): it counts as not found."""
+        if not (left.found and right.found):
+            return left, right
+        cfg = self.config
+        pair = FaceAxes.from_pupils(right.pupil, left.pupil)
+        if not (
+            abs(pair.scale / face.scale - 1.0) > cfg.max_scale_step
+            or abs(pair.angle - predicted.angle) > cfg.max_roll_step
+        ):
+            return left, right
+        if np.hypot(*(left.pupil - face.pupil_left)) > np.hypot(*(right.pupil - face.pupil_right)):
+            return replace(left, found=False), right
+        return left, replace(right, found=False)
+
+    def _reacquire(
+        self, frame: Image, axes: FaceAxes, left: EyeResult, right: EyeResult
+    ) -> tuple[EyeResult, EyeResult]:
+        """Search again, with the iris detector, for pupils unseen for a while (a long
+        blink, a glance far off): where the other (seen) pupil says they should be, else
+        where they were. A find must keep the inter-pupil distance; a find counts as
+        seen (and resets the eye's count of unseen frames)."""
         face = self._face
         assert face is not None
         cfg = self.config
-        predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
-        axes_pred = FaceAxes(predicted.origin, predicted.across, predicted.down, face.scale)
-        right = track_eye(
+        offset = face.pupil_left - face.pupil_right
+        found_left = found_right = None
+        if face.lost_left >= cfg.reacquire_after:
+            expected = right.pupil + offset if right.found else face.pupil_left
+            found_left = self._reacquire_eye(frame, expected, axes, face.eye_left)
+        if face.lost_right >= cfg.reacquire_after:
+            expected = left.pupil - offset if left.found else face.pupil_right
+            found_right = self._reacquire_eye(frame, expected, axes, face.eye_right)
+        if found_left is None and found_right is None:
+            return left, right
+        new_left = found_left if found_left is not None else left.pupil
+        new_right = found_right if found_right is not None else right.pupil
+        scale = float(np.hypot(*(new_left - new_right)))
+        if abs(scale / face.scale - 1.0) > cfg.max_reacquire_scale_step:
+            return left, right
+        if found_left is not None:
+            left = replace(left, pupil=found_left, found=True)
+            face.lost_left = 0
+        if found_right is not None:
+            right = replace(right, pupil=found_right, found=True)
+            face.lost_right = 0
+        return left, right
+
+    def _reacquire_eye(
+        self, frame: Image, expected: FloatArray, axes: FaceAxes, model: EyeModel
+    ) -> FloatArray | None:
+        cfg = self.config
+        return reacquire_eye(
             frame,
-            face.pupil_right,
-            axes_pred,
-            face.eye_right,
-            cfg.closed_below,
-            cfg.eye_search,
-            cfg.closed_darkness,
+            expected,
+            axes,
+            model,
+            search=cfg.reacquire_search,
+            min_iris=cfg.reacquire_min_iris,
         )
-        left = track_eye(
-            frame,
-            face.pupil_left,
-            axes_pred,
-            face.eye_left,
-            cfg.closed_below,
-            cfg.eye_search,
-            cfg.closed_darkness,
-        )
-        pupil_right, pupil_left = right.pupil, left.pupil
-        if left.found and right.found:
-            # Both matched, but the pair must still look like the same face: the
-            # inter-pupil distance changes slowly and the head does not roll 10 degrees
-            # in a frame. If not, the eye that moved more is the one that slipped (onto a
-            # lash line, an eyebrow, a glasses rim): it counts as not found.
-            pair = FaceAxes.from_pupils(right.pupil, left.pupil)
-            if (
-                abs(pair.scale / face.scale - 1.0) > cfg.max_scale_step
-                or abs(pair.angle - predicted.angle) > cfg.max_roll_step
-            ):
-                if np.hypot(*(left.pupil - face.pupil_left)) > np.hypot(
-                    *(right.pupil - face.pupil_right)
-                ):
-                    left = replace(left, found=False)
-                else:
-                    right = replace(right, found=False)
-        face.lost_left = 0 if left.found else face.lost_left + 1
-        face.lost_right = 0 if right.found else face.lost_right + 1
-        if max(face.lost_left, face.lost_right) >= cfg.reacquire_after:
-            found_left, found_right = self._reacquire(frame, axes_pred, left, right)
-            if found_left is not None:
-                left = replace(left, pupil=found_left, found=True)
-                face.lost_left = 0
-            if found_right is not None:
-                right = replace(right, pupil=found_right, found=True)
-                face.lost_right = 0
-        # A closed (unmatched) eye moves with the open one.
-        if right.found and not left.found:
-            pupil_left = face.pupil_left + (right.pupil - face.pupil_right)
-        elif left.found and not right.found:
-            pupil_right = face.pupil_right + (left.pupil - face.pupil_left)
-        elif not left.found and not right.found:
-            pupil_right, pupil_left = face.pupil_right, face.pupil_left
-        axes = FaceAxes.from_pupils(pupil_right, pupil_left)
-        plausible = (
-            0.75 * face.scale <= axes.scale <= 1.33 * face.scale
+
+    def _plausible(self, face: _Face, axes: FaceAxes, predicted: FaceAxes) -> bool:
+        """The pupils still make a face: about last frame's size and roll, and not rolled
+        too far."""
+        cfg = self.config
+        return (
+            cfg.min_scale_ratio * face.scale <= axes.scale <= cfg.max_scale_ratio * face.scale
             and abs(axes.angle) <= cfg.max_roll
-            and abs(axes.angle - predicted.angle) <= 0.3
+            and abs(axes.angle - predicted.angle) <= cfg.max_roll_jump
         )
-        mouth: MouthResult | None = None
-        if plausible:
-            # Colour models follow the light every 4th frame (they change slowly; fitting
-            # them is the costliest step of a frame).
-            adapt = 4 * cfg.colour_adapt if face.learnt >= 2 and face.learnt % 4 == 0 else 0.0
-            mouth = track_mouth(frame, axes, face.mouth, adapt)
-            if mouth is not None and not (
-                0.6 <= mouth.centre[1] <= 1.9 and 0.3 <= mouth.width <= 1.8
-            ):
-                mouth = None
-            if mouth is not None:
-                face.mouth_missing = 0
-                face.mouth_local = _to_local(mouth, axes)
-            elif face.mouth_local is not None and face.mouth_missing < cfg.mouth_hold:
-                # Lips lost for a moment (a hand, motion blur): hold them where they
-                # were on the face.
-                face.mouth_missing += 1
-                mouth = _from_local(face.mouth_local, axes)
-            plausible = mouth is not None
+
+    def _find_mouth(self, frame: Image, face: _Face, axes: FaceAxes) -> MouthResult | None:
+        """The mouth below these pupils; a mouth lost for a moment (a hand, motion blur)
+        is held where it was on the face for up to ``mouth_hold`` frames."""
+        cfg = self.config
+        mouth = track_mouth(
+            frame,
+            axes,
+            face.mouth,
+            self._colour_rate(face),
+            max_adapt_area=cfg.colour_max_area,
+        )
+        if mouth is not None and not (
+            cfg.min_mouth_drop <= mouth.centre[1] <= cfg.max_mouth_drop
+            and cfg.min_mouth_width <= mouth.width <= cfg.max_mouth_width
+        ):
+            mouth = None
+        if mouth is not None:
+            face.mouth_missing = 0
+            face.mouth_local = _to_local(mouth, axes)
+        elif face.mouth_local is not None and face.mouth_missing < cfg.mouth_hold:
+            face.mouth_missing += 1
+            mouth = _from_local(face.mouth_local, axes)
+        return mouth
+
+    def _colour_rate(self, face: _Face) -> float:
+        """How far the colour models follow this frame: ``colour_every`` frames' worth on
+        every ``colour_every``-th frame (they change slowly; fitting them is the costliest
+        step of a frame), nothing on the others."""
+        cfg = self.config
+        due = face.learnt >= cfg.colour_from and face.learnt % cfg.colour_every == 0
+        return cfg.colour_every * cfg.colour_adapt if due else 0.0
+
+    def _still_there(
+        self,
+        frame: Image,
+        face: _Face,
+        skin_axes: FaceAxes,
+        left: EyeResult,
+        right: EyeResult,
+        plausible: bool,
+    ) -> bool:
+        """Count this frame into the face's lost counters: False once the face counts as
+        lost (no skin where it should be, ``lost_after`` implausible frames in a row, or
+        both eyes unmatched for more than ``max_unmatched`` frames)."""
+        cfg = self.config
         present = (
-            skin_fraction(frame, axes if plausible else axes_pred, face.skin)
+            skin_fraction(frame, skin_axes, face.skin, cfg.skin_sigma)
             >= cfg.min_skin * face.skin_ref
         )
         face.unmatched = 0 if (left.found or right.found) else face.unmatched + 1
@@ -497,52 +704,57 @@ class FaceTracker:
             face.bad += 1
         else:
             face.bad = 0
-        if face.bad >= cfg.lost_after or face.unmatched > cfg.max_unmatched:
-            self._lose()
-            return self._untracked()
-        if not plausible or mouth is None:
-            return Measurement(False, _NAN10, _NAN10, None, (False, False), self.state)
-        # Commit the frame.
+        return not (face.bad >= cfg.lost_after or face.unmatched > cfg.max_unmatched)
+
+    def _commit(
+        self,
+        frame: Image,
+        face: _Face,
+        axes: FaceAxes,
+        left: EyeResult,
+        right: EyeResult,
+        pupil_left: FloatArray,
+        pupil_right: FloatArray,
+    ) -> None:
+        """Keep a tracked frame: the pupils, the smoothed size, and what the eye models
+        learn from it."""
+        cfg = self.config
         face.pupil_right, face.pupil_left = pupil_right, pupil_left
-        face.scale = 0.9 * face.scale + 0.1 * axes.scale
+        rate = cfg.scale_smoothing
+        face.scale = (1.0 - rate) * face.scale + rate * axes.scale
         self._last_centre = axes.origin
         learning = face.learnt < cfg.learn_frames
         for model, result in ((face.eye_left, left), (face.eye_right, right)):
             if learning:
-                refine_model(model, frame, result, axes, 0.0)
-            adapt_model(model, result, 0.2 if learning else 0.02)
+                refine_model(model, frame, result, axes)
+            adapt_model(
+                model,
+                result,
+                cfg.eye_adapt_learning if learning else cfg.eye_adapt,
+                min_darkness=cfg.adapt_min_darkness,
+                min_opening=cfg.adapt_min_opening,
+                min_score=cfg.adapt_min_score,
+            )
         face.learnt += 1
-        due = cfg.verify_every and face.learnt % cfg.verify_every == 0
-        if due and not self._verify(frame, axes):
-            return self._untracked()
-        return self._measurement(frame, axes, left, right, pupil_left, pupil_right, mouth)
+
+    def _verify_due(self, face: _Face) -> bool:
+        every = self.config.verify_every
+        return bool(every) and face.learnt % every == 0
 
     def _measurement(
         self,
-        frame: npt.NDArray[np.uint8],
-        axes: FaceAxes,
+        frame: Image,
         left: EyeResult,
         right: EyeResult,
         pupil_left: FloatArray,
         pupil_right: FloatArray,
         mouth: MouthResult,
     ) -> Measurement:
+        """The frame's Measurement: feature points, parameters, blinks. The eye models are
+        the current face's (a re-check may just have re-initialised it)."""
         face = self._face
         assert face is not None
-        features = Features(
-            pupil_left=pupil_left,
-            pupil_right=pupil_right,
-            eyelid_left_top=left.lid_top + (pupil_left - left.pupil),
-            eyelid_left_bottom=left.lid_bottom + (pupil_left - left.pupil),
-            eyelid_right_top=right.lid_top + (pupil_right - right.pupil),
-            eyelid_right_bottom=right.lid_bottom + (pupil_right - right.pupil),
-            brow_left=left.brow + (pupil_left - left.pupil),
-            brow_right=right.brow + (pupil_right - right.pupil),
-            mouth_left=mouth.corner_left,
-            mouth_right=mouth.corner_right,
-            lip_upper=mouth.lip_upper,
-            lip_lower=mouth.lip_lower,
-        )
+        features = _features(left, right, pupil_left, pupil_right, mouth)
         height, width = frame.shape[:2]
         raw = parameters_from_geometry(features.geometry(), (width, height))
         raw.setflags(write=False)
@@ -550,22 +762,6 @@ class FaceTracker:
         if params is not raw:
             params.setflags(write=False)
         closed = (self._closed(left, face.eye_left), self._closed(right, face.eye_right))
-        diagnostics = {
-            "darkness_left": left.darkness,
-            "darkness_right": right.darkness,
-            "opening_left": left.opening,
-            "opening_right": right.opening,
-            "open_ref_left": face.eye_left.open_ref,
-            "open_ref_right": face.eye_right.open_ref,
-            "brow_score_left": left.brow_score,
-            "brow_score_right": right.brow_score,
-            "score_ref_left": face.eye_left.score_ref,
-            "score_ref_right": face.eye_right.score_ref,
-            "iris_left": left.iris / max(face.eye_left.iris_ref, 1.0),
-            "iris_right": right.iris / max(face.eye_right.iris_ref, 1.0),
-            "openness_left": face.eye_left.openness(left),
-            "openness_right": face.eye_right.openness(right),
-        }
         return Measurement(
             True,
             params,
@@ -575,33 +771,8 @@ class FaceTracker:
             self.state,
             mouth.polygon,
             (left.score, right.score, mouth.area),
-            diagnostics,
+            _diagnostics(face, left, right),
         )
-
-    def _reacquire(
-        self, frame: npt.NDArray[np.uint8], axes: FaceAxes, left: EyeResult, right: EyeResult
-    ) -> tuple[FloatArray | None, FloatArray | None]:
-        """Search again, with the iris detector, for pupils unseen for a while (a long
-        blink, a glance far off): where the other (seen) pupil says they should be, else
-        where they were. A find must keep the inter-pupil distance."""
-        face = self._face
-        assert face is not None
-        cfg = self.config
-        offset = face.pupil_left - face.pupil_right
-        found_left = found_right = None
-        if face.lost_left >= cfg.reacquire_after:
-            expected = right.pupil + offset if right.found else face.pupil_left
-            found_left = reacquire_eye(frame, expected, axes, face.eye_left)
-        if face.lost_right >= cfg.reacquire_after:
-            expected = left.pupil - offset if left.found else face.pupil_right
-            found_right = reacquire_eye(frame, expected, axes, face.eye_right)
-        new_left = found_left if found_left is not None else left.pupil
-        new_right = found_right if found_right is not None else right.pupil
-        if found_left is not None or found_right is not None:
-            scale = float(np.hypot(*(new_left - new_right)))
-            if abs(scale / face.scale - 1.0) > 0.15:
-                return None, None
-        return found_left, found_right
 
     def _closed(self, result: EyeResult, model: EyeModel) -> bool:
         """Blink: no pupil seen, or the eye looks much less open than it usually does
@@ -614,20 +785,20 @@ class FaceTracker:
         self._face = None
         self._since_detect = 0
 
-    def _verify(self, frame: npt.NDArray[np.uint8], axes: FaceAxes) -> bool:
-        """Haar re-check near the tracked face. A detection whose expected pupils are far
-        from the tracked ones means drift: re-initialise there. Several failed checks in a
-        row while the eyes do not match mean the face is gone."""
+    def _verify(self, frame: Image, axes: FaceAxes) -> bool:
+        """Haar re-check near the tracked face; False when it loses the face. A detection
+        whose expected pupils are far from the tracked ones means drift: re-initialise
+        there (keeping the old face if that fails). ``verify_failures`` failed checks in
+        a row while an eye does not match mean the face is gone."""
         face = self._face
         assert face is not None
-        width = axes.scale / 0.37
-        centre = axes.point(0.0, 0.28)
-        box = FaceBox(centre[0] - width / 2, centre[1] - width / 2, width, width)
-        grey = cast(npt.NDArray[np.uint8], cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
+        cfg = self.config
+        box = box_around(axes)
+        grey = cast(Image, cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
         found = self._detector.faces_near(grey, box)
         if not found:
             face.verify_fail += 1
-            if face.verify_fail >= 3 and face.unmatched > 0:
+            if face.verify_fail >= cfg.verify_failures and face.unmatched > 0:
                 self._lose()
                 return False
             return True
@@ -641,11 +812,73 @@ class FaceTracker:
             float(np.hypot(*(expected_right - face.pupil_right))),
             float(np.hypot(*(expected_left - face.pupil_left))),
         ) / max(axes.scale, 1.0)
-        if drift > 0.6:
-            saved = self._face
+        if drift > cfg.max_drift:
             self._face = None
             if not self._initialise(frame, [best]):
-                self._face = saved
-                return True
-            return True
+                self._face = face
         return True
+
+
+def _place_pupils(
+    face: _Face,
+    left: EyeResult,
+    right: EyeResult,
+    tracked_left: FloatArray,
+    tracked_right: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """This frame's (left, right) pupils: a seen eye's pupil where it was tracked to, an
+    unseen (closed, slipped) eye's moved with the seen one, both kept when neither is
+    seen. Note: a pupil found again by ``_reacquire`` counts as seen, but its own place
+    stays where ``track_eye`` put it; only the other eye follows the find."""
+    if right.found and not left.found:
+        return face.pupil_left + (right.pupil - face.pupil_right), tracked_right
+    if left.found and not right.found:
+        return tracked_left, face.pupil_right + (left.pupil - face.pupil_left)
+    if not left.found and not right.found:
+        return face.pupil_left, face.pupil_right
+    return tracked_left, tracked_right
+
+
+def _features(
+    left: EyeResult,
+    right: EyeResult,
+    pupil_left: FloatArray,
+    pupil_right: FloatArray,
+    mouth: MouthResult,
+) -> Features:
+    """The feature points: lids and brows move with their pupil's placed position."""
+    shift_left, shift_right = pupil_left - left.pupil, pupil_right - right.pupil
+    return Features(
+        pupil_left=pupil_left,
+        pupil_right=pupil_right,
+        eyelid_left_top=left.lid_top + shift_left,
+        eyelid_left_bottom=left.lid_bottom + shift_left,
+        eyelid_right_top=right.lid_top + shift_right,
+        eyelid_right_bottom=right.lid_bottom + shift_right,
+        brow_left=left.brow + shift_left,
+        brow_right=right.brow + shift_right,
+        mouth_left=mouth.corner_left,
+        mouth_right=mouth.corner_right,
+        lip_upper=mouth.lip_upper,
+        lip_lower=mouth.lip_lower,
+    )
+
+
+def _diagnostics(face: _Face, left: EyeResult, right: EyeResult) -> dict[str, float]:
+    return {
+        "darkness_left": left.darkness,
+        "darkness_right": right.darkness,
+        "opening_left": left.opening,
+        "opening_right": right.opening,
+        "open_ref_left": face.eye_left.open_ref,
+        "open_ref_right": face.eye_right.open_ref,
+        "brow_score_left": left.brow_score,
+        "brow_score_right": right.brow_score,
+        "score_ref_left": face.eye_left.score_ref,
+        "score_ref_right": face.eye_right.score_ref,
+        # relative to the open iris (at least 1 grey level, no division by zero)
+        "iris_left": left.iris / max(face.eye_left.iris_ref, 1.0),
+        "iris_right": right.iris / max(face.eye_right.iris_ref, 1.0),
+        "openness_left": face.eye_left.openness(left),
+        "openness_right": face.eye_right.openness(right),
+    }

@@ -9,6 +9,10 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# The benchmarks find the real data only through --data-dir or INKFACE_SHARED_DATA
+# (inkface.shared_data); the tests' copy lies beside the checkout (as CI has it).
+if not os.environ.get("INKFACE_SHARED_DATA") and (REPO.parent / "shared" / "data").is_dir():
+    os.environ["INKFACE_SHARED_DATA"] = str(REPO.parent / "shared" / "data")
 SHARED_DATA = Path(os.environ.get("INKFACE_SHARED_DATA", REPO.parent / "shared" / "data"))
 
 

@@ -2,7 +2,7 @@
 
 The paper's "Photoreal" style: the drawings are crops of video frames. This file knows
 how to pick frames, align them and write them as an art set (``docs/architecture.md``,
-"Art sets"); it uses the tracker (``sender.tracker.FaceTracker``) for the features and
+"Art sets"); it tracks with ``inkface.tracking.track_video`` (the sender's tracker) and
 knows nothing about rendering. It writes files only; check the result with
 ``inkface artset validate DIR`` (sender/ does not import the receiver).
 
@@ -60,7 +60,8 @@ from inkface.authoring._from_video_geometry import (
 from inkface.protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError, write_atomic
 from inkface.receiver.images import write_png
 from inkface.sender.capture import open_source
-from inkface.sender.tracker import FaceTracker, Features
+from inkface.sender.tracker import Features
+from inkface.tracking import track_video
 
 MAX_DRAWINGS = 32  # per part; more only slows the renderer
 _FAR = 3.5  # robust standard deviations: beyond, a frame must be held to be picked
@@ -329,20 +330,17 @@ def _install(staging: Path, output: Path) -> None:
 
 
 def _track(video: str | Path, max_frames: int | None) -> tuple[list[_Sample], int]:
-    tracker = FaceTracker()
-    samples: list[_Sample] = []
-    total = 0
-    with open_source(str(video)) as source:
-        for index, frame in enumerate(source):
-            if max_frames is not None and index >= max_frames:
-                break
-            total += 1
-            m = tracker.update(frame)
-            if m.tracked and m.features is not None and np.isfinite(m.raw_parameters).all():
-                samples.append(
-                    _Sample(index, np.asarray(m.raw_parameters, np.float64).copy(), m.features)
-                )
-    return samples, total
+    """The usable tracked frames (features and finite raw parameters), and the count of
+    frames tracked."""
+    tracked = track_video(video, max_frames=max_frames)
+    samples = [
+        _Sample(frame.index, np.asarray(m.raw_parameters, np.float64).copy(), m.features)
+        for frame in tracked.frames
+        if (m := frame.measurement).tracked
+        and m.features is not None
+        and np.isfinite(m.raw_parameters).all()
+    ]
+    return samples, len(tracked)
 
 
 def _grab(video: str | Path, wanted: set[int]) -> dict[int, Frame]:

@@ -49,6 +49,7 @@ from inkface.receiver.warp import WarpTables, beier_neely, polymorph_lines
 __all__ = ["configure", "run", "contact_sheet", "inbetween_grid", "parse_grid", "render_exact"]
 
 Image = npt.NDArray[np.float32]  # (H, W, 3) float32 RGB in [0, 1]
+FloatArray = npt.NDArray[np.float64]
 
 BACKGROUND = (0.96, 0.96, 0.95)
 INK = (0.12, 0.12, 0.14)
@@ -366,10 +367,11 @@ def resize(image: Image, height: int) -> Image:
         cum = np.zeros((h + 1, w + 1, image.shape[2]), np.float64)
         cum[1:, 1:] = image.cumsum(axis=0).cumsum(axis=1)
 
-        def at(yv: np.ndarray, xv: np.ndarray) -> np.ndarray:
+        def at(yv: npt.NDArray[np.float64], xv: npt.NDArray[np.float64]) -> FloatArray:
             y0 = np.floor(yv).astype(int)
             x0 = np.floor(xv).astype(int)
-            return cum[np.clip(y0, 0, h)][:, np.clip(x0, 0, w)]
+            corner: FloatArray = cum[np.clip(y0, 0, h)][:, np.clip(x0, 0, w)]
+            return corner
 
         total = (
             at(ys[1:], xs[1:]) - at(ys[:-1], xs[1:]) - at(ys[1:], xs[:-1]) + at(ys[:-1], xs[:-1])
@@ -377,10 +379,12 @@ def resize(image: Image, height: int) -> Image:
         area = (np.floor(ys[1:]) - np.floor(ys[:-1]))[:, None, None] * (
             np.floor(xs[1:]) - np.floor(xs[:-1])
         )[None, :, None]
-        return (total / np.maximum(area, 1)).astype(np.float32)
+        averaged: Image = (total / np.maximum(area, 1)).astype(np.float32)
+        return averaged
     yi = np.minimum((np.arange(height) * h / height).astype(int), h - 1)
     xi = np.minimum((np.arange(width) * w / width).astype(int), w - 1)
-    return image[yi][:, xi]
+    nearest: Image = image[yi][:, xi]
+    return nearest
 
 
 def row(tiles: list[Image], gap: int = GAP, scale_to: int | None = None) -> Image:

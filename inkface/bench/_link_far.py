@@ -69,8 +69,7 @@ class _Receiver:
     on a busy VM; a real datagram's interrupt wakes the receiver wherever a CPU runs."""
 
     def __init__(self, link: LinkConfig, key: bytes | None) -> None:
-        from inkface.protocol import ReceiverSession
-        from inkface.protocol._auth import ReplayGuard
+        from inkface.protocol import ReceiverSession, ReplayGuard
 
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))

@@ -2,10 +2,11 @@
 
 This file knows how to turn a stream of parameters into datagrams and count them; the
 codec and sessions are protocol's. By default the stream is what our own tracker
-(sender.tracker.FaceTracker) measures on the real 30 fps clips in ../shared/data/video;
+(``inkface.tracking.track_video``) measures on the real 30 fps clips in DATA/video, where
+DATA is the shared real data (``--data-dir DIR``, else ``$INKFACE_SHARED_DATA``);
 ``--reference`` derives it from OpenSeeFace landmarks of the same clips
-(../shared/data/reference_osf, via protocol.parameters_from_landmarks) instead,
-and ``--input REC.ifp`` measures a recording.
+(DATA/reference_osf, via protocol.parameters_from_landmarks) instead,
+and ``--input REC.ifp`` measures a recording (no shared data needed).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from inkface._options import add_data_dir
 from inkface.protocol import (
     PARAMETERS,
     FrameReceived,
@@ -63,16 +65,20 @@ class Stream:
     tracked: npt.NDArray[np.bool_]
 
 
+_COMMAND = "inkface bench bandwidth"
+
+
 def reference_streams(root: Path | None = None) -> list[Stream]:
-    """The three 30 fps reference clips as parameter streams (landmarks -> parameters)."""
-    folder = (root or shared_data_dir()) / "reference_osf"
+    """The three 30 fps reference clips as parameter streams (landmarks -> parameters);
+    ``root``: the shared data (default: ``$INKFACE_SHARED_DATA``)."""
+    folder = (root or shared_data_dir(None, _COMMAND)) / "reference_osf"
     streams = []
     for name in REFERENCE_CLIPS:
         path = folder / f"{name}.npz"
         if not path.is_file():
             raise InkfaceError(
                 f"reference landmarks {path} not found; "
-                "give --input REC.ifp or set INKFACE_SHARED_DATA"
+                "give --input REC.ifp, or --data-dir DIR with the shared data"
             )
         with np.load(path) as data:
             size = (int(data["width"]), int(data["height"]))
@@ -86,25 +92,23 @@ def reference_streams(root: Path | None = None) -> list[Stream]:
 
 
 def tracked_streams(root: Path | None = None) -> list[Stream]:
-    """The three 30 fps clips as tracked by our own tracker, one stream each."""
-    from inkface.sender.capture import open_source
-    from inkface.sender.tracker import FaceTracker
+    """The three 30 fps clips as tracked by our own tracker, one stream each; ``root``:
+    the shared data (default: ``$INKFACE_SHARED_DATA``)."""
+    from inkface.tracking import track_video
 
-    folder = (root or shared_data_dir()) / "video"
+    folder = (root or shared_data_dir(None, _COMMAND)) / "video"
     streams = []
     for name in REFERENCE_CLIPS:
         path = folder / f"{name}.mp4"
         if not path.is_file():
             raise InkfaceError(
-                f"video {path} not found; give --input REC.ifp or set INKFACE_SHARED_DATA"
+                f"video {path} not found; give --input REC.ifp, or --data-dir DIR with the "
+                "shared data"
             )
-        tracker = FaceTracker()
-        with open_source(path) as source:
-            measured = [tracker.update(frame) for frame in source]
-            fps = source.fps
-        values = np.array([m.parameters for m in measured], dtype=np.float64)
-        tracked = np.array([m.tracked for m in measured], dtype=np.bool_)
-        streams.append(Stream(name, fps, values, tracked & ~np.isnan(values).any(axis=1)))
+        video = track_video(path)
+        values = video.parameters()
+        tracked = video.tracked & ~np.isnan(values).any(axis=1)
+        streams.append(Stream(name, video.fps, values, tracked))
     return streams
 
 
@@ -233,6 +237,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--input", metavar="REC.ifp", help="measure this recording instead of the shared clips"
     )
+    add_data_dir(parser)
     parser.add_argument(
         "--reference",
         action="store_true",
@@ -247,7 +252,7 @@ def run(args: argparse.Namespace) -> int:
             f"recording {args.input} ({streams[0].fps:g} fps, {len(streams[0].tracked)} frames)"
         )
     elif args.reference:
-        streams = reference_streams()
+        streams = reference_streams(shared_data_dir(args.data_dir, _COMMAND))
         source = (
             "OpenSeeFace landmarks of real video (shared/data/reference_osf: "
             + ", ".join(REFERENCE_CLIPS)
@@ -255,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
             "each clip sent as its own stream, lower rates decimated by averaging"
         )
     else:
-        streams = tracked_streams()
+        streams = tracked_streams(shared_data_dir(args.data_dir, _COMMAND))
         source = (
             "inkface's tracker on real video (shared/data/video: "
             + ", ".join(REFERENCE_CLIPS)

@@ -39,6 +39,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from inkface._options import add_artset, add_key_file
+
 __all__ = ["configure", "run", "run_flood"]
 
 _SIZE = (640, 480)
@@ -51,7 +53,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rate", type=float, default=100_000.0, help="junk datagrams per second (0: none)"
     )
-    parser.add_argument("--key-file", type=Path, metavar="FILE", help="pre-shared key, both sides")
+    add_key_file(parser, help="pre-shared key, both sides")
     parser.add_argument("--seconds", type=float, default=8.0, help="length of the stream")
     parser.add_argument(
         "--input", type=Path, metavar="REC.ifp", help="a recording (default: the sample truth)"
@@ -74,7 +76,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="never install the kernel filter (to compare: the reader's budget alone)",
     )
-    parser.add_argument("--artset", default="ink", help="art set (default ink)")
+    add_artset(parser, default="ink", help="art set (default ink)")
     parser.add_argument("--runs", type=int, default=1, help="repeat and report medians")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -1,9 +1,10 @@
 """``inkface bench link``: a real tracked stream through an emulated slow link.
 
-The stream: the tracker's parameters for the three 30 fps clips of ../shared/data/video
-(liveportrait_d3, d18, d19, the set ``bench bandwidth`` measures), played back to back as
-one 27 s stream (each tracked once, cached), or one ``--video``, or ``--input REC.ifp``, or
-the built-in sample video when there is no shared data. A long stream matters at 10 fps:
+The stream: the tracker's parameters for the three 30 fps clips of DATA/video (DATA: the
+shared real data, ``--data-dir DIR`` or ``$INKFACE_SHARED_DATA``; liveportrait_d3, d18,
+d19, the set ``bench bandwidth`` measures), played back to back as one 27 s stream (each
+tracked once, cached), or one ``--video``, or ``--input REC.ifp``, or the built-in sample
+video when no shared data is given. A long stream matters at 10 fps:
 one clip is 118 frames, too few for a 95th percentile that the start-up key datagrams
 (two late frames each on an 800-baud line) don't decide alone. The
 path: the sender's pipeline (averaging decimation to ``--fps``, SenderSession, rate
@@ -43,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from inkface._options import add_data_dir, add_key_file
 from inkface.bench._link_far import FarEnd, FarEndResult
 from inkface.bench.linkemu import LinkConfig, LinkError
 
@@ -71,11 +73,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--video", type=Path, metavar="VIDEO", help="video to track (default: shared data)"
     )
+    add_data_dir(parser)
     parser.add_argument("--seconds", type=float, help="stream only the first S seconds")
     parser.add_argument("--frames-per-datagram", type=int, help="default: the sender's choice")
-    parser.add_argument(
-        "--key-file", type=Path, metavar="FILE", help="authenticate (adds the tag's bits)"
-    )
+    add_key_file(parser, help="authenticate (adds the tag's bits)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the link's impairments")
     parser.add_argument(
         "--key-interval",
@@ -96,22 +97,26 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _shared_videos() -> list[Path]:
-    from inkface.shared_data import shared_data_dir
+def _shared_videos(data_dir: Path | None) -> list[Path]:
+    from inkface.shared_data import find_shared_data
 
-    folder = shared_data_dir() / "video"
+    data = find_shared_data(data_dir)
+    if data is None:
+        return []
+    folder = data / "video"
     return [folder / name for name in DEFAULT_VIDEOS if (folder / name).is_file()]
 
 
-def tracked_recording(video: Path | None = None) -> Any:
-    """The tracker's recording of ``video``; by default the shared clips back to back (else
-    the sample video). Each video is tracked once and cached."""
+def tracked_recording(video: Path | None = None, data_dir: Path | None = None) -> Any:
+    """The tracker's recording of ``video``; by default the shared clips back to back
+    (``data_dir``, else ``$INKFACE_SHARED_DATA``; else the sample video). Each video is
+    tracked once and cached."""
     from inkface.protocol import Recording
     from inkface.sample_video import sample_video_path
 
     if video is not None:
         return _tracked_one(Path(video))
-    videos = _shared_videos() or [sample_video_path()]
+    videos = _shared_videos(data_dir) or [sample_video_path()]
     parts = [_tracked_one(path) for path in videos]
     if len(parts) == 1:
         return parts[0]
@@ -124,31 +129,24 @@ def tracked_recording(video: Path | None = None) -> Any:
 
 
 def _tracked_one(path: Path) -> Any:
+    """The tracker's recording of ``path``, cached under a key of the video file (path,
+    size, time) and of the tracker (``tracker_fingerprint``: inkface's version and the
+    tracker's code)."""
     from inkface.protocol import Recording, cache_dir, read_recording, write_recording
-    from inkface.sender.capture import open_source
-    from inkface.sender.tracker import FaceTracker, TrackerConfig
+    from inkface.tracking import track_video, tracker_fingerprint
 
     stat = path.stat()
-    tracker_src = Path(__file__).resolve().parents[1] / "sender" / "tracker.py"
-    version = tracker_src.stat().st_mtime_ns if tracker_src.exists() else 0
     key = hashlib.sha256(
-        f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}|{version}".encode()
+        f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}|{tracker_fingerprint()}".encode()
     ).hexdigest()[:16]
     cached = cache_dir("bench-link") / f"{path.stem}-{key}.ifp"
     if cached.is_file():
         return read_recording(cached)
-    tracker = FaceTracker(TrackerConfig())
-    params, tracked = [], []
-    with open_source(str(path)) as source:
-        fps = source.fps
-        for frame in source:
-            m = tracker.update(frame)
-            tracked.append(bool(m.tracked))
-            params.append(m.parameters if m.tracked else np.full(10, np.nan))
+    video = track_video(path)
     recording = Recording.from_parameters(
-        fps,
-        np.array(params),
-        np.array(tracked),
+        video.fps,
+        video.parameters(),
+        video.tracked,
         metadata={"source": str(path), "tool": "inkface bench link"},
     )
     cached.parent.mkdir(parents=True, exist_ok=True)
@@ -176,7 +174,7 @@ def run_link(
 ) -> dict[str, Any]:
     """Stream ``recording`` through the emulated link; the benchmark's figures."""
     from inkface.protocol import dequantise
-    from inkface.sender._wire import make_decimator, make_encoder
+    from inkface.sender.wire import make_decimator, make_encoder
 
     factor = max(1, int(round(recording.fps / fps)))
     stream_fps = recording.fps / factor
@@ -441,7 +439,7 @@ def run(args: argparse.Namespace) -> int:
         recording = read_recording(args.input)
         source = str(args.input)
     else:
-        recording = tracked_recording(args.video)
+        recording = tracked_recording(args.video, args.data_dir)
         source = str(recording.metadata.get("source", "tracked video"))
     result = run_link(
         recording,

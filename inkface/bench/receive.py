@@ -1,10 +1,12 @@
 """``inkface bench receive``: the live receiver on a busy machine.
 
-A real tracked recording (liveportrait_d3 from ../shared/data, tracked once and cached,
-or ``--input REC.ifp``, or the built-in sample) is played by a real ``inkface play``
-process over loopback UDP into a real receiver (this process: input thread, playout,
-GL renderer, sink) while ``--hogs N`` busy-loop processes compete for the CPU.
-``--extra-render-ms MS`` adds a sleep to every render, to stand for a slower machine.
+A real tracked recording (DATA/video/liveportrait_d3.mp4, tracked once and cached, where
+DATA is the shared real data: ``--data-dir DIR``, else ``$INKFACE_SHARED_DATA``; or
+``--input REC.ifp``; or the built-in sample when no shared data is given) is played by
+a real ``inkface play`` process over loopback UDP into a real receiver (this process:
+input thread, playout, GL renderer, sink) while ``--hogs N`` busy-loop processes compete
+for the CPU. ``--extra-render-ms MS`` adds a sleep to every render, to stand for a slower
+machine.
 
 Prints {"hogs", "sink", "extra_render_ms", "frames_sent", "frames_decoded",
 "decoded_fraction", "display_latency_ms_p50", "display_latency_ms_p95",
@@ -39,6 +41,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from inkface._options import add_artset, add_data_dir
+
 __all__ = ["configure", "hogs", "run", "run_receive"]
 
 DEFAULT_VIDEO = "liveportrait_d3.mp4"
@@ -53,10 +57,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--extra-render-ms", type=float, default=0.0, metavar="MS", help="sleep added per render"
     )
-    parser.add_argument("--artset", default="ink", help="art set (default ink)")
+    add_artset(parser, default="ink", help="art set (default ink)")
     parser.add_argument(
         "--input", type=Path, metavar="REC.ifp", help="a recording (default: a tracked clip)"
     )
+    add_data_dir(parser)
     parser.add_argument("--seconds", type=float, help="play only the first S seconds")
     parser.add_argument(
         "--no-degrade", action="store_true", help="keep the full render rate and size"
@@ -98,17 +103,18 @@ class SlowRenderer:
         self.inner.release()
 
 
-def _recording(path: Path | None, seconds: float | None) -> Any:
+def _recording(path: Path | None, seconds: float | None, data_dir: Path | None) -> Any:
     from inkface.protocol import Recording, read_recording
 
     if path is not None:
         recording = read_recording(path)
     else:
         from inkface.bench.link import tracked_recording
-        from inkface.shared_data import shared_data_dir
+        from inkface.shared_data import find_shared_data
 
-        video = shared_data_dir() / "video" / DEFAULT_VIDEO
-        recording = tracked_recording(video if video.is_file() else None)
+        data = find_shared_data(data_dir)
+        video = None if data is None else data / "video" / DEFAULT_VIDEO
+        recording = tracked_recording(video if video is not None and video.is_file() else None)
     if seconds is not None:
         keep = max(2, int(round(seconds * recording.fps)))
         recording = Recording(
@@ -170,12 +176,13 @@ def run_receive(
     input_path: Path | None = None,
     seconds: float | None = None,
     degrade: bool = True,
+    data_dir: Path | None = None,
 ) -> dict[str, Any]:
     """Run the benchmark once; the figures as a dict (see the module docstring)."""
     from inkface.protocol import write_recording
     from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon, make_renderer
 
-    recording = _recording(input_path, seconds)
+    recording = _recording(input_path, seconds, data_dir)
     source_seconds = len(recording) / recording.fps
     with tempfile.TemporaryDirectory(prefix="inkface-bench-receive-") as folder:
         rec_path = Path(folder) / "stream.ifp"
@@ -305,6 +312,7 @@ def run(args: argparse.Namespace) -> int:
         args.input,
         args.seconds,
         degrade=not args.no_degrade,
+        data_dir=args.data_dir,
     )
     if args.json:
         print(json.dumps(report))

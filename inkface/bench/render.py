@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from inkface._options import add_artset
 from inkface.protocol import NEUTRAL, PARAMETERS, InkfaceError
 from inkface.receiver.artset import ArtSet, installed_artsets, load_artset
 from inkface.receiver.sinks import parse_size
@@ -46,11 +47,7 @@ MIN_FRAMES = 200  # fewer gives an unstable median
 def add_common_options(parser: argparse.ArgumentParser) -> None:
     """``--json``, ``--artset`` and ``--size``: the options every receiver bench takes."""
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument(
-        "--artset",
-        metavar="NAME",
-        help="art-set name or folder (default: the first installed, else generated)",
-    )
+    add_artset(parser, help="art-set name or folder (default: the first installed, else generated)")
     parser.add_argument(
         "--size", default="640x480", metavar="WxH", help="output size, pixels (default 640x480)"
     )

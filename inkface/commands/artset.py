@@ -15,7 +15,7 @@ import importlib
 import sys
 from typing import cast
 
-from inkface.cli import CommandModule, Parser
+from inkface.cli import VERBOSE_AFTER, CommandModule, Parser, add_verbose, configure_logging
 from inkface.protocol import InkfaceError
 from inkface.receiver import artset as artsets
 
@@ -60,8 +60,12 @@ def run(args: argparse.Namespace) -> int:
     action = _load(target)
     parser = Parser(prog=f"inkface artset {args.action}", description=help_text)
     action.configure(parser)
+    add_verbose(parser)
     sub_args = parser.parse_args(args.arguments)
-    sub_args.verbose = getattr(args, "verbose", 0)
+    after = vars(sub_args).pop(VERBOSE_AFTER, 0)  # `inkface artset list -v`
+    sub_args.verbose = getattr(args, "verbose", 0) + after
+    if after:
+        configure_logging(sub_args.verbose)
     return action.run(sub_args)
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from inkface._addr import host_port, show
+from inkface._options import add_frames, add_vmc_options, vmc_shapes
 from inkface._signals import stop_on_signals
 from inkface.protocol import (
     OSF_PORT,
@@ -236,19 +237,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="ID",
         help="OpenSeeFace face id to follow (default: the first seen)",
     )
-    parser.add_argument(
-        "--vmc-shapes",
-        default="vrm,arkit",
-        metavar="SETS",
-        help="VMC name sets: vrm, arkit or vrm,arkit (default both)",
-    )
-    parser.add_argument(
-        "--vmc-emotions", action="store_true", help="also send VRM Joy/Sorrow/Angry"
-    )
-    parser.add_argument(
-        "--vmc-head", action="store_true", help="also send the Head bone rotation (roll)"
-    )
-    parser.add_argument("--frames", type=int, metavar="N", help="stop after N frames sent")
+    add_vmc_options(parser)
+    add_frames(parser, what="frames sent")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     parser.add_argument(
         "--stats-json",
@@ -271,7 +261,7 @@ def config_from_args(args: argparse.Namespace) -> BridgeConfig:
         hold=args.hold,
         idle=max(args.idle, args.hold) if args.idle > 0 else args.idle,
         face_id=args.face_id,
-        vmc_shapes=tuple(s.strip() for s in args.vmc_shapes.split(",") if s.strip()),
+        vmc_shapes=vmc_shapes(args.vmc_shapes),
         vmc_emotions=args.vmc_emotions,
         vmc_head=args.vmc_head,
         frames=args.frames,

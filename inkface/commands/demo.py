@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from inkface._options import add_artset, add_training
 from inkface.protocol import InkfaceError
 
 __all__ = ["DemoError", "configure", "run", "run_demo"]
@@ -48,15 +49,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="PATH",
         help="side-by-side video to write (default out/demo.mp4)",
     )
-    parser.add_argument(
-        "--artset", metavar="NAME", help="art set (default: the first installed one)"
-    )
+    add_artset(parser, help="art set (default: the first installed one)")
     parser.add_argument(
         "--source", metavar="VIDEO", help="a video to use instead of the built-in sample"
     )
-    parser.add_argument(
-        "--training", type=Path, metavar="PROFILE", help="training profile for the receiver"
-    )
+    add_training(parser, help="training profile for the receiver")
     parser.add_argument(
         "--fps", type=int, choices=(30, 15, 10), default=30, help="stream rate (default 30)"
     )

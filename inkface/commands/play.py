@@ -22,6 +22,7 @@ from typing import BinaryIO
 import numpy as np
 
 from inkface._addr import host_port, read_key, resolve
+from inkface._options import add_key_file
 from inkface._signals import stop_on_signals
 from inkface.protocol import InkfaceError, Recording
 
@@ -48,17 +49,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="1 = original timing (default), 0 = as fast as possible",
     )
     parser.add_argument("--format", choices=("ours", "fap"), default="ours", help="UDP payload")
-    parser.add_argument("--key-file", type=Path, metavar="FILE", help="pre-shared key (UDP)")
+    add_key_file(parser, help="pre-shared key (UDP)")
 
 
 def _read(path: Path) -> Recording:
-    if path.suffix.lower() == ".fap":
-        from inkface.protocol import read_fap_recording
+    from inkface.protocol import read_any_recording
 
-        return read_fap_recording(path)
-    from inkface.protocol import read_recording
-
-    recording = read_recording(path)
+    recording = read_any_recording(path)
     if recording.truncated:
         logger.warning(
             "recording %s ended early: playing its %d whole frames", path, len(recording)
@@ -83,7 +80,7 @@ def play_udp(
     stop: threading.Event | None = None,
 ) -> int:
     """Send every frame of ``recording`` to ``to``; the number of datagrams sent."""
-    from inkface.sender._wire import make_encoder
+    from inkface.sender.wire import make_encoder
 
     stop = stop or threading.Event()
     encoder = make_encoder(recording.fps, fmt, key, clock=time.time)

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from inkface._addr import host_port, peer, read_key, resolve, show
+from inkface._options import add_artset, add_frames, add_key_file, add_training
 from inkface._signals import stop_on_signals
 from inkface.protocol import InkfaceError
 from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
@@ -71,14 +72,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="ours",
         help="UDP payload: our stream (default), OpenSeeFace packets, or VMC blendshapes",
     )
-    parser.add_argument("--artset", required=True, metavar="NAME", help="art set name or folder")
+    add_artset(parser, required=True, help="art set name or folder")
     parser.add_argument(
         "--sink",
         required=True,
         metavar="SINK",
         help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/",
     )
-    parser.add_argument("--frames", type=int, metavar="N", help="stop after N rendered frames")
+    add_frames(parser, what="rendered frames")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
     parser.add_argument(
         "--idle-exit",
@@ -101,18 +102,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="HOST[:PORT]",
         help="accept only this sender (repeatable); default: the first sender",
     )
-    parser.add_argument(
-        "--key-file",
-        type=Path,
-        metavar="FILE",
-        help="pre-shared key: accept only authenticated datagrams",
-    )
-    parser.add_argument(
-        "--training",
-        type=Path,
-        metavar="PROFILE",
-        help="training profile: per-part training points replacing the art set's",
-    )
+    add_key_file(parser, help="pre-shared key: accept only authenticated datagrams")
+    add_training(parser, help="training profile: per-part training points replacing the art set's")
     parser.add_argument(
         "--status",
         action=argparse.BooleanOptionalAction,
@@ -135,9 +126,7 @@ def _sources(args: argparse.Namespace) -> int:
 
 
 def _check_numbers(args: argparse.Namespace) -> None:
-    """--frames, --duration, --idle-exit and --fps: positive (finite) or absent."""
-    if args.frames is not None and args.frames < 1:
-        raise ReceiveError(f"--frames is {args.frames}, it must be 1 or more")
+    """--duration, --idle-exit and --fps: positive (finite) or absent (--frames: argparse)."""
     for option, value in (
         ("--duration", args.duration),
         ("--idle-exit", args.idle_exit),

@@ -28,6 +28,8 @@ import argparse
 import logging
 import math
 import os
+import shlex
+import stat
 import sys
 import time
 from collections.abc import Callable
@@ -37,6 +39,7 @@ from typing import IO, Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from inkface._options import add_artset, add_frames, add_training
 from inkface._signals import interrupt_on_signals
 from inkface.protocol import MAX_FPS, MIN_FPS, InkfaceError, Recording, check_not_input
 from inkface.receiver.artset import ArtSet
@@ -66,9 +69,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "recording", metavar="REC", help="recorded parameters: an .ifp file (or a .fap file)"
     )
-    parser.add_argument(
-        "--artset", required=True, metavar="NAME", help="installed art set name, or a folder"
-    )
+    add_artset(parser, required=True, help="installed art set name, or a folder")
     parser.add_argument(
         "-o",
         "--output",
@@ -87,9 +88,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="output frame rate (default: the recording's)",
     )
-    parser.add_argument(
-        "--frames", type=int, default=None, metavar="N", help="stop after N output frames"
-    )
+    add_frames(parser, what="output frames")
     parser.add_argument(
         "--background",
         default="#ffffff",
@@ -97,10 +96,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="background: #rrggbb, #rrggbbaa, R,G,B[,A], or a PNG image stretched to the "
         "output (default white)",
     )
-    parser.add_argument(
-        "--training",
-        metavar="PROFILE",
-        default=None,
+    add_training(
+        parser,
         help="a user's training profile (inkface train) replacing the art set's default "
         "training points",
     )
@@ -136,17 +133,11 @@ def parse_background(text: str) -> tuple[int, ...] | npt.NDArray[np.uint8]:
 
 
 def read_any_recording(path: str | os.PathLike[str]) -> Recording:
-    """An ``.ifp`` recording, or a ``.fap`` file converted by ``protocol.read_fap_recording``."""
-    target = Path(path)  # a missing file or a folder: protocol.FileError from the reader
-    if target.suffix.lower() == ".fap":
-        try:
-            from inkface.protocol import read_fap_recording
-        except ImportError:  # pragma: no cover - the FAP part is optional
-            raise RenderError(f"{target}: .fap input is not available in this build") from None
-        return read_fap_recording(target)
-    from inkface.protocol import read_recording
+    """An ``.ifp`` recording, or a ``.fap`` file converted (``protocol.read_any_recording``)."""
+    from inkface.protocol import read_any_recording as read_either
 
-    recording = read_recording(target)
+    target = Path(path)  # a missing file or a folder: protocol.FileError from the reader
+    recording = read_either(target)
     if recording.truncated:
         logger.warning("%s is truncated; rendering its %d whole frames", target, len(recording))
     return recording
@@ -280,14 +271,16 @@ def _run(args: argparse.Namespace) -> int:
 
     size = parse_size(args.size)
     _check_flags(args)
-    if args.frames is not None and args.frames < 0:
-        raise RenderError(f"--frames {args.frames} must be >= 0")
     background = parse_background(args.background)
-    recording = read_any_recording(args.recording)
+    try:
+        recording = read_any_recording(args.recording)
+    except InkfaceError:
+        _check_not_video(args.recording)  # a clearer error than "not an .ifp recording"
+        raise
     if len(recording) == 0:
         raise RenderError(f"recording {args.recording} holds no frames")
     artset = load_artset(args.artset)
-    if args.training:
+    if args.training is not None:
         from inkface.receiver.training import apply_training, load_training
 
         artset = apply_training(artset, load_training(args.training))
@@ -312,10 +305,41 @@ def _run(args: argparse.Namespace) -> int:
                 bar.finish()  # stopped early: end the bar's line
     finally:
         ctx.release()
-    if sys.stderr.isatty() and args.output != "-":
-        print(
-            f"inkface: wrote {written} frames ({size[0]}x{size[1]} at {fps:g} fps) "
-            f"to {args.output}",
-            file=sys.stderr,
-        )
+    print(_wrote(args.output, written, fps, size), file=sys.stderr)
     return 0
+
+
+def _wrote(output: str, frames: int, fps: float, size: tuple[int, int]) -> str:
+    """The one line a render ends with: where, how many frames, how long."""
+    where = {"-": "standard output", "window": "a window", "null": "the null sink"}
+    return (
+        f"inkface render: wrote {frames} frames ({frames / fps:.2f} s at {fps:g} fps, "
+        f"{size[0]}x{size[1]}) to {where.get(output, output)}"
+    )
+
+
+# What a video file starts with: (offset, bytes). MP4/MOV/3GP, Matroska/WebM, AVI, MPEG-PS.
+_VIDEO_MAGIC = ((4, b"ftyp"), (0, b"\x1a\x45\xdf\xa3"), (8, b"AVI "), (0, b"\x00\x00\x01\xba"))
+_VIDEO_SUFFIXES = frozenset(
+    {".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi", ".mpg", ".mpeg", ".wmv", ".flv", ".ogv"}
+)
+
+
+def _check_not_video(path: str | os.PathLike[str]) -> None:
+    """RenderError, with the command that makes a recording of it, for a video file (one
+    that is no recording: its first bytes are a video's, or its name ends as one's)."""
+    target = Path(path)
+    try:
+        if not stat.S_ISREG(target.stat().st_mode):
+            return  # missing, a folder, a device: the recording reader names it
+        with open(target, "rb") as handle:
+            head = handle.read(12)
+    except OSError:
+        return
+    magic = any(head[at : at + len(tag)] == tag for at, tag in _VIDEO_MAGIC)
+    if magic or target.suffix.lower() in _VIDEO_SUFFIXES:
+        quoted = shlex.quote(str(target))
+        recording = shlex.quote(str(target.with_suffix(".ifp").name))
+        raise RenderError(
+            f"{target} is a video: track it first: inkface track {quoted} -o {recording}"
+        )

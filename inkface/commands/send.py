@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from inkface._addr import peer, read_key, resolve
+from inkface._options import add_frames, add_key_file, add_vmc_options, vmc_shapes
 from inkface._signals import stop_on_signals
 from inkface.protocol import VMC_PORT
 from inkface.sender.daemon import SenderConfig, SenderDaemon, SendError
@@ -27,7 +28,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "source",
         metavar="SOURCE",
-        help="video file, image folder, webcam index, or 'sample' (the built-in sample video)",
+        help="video file, image folder, webcam (index 0, 1... or /dev/videoN), or 'sample' "
+        "(the built-in sample video)",
     )
     parser.add_argument(
         "--to",
@@ -65,9 +67,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="ours",
         help="--output ours payload: the ten parameters (ours) or MPEG-4 FAP frames",
     )
-    parser.add_argument(
-        "--key-file", type=Path, metavar="FILE", help="pre-shared key: authenticate every datagram"
-    )
+    add_key_file(parser, help="pre-shared key: authenticate every datagram")
     parser.add_argument(
         "--key-interval",
         type=int,
@@ -81,19 +81,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="B",
         help="rate control for a slow link of B bit/s of UDP payload (e.g. 2400)",
     )
-    parser.add_argument("--frames", type=int, metavar="N", help="stop after N source frames")
-    parser.add_argument(
-        "--vmc-shapes",
-        default="vrm,arkit",
-        metavar="SETS",
-        help="--output vmc name sets: vrm, arkit or vrm,arkit (default both)",
-    )
-    parser.add_argument(
-        "--vmc-emotions", action="store_true", help="--output vmc: also send VRM Joy/Sorrow/Angry"
-    )
-    parser.add_argument(
-        "--vmc-head", action="store_true", help="--output vmc: also send the Head bone (roll)"
-    )
+    add_frames(parser, what="source frames")
+    add_vmc_options(parser, context="--output vmc: ")
 
 
 def _destination(address: tuple[str, int | None], output: str) -> tuple[str, int]:
@@ -142,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         link_baud=args.link_baud,
         key_interval=args.key_interval,
         output=args.output,
-        vmc_shapes=tuple(s.strip() for s in args.vmc_shapes.split(",") if s.strip()),
+        vmc_shapes=vmc_shapes(args.vmc_shapes),
         vmc_emotions=args.vmc_emotions,
         vmc_head=args.vmc_head,
     )

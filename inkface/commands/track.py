@@ -11,7 +11,8 @@ what was tracked so far.
 calibration profile; if not, the source is tracked raw, a profile is calibrated from it
 (``sender.profile.calibrate``), saved to FILE, and used to normalise this recording.
 
-This file knows the command line and the output files; the tracking is sender.tracker.
+This file knows the command line and the output files; the tracking loop is
+``inkface.tracking`` (over ``sender.tracker``).
 """
 
 from __future__ import annotations
@@ -21,8 +22,7 @@ import csv
 import io
 import logging
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from inkface._signals import interrupt_on_signals
 from inkface.protocol import (
@@ -35,19 +35,17 @@ from inkface.protocol import (
     write_atomic,
     write_recording,
 )
-from inkface.sender.capture import open_source
 from inkface.sender.profile import (
     Profile,
     calibrate,
     load_profile,
     save_profile,
 )
-from inkface.sender.tracker import (
-    FEATURE_COLUMNS,
-    FaceTracker,
-    Measurement,
-    TrackerConfig,
-)
+from inkface.sender.tracker import FEATURE_COLUMNS, Measurement
+from inkface.tracking import TrackedVideo, Tracking, open_tracking
+
+if TYPE_CHECKING:
+    from inkface.sender.overlay import OverlayWriter
 
 logger = logging.getLogger(__name__)
 
@@ -132,66 +130,82 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     profile = _check_outputs(args)
-    source = open_source(args.source, fps=args.fps)
-    if not MIN_FPS <= source.fps <= MAX_FPS:
-        source.close()
-        raise TrackError(
-            f"{source.description} runs at {source.fps:g} fps; a recording holds "
-            f"{MIN_FPS:g}..{MAX_FPS:g}"
-        )
-    tracker = FaceTracker(TrackerConfig(), profile=profile)
-    measurements: list[Measurement] = []
-    overlay = None
-    try:
-        if args.overlay is not None:
-            from inkface.sender.overlay import OverlayWriter, draw_measurement
-
-            overlay = OverlayWriter(args.overlay, source.fps, source.size)
+    with open_tracking(
+        args.source, profile=profile, fps=args.fps, max_frames=args.max_frames
+    ) as tracking:
+        _check_rate(tracking)
+        overlay = None
         try:
-            for frame in source:
-                m = tracker.update(frame)
-                measurements.append(m)
-                if overlay is not None:
-                    overlay.write(draw_measurement(frame, m, str(len(measurements) - 1)))
-                if args.max_frames and len(measurements) >= args.max_frames:
-                    break
-        except KeyboardInterrupt:
-            logger.warning(
-                "interrupted after %d frames; writing what was tracked", len(measurements)
-            )
-        tracked = np.array([m.tracked for m in measurements], dtype=bool)
-        if not tracked.any():
-            raise TrackError(f"no face found in {source.description} ({len(measurements)} frames)")
-        raw = np.array([m.raw_parameters for m in measurements], dtype=np.float64)
-        if args.profile is not None and profile is None:
-            profile = calibrate(raw, tracked, source=source.description)
-            save_profile(args.profile, profile)
-            logger.info("calibrated %s from %d tracked frames", args.profile, profile.frames)
-            params = profile.normalise(raw)
-        else:
-            params = np.array([m.parameters for m in measurements], dtype=np.float64)
-        metadata: dict[str, object] = {
-            "source": source.description,
-            "tool": "inkface track",
-            "size": list(source.size),
-            "normalised": profile is not None,
-        }
-        if args.profile is not None:
-            metadata["profile"] = str(args.profile)
-        recording = Recording.from_parameters(source.fps, params, tracked, metadata=metadata)
-        if overlay is not None:
-            overlay.close()
-            overlay = None
-        write_recording(args.output, recording)
-        if args.measurements is not None:
-            data = measurements_csv(measurements).encode("utf-8")
-            write_atomic(args.measurements, data, "measurements")
-    finally:
-        if overlay is not None:
-            overlay.abort()
-        source.close()
+            if args.overlay is not None:
+                from inkface.sender.overlay import OverlayWriter
+
+                overlay = OverlayWriter(args.overlay, tracking.fps, tracking.size)
+            video = _track(tracking, overlay)
+            recording = _recording(args, video, profile)
+            if overlay is not None:
+                overlay.close()
+                overlay = None
+            write_recording(args.output, recording)
+            if args.measurements is not None:
+                data = measurements_csv(video.measurements).encode("utf-8")
+                write_atomic(args.measurements, data, "measurements")
+        finally:
+            if overlay is not None:
+                overlay.abort()
+    tracked = video.tracked
     print(
-        f"{args.output}: {len(measurements)} frames, {int(tracked.sum())} tracked "
-        f"({100.0 * tracked.mean():.1f}%) at {source.fps:g} fps"
+        f"{args.output}: {len(video)} frames, {int(tracked.sum())} tracked "
+        f"({100.0 * tracked.mean():.1f}%) at {video.fps:g} fps"
     )
     return 0
+
+
+def _check_rate(tracking: Tracking) -> None:
+    if not MIN_FPS <= tracking.fps <= MAX_FPS:
+        raise TrackError(
+            f"{tracking.description} runs at {tracking.fps:g} fps; a recording holds "
+            f"{MIN_FPS:g}..{MAX_FPS:g}"
+        )
+
+
+def _track(tracking: Tracking, overlay: OverlayWriter | None) -> TrackedVideo:
+    """Every frame until the source ends or Ctrl-C, each drawn into ``overlay`` as it is
+    tracked; TrackError when no face was tracked in any."""
+    try:
+        for frame in tracking:
+            if overlay is not None:
+                from inkface.sender.overlay import draw_measurement
+
+                assert frame.image is not None
+                overlay.write(draw_measurement(frame.image, frame.measurement, str(frame.index)))
+    except KeyboardInterrupt:
+        logger.warning(
+            "interrupted after %d frames; writing what was tracked", len(tracking.result())
+        )
+    video = tracking.result()
+    if not video.tracked.any():
+        raise TrackError(f"no face found in {video.description} ({len(video)} frames)")
+    return video
+
+
+def _recording(args: argparse.Namespace, video: TrackedVideo, profile: Profile | None) -> Recording:
+    """The recording, normalised by the profile, or by one calibrated from this video
+    and saved to ``--profile`` (when that file did not exist)."""
+    tracked = video.tracked
+    if args.profile is not None and profile is None:
+        raw = video.raw_parameters()
+        profile = calibrate(raw, tracked, source=video.description)
+        save_profile(args.profile, profile)
+        logger.info("calibrated %s from %d tracked frames", args.profile, profile.frames)
+        params = profile.normalise(raw)
+    else:
+        params = video.parameters()
+    metadata: dict[str, object] = {
+        "source": video.description,
+        "tool": "inkface track",
+        "size": list(video.size),
+        "normalised": profile is not None,
+    }
+    if args.profile is not None:
+        metadata["profile"] = str(args.profile)
+    return Recording.from_parameters(video.fps, params, tracked, metadata=metadata)

@@ -16,11 +16,13 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
+from inkface._options import add_artset
 from inkface.protocol import check_output
 from inkface.receiver.artset import ArtSet, Part, load_artset
 from inkface.receiver.images import write_png
@@ -40,18 +42,14 @@ from inkface.receiver.training import (
 )
 from inkface.sender.capture import open_source
 from inkface.sender.profile import load_profile
-from inkface.sender.tracker import FaceTracker, Features
+from inkface.sender.tracker import Features
+from inkface.tracking import track_video
 
 logger = logging.getLogger(__name__)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--artset",
-        required=True,
-        metavar="NAME",
-        help="art set name (inkface artset list) or folder",
-    )
+    add_artset(parser, required=True, help="art set name (inkface artset list) or folder")
     parser.add_argument(
         "--video",
         required=True,
@@ -144,21 +142,17 @@ def _part(artset: ArtSet, part: PartName) -> Part:
 
 def _track(video: str, profile_path: str | None) -> _Track:
     profile = load_profile(profile_path) if profile_path else None
-    tracker = FaceTracker(profile=profile)
-    rows, tracked, features = [], [], []
-    with open_source(video) as source:
-        fps = source.fps
-        for frame in source:
-            measurement = tracker.update(frame)
-            rows.append(measurement.parameters)
-            tracked.append(measurement.tracked)
-            features.append(measurement.features)
-    if not rows:
+    tracked = track_video(video, profile=profile)
+    if not len(tracked):
         raise TrainingError(f"{video}: no frames")
-    if not any(tracked):
-        raise TrainingError(f"{video}: no face was tracked in any of its {len(rows)} frames")
+    if not tracked.tracked.any():
+        raise TrainingError(f"{video}: no face was tracked in any of its {len(tracked)} frames")
     return _Track(
-        np.array(rows, dtype=np.float64), np.array(tracked), features, fps, profile is not None
+        tracked.parameters(),
+        tracked.tracked,
+        [m.features for m in tracked.measurements],
+        tracked.fps,
+        profile is not None,
     )
 
 
@@ -325,8 +319,7 @@ def _write_sheet(
 def _over_white(rgba: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     alpha = rgba[..., 3:4].astype(np.float32) / 255.0
     rgb = rgba[..., :3].astype(np.float32) * alpha + 255.0 * (1.0 - alpha)
-    bgr: npt.NDArray[np.uint8] = cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2BGR)
-    return bgr
+    return cast(npt.NDArray[np.uint8], cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2BGR))
 
 
 def _fit(image: npt.NDArray[np.uint8], size: int) -> npt.NDArray[np.uint8]:

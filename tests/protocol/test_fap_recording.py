@@ -23,6 +23,7 @@ from inkface.protocol import (
     param_index,
     parse_fap,
     quantise,
+    read_any_recording,
     read_fap,
     read_fap_recording,
     read_recording,
@@ -341,3 +342,29 @@ def test_the_extra_record_holds_the_unused_faps_of_any_readable_fap_file() -> No
     largest = extra_bytes(1000) + per_frame * (most_frames - 1000)
     assert largest <= EXTRA_LIMIT
     assert largest + 15 * most_frames + 65_546 + 9 <= IFP_FILE_LIMIT
+
+
+def test_any_recording_is_read_by_its_extension(tmp_path: Path) -> None:
+    """``.fap`` (any case) through the FAP reader, anything else as an ``.ifp``; each with
+    its own limit and messages."""
+    recording = _tracked_like(30)
+    write_fap(tmp_path / "face.FAP", fap_from_recording(recording))
+    write_recording(tmp_path / "face.ifp", recording)
+    write_recording(tmp_path / "face.rec", recording)
+    for name in ("face.FAP", "face.ifp", "face.rec"):
+        again = read_any_recording(tmp_path / name)
+        assert np.array_equal(again.codes, recording.codes), name
+        assert np.array_equal(again.tracked, recording.tracked), name
+    assert read_any_recording(tmp_path / "face.FAP").metadata["source"] == str(
+        tmp_path / "face.FAP"
+    )
+    with pytest.raises(OSError, match="^FAP file .*gone.fap does not exist$"):
+        read_any_recording(tmp_path / "gone.fap")
+    with pytest.raises(OSError, match="^recording .*gone.ifp does not exist$"):
+        read_any_recording(str(tmp_path / "gone.ifp"))
+    (tmp_path / "text.ifp").write_text("2.1 x 30 1\n")
+    with pytest.raises(ProtocolError, match="^" + re.escape(str(tmp_path / "text.ifp")) + ": "):
+        read_any_recording(tmp_path / "text.ifp")
+    truncated = (tmp_path / "face.ifp").read_bytes()[:-5]
+    (tmp_path / "cut.ifp").write_bytes(truncated)
+    assert read_any_recording(tmp_path / "cut.ifp").truncated

@@ -1,4 +1,4 @@
-"""The bundled art sets (artsets/<name>/, drawn by artsets/draw.py) and the preview sheet."""
+"""The bundled art sets (artsets/<name>/, drawn by inkface.artsets.draw) and the preview sheet."""
 
 from __future__ import annotations
 

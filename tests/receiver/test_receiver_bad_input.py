@@ -25,7 +25,8 @@ def _fails(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     err = capsys.readouterr().err
     assert code == 2, err
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("inkface: error: "), err
+    # a usage error names its command (inkface artset list: error: ...), argparse's way
+    assert len(lines) == 1 and lines[0].startswith("inkface") and ": error: " in lines[0], err
     assert "Traceback" not in err and ".tmp" not in err
     return lines[0]
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shlex
 import subprocess
 import sys
 import time
@@ -82,7 +83,10 @@ def test_mp4_frames_change_with_mouth_and_eyes(
 ) -> None:
     out = tmp_path / "face.mp4"
     assert _render(recording, "--artset", tiny_artset_path, "-o", out, "--size", "320x240") == 0
-    assert capsys.readouterr().err == ""  # quiet when stderr is not a terminal
+    # was: nothing said unless stderr was a terminal; now one line: what, how much, where
+    assert capsys.readouterr().err == (
+        f"inkface render: wrote 40 frames (1.33 s at 30 fps, 320x240) to {out}\n"
+    )
     frames, (codec, pix_fmt, rate) = _decode(out)
     assert (codec, pix_fmt, rate) == ("h264", "yuv420p", 30)
     assert len(frames) == 40
@@ -195,13 +199,11 @@ def test_progress_bar_on_a_terminal(
 
 
 def test_fap_input(tiny_artset_path: Path, tmp_path: Path) -> None:
-    protocol = pytest.importorskip("protocol")
-    if not hasattr(protocol, "fap_from_recording"):
-        pytest.skip("no FAP support in this build")
+    # was: importorskip("protocol"), the folder's bare name, so this always skipped
+    from inkface.protocol import fap_from_recording, write_fap
+
     fap = tmp_path / "face.fap"
-    protocol.write_fap(
-        fap, protocol.fap_from_recording(Recording.from_parameters(25.0, _segments()[:12]))
-    )
+    write_fap(fap, fap_from_recording(Recording.from_parameters(25.0, _segments()[:12])))
     out = tmp_path / "frames"
     assert _render(fap, "--artset", tiny_artset_path, "-o", out, "--size", "64x48") == 0
     assert len(list(out.glob("*.png"))) == 12
@@ -395,3 +397,65 @@ def test_output_that_is_the_input_is_refused(
     )
     assert source.read_bytes() == recording.read_bytes()
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted({source.name, output.name})
+
+
+@pytest.mark.parametrize(
+    ("name", "head"),
+    [
+        ("clip.mp4", b"\x00\x00\x00\x18ftypisom"),  # MP4 / MOV
+        ("clip.bin", b"\x00\x00\x00\x18ftypmp42"),  # by its first bytes, whatever its name
+        ("clip.webm", b"\x1a\x45\xdf\xa3\x9f\x42\x86\x81"),  # Matroska / WebM
+        ("clip.avi", b"RIFF\x00\x10\x00\x00AVI LIST"),
+        ("my clip.mkv", b"not even a video inside"),  # by its name
+    ],
+)
+def test_a_video_is_refused_with_the_command_that_tracks_it(
+    name: str, head: bytes, tiny_artset_path: Path, tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    # was: "inkface: error: not an .ifp recording: it starts with b'\x00\x00\x00\x18ftyp'"
+    video = tmp_path / name
+    video.write_bytes(head + bytes(200))
+    assert _render(video, "--artset", tiny_artset_path, "-o", "null") == 2
+    command = f"inkface track {shlex.quote(str(video))} -o {shlex.quote(video.stem + '.ifp')}"
+    assert capsys.readouterr().err == (
+        f"inkface: error: {video} is a video: track it first: {command}\n"
+    )
+
+
+def test_a_real_video_is_refused(tiny_artset_path: Path, shared_data: Path) -> None:
+    video = shared_data / "video" / "liveportrait_d0.mp4"
+    if not video.is_file():
+        pytest.skip(f"{video} is not here")
+    command = [*_cli(video, tiny_artset_path), "-o", "null"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 2
+    assert result.stderr == (
+        f"inkface: error: {video} is a video: track it first: "
+        f"inkface track {video} -o liveportrait_d0.ifp\n"
+    )
+
+
+def test_an_ifp_named_like_a_video_still_renders(
+    recording: Path, tiny_artset_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    named = tmp_path / "r.mp4"
+    named.write_bytes(recording.read_bytes())
+    assert _render(named, "--artset", tiny_artset_path, "-o", "null", "--size", "64x48") == 0
+    assert capsys.readouterr().err == (
+        "inkface render: wrote 40 frames (1.33 s at 30 fps, 64x48) to the null sink\n"
+    )
+
+
+@pytest.mark.parametrize("frames", ["0", "-3"])
+def test_frames_must_be_at_least_one(
+    frames: str, recording: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # was: --frames 0 rendered nothing and exited 0; -3 was "--frames -3 must be >= 0"
+    with pytest.raises(SystemExit) as exit_info:
+        _render(recording, "--artset", "ink", "-o", "null", "--frames", frames)
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err == (
+        f"inkface render: error: argument --frames: {frames} is not at least 1 "
+        "(see inkface render --help)\n"
+    )

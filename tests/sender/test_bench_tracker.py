@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from importlib import resources
 from pathlib import Path
 
 import pytest
@@ -11,13 +12,14 @@ import trackhelpers
 from inkface import cli
 from inkface.bench import tracker as bench_tracker
 
-LABELS = Path(__file__).resolve().parents[1] / "data" / "blinks.json"
-
 
 def test_blink_labels_are_well_formed(shared_data: Path) -> None:
-    data = json.loads(LABELS.read_text(encoding="utf-8"))
-    assert data["method"] and data["description"]
-    labels = bench_tracker.load_blink_labels(LABELS)
+    # package data of inkface.bench (pyproject's package-data), read like the bench does
+    packaged = resources.files("inkface.bench").joinpath("data", "blink_labels.json")
+    data = json.loads(packaged.read_text(encoding="utf-8"))
+    assert data["format"] == "inkface-blink-labels" and data["method"] and data["description"]
+    labels = bench_tracker.load_blink_labels()
+    assert set(labels) == set(data["videos"])
     videos = {p.stem for p in (shared_data / "video").iterdir()}
     assert videos <= set(labels), "every shared clip has blink labels"
     for stem, entry in labels.items():

@@ -1,4 +1,7 @@
-"""The sender's rate control: its bit costs against the real encoder, and its choices."""
+"""The sender's rate control: its choices, checked against the real encoder's sizes.
+
+The bit costs it uses are ``protocol.delta_datagram_bits`` (tests/protocol/test_datagram_size.py).
+"""
 
 from __future__ import annotations
 
@@ -6,31 +9,13 @@ import numpy as np
 import pytest
 
 from inkface.protocol import Datagram, encode_datagram, frame_records, refresh_index
-from inkface.sender._rate import RateControl, delta_datagram_bits, latency_budget_s
+from inkface.sender._rate import RateControl, latency_budget_s
 
 
 def _encoded_bits(previous: np.ndarray, codes: np.ndarray, seq: int) -> int:
     before = tuple(int(c) for c in previous)
     records = frame_records(before, [(tuple(int(c) for c in codes), True)], False, seq)
     return 8 * len(encode_datagram(Datagram(seq=seq, frames=records)))
-
-
-@pytest.mark.parametrize("seq", range(16))  # every refresh slot, and the six without one
-def test_bit_cost_is_what_the_encoder_makes(seq: int) -> None:
-    rng = np.random.default_rng(seq)
-    previous = rng.integers(0, 256, 10)
-    rows = [previous.copy()]  # unchanged: a repeat frame where there is no slot
-    for scale in (1, 2, 5, 20, 60, 255):  # small deltas to escapes and wrap-arounds
-        for _ in range(40):
-            rows.append((previous + rng.integers(-scale, scale + 1, 10)) % 256)
-    one = previous.copy()
-    one[(seq + 1) % 10] += 1
-    rows.append(one)
-    codes = np.array(rows)
-    slot = refresh_index(seq)
-    got = delta_datagram_bits(previous, codes.copy(), slot)
-    assert got.shape == (len(rows),)
-    assert list(got) == [_encoded_bits(previous, row, seq) for row in codes]
 
 
 def test_a_roomy_line_sends_the_exact_codes_with_the_refresh() -> None:

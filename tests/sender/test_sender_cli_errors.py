@@ -145,6 +145,56 @@ def test_webcam_that_does_not_exist(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert line == "cannot open webcam 7 (no such camera, or it is busy)"
 
 
+class _FakeCapture:
+    """cv2.VideoCapture's part that capture uses; records how it was opened."""
+
+    opened: list[tuple[object, ...]] = []
+
+    def __init__(self, *args: object) -> None:
+        _FakeCapture.opened.append(args)
+        self.released = False
+
+    def isOpened(self) -> bool:  # noqa: N802 - OpenCV's name
+        return not self.released
+
+    def read(self) -> tuple[bool, np.ndarray]:
+        return True, np.zeros((48, 64, 3), np.uint8)
+
+    def get(self, prop: int) -> float:
+        return 30.0 if prop == cv2.CAP_PROP_FPS else 0.0
+
+    def release(self) -> None:
+        self.released = True
+
+
+def test_a_device_path_opens_that_camera(monkeypatch: pytest.MonkeyPatch) -> None:
+    # was: "cannot read video /dev/video0: the file is empty" (a device's size is 0)
+    from inkface.sender import capture
+
+    _FakeCapture.opened = []
+    monkeypatch.setattr(capture.cv2, "VideoCapture", _FakeCapture)
+    with open_source("/dev/null") as source:  # a character device here, as /dev/video0 is
+        assert source.description == "camera /dev/null" and source.frame_count is None
+        assert source.size == (64, 48) and next(iter(source)).shape == (48, 64, 3)
+    assert _FakeCapture.opened == [("/dev/null", cv2.CAP_V4L2)]
+
+
+def test_a_device_that_is_no_camera(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    line = _fails(capsys, ["track", "/dev/null", "-o", str(tmp_path / "x.ifp")])
+    assert line == "cannot open camera /dev/null (not a video capture device, or it is busy)"
+
+
+def test_a_missing_camera_device_is_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    missing = next(f"/dev/video{n}" for n in range(90, 100) if not Path(f"/dev/video{n}").exists())
+    line = _fails(capsys, ["send", missing, "--to", "127.0.0.1:9", "--frames", "1"])
+    assert line == f"cannot open camera {missing}: no such device"
+    line = _fails(capsys, ["track", missing, "-o", str(tmp_path / "x.ifp")])
+    assert line == f"cannot open camera {missing}: no such device"
+    assert not (tmp_path / "x.ifp").exists()
+
+
 @pytest.mark.parametrize(
     ("words", "message"),
     [

@@ -66,9 +66,7 @@ def test_send_capture_failure_exits_2_and_writes_no_recording(
 @pytest.mark.parametrize(
     ("flags", "message"),
     [
-        # was: sent nothing, exit 0
-        (["--frames", "-1"], "--frames is -1, it must be 1 or more"),
-        (["--frames", "0"], "--frames is 0, it must be 1 or more"),
+        # (--frames 0 or -1, which sent nothing with exit 0: argparse's error now, test_cli)
         # was: accepted
         (["--link-baud", "0"], "--link-baud is 0, it must be a positive number"),
         (["--link-baud", "-5"], "--link-baud is -5, it must be a positive number"),

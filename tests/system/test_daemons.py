@@ -233,7 +233,7 @@ def test_peer_allow_list_refuses_other_senders(renderer_factory: object) -> None
 
 
 def _capture_datagrams(recording: object, key: bytes | None) -> list[bytes]:
-    from inkface.sender._wire import make_encoder
+    from inkface.sender.wire import make_encoder
 
     encoder = make_encoder(30.0, "ours", key, clock=time.time)
     out: list[bytes] = []
@@ -405,11 +405,7 @@ def test_bad_paths_fail_at_once_with_one_line(
             ["receive", "--listen", "nohost.invalid:5", "--artset", "ink", "--sink", "null"],
             "--listen nohost.invalid:5: cannot resolve nohost.invalid",
         ),
-        # was: rendered nothing and exited 0
-        (
-            ["receive", "REC", "--artset", "ink", "--sink", "null", "--frames", "-1"],
-            "--frames is -1",
-        ),
+        # was: rendered nothing and exited 0 (--frames -1: argparse's error now, test_cli)
         (["receive", "REC", "--artset", "ink", "--sink", "null", "--duration", "-1"], "--duration"),
         (["receive", "REC", "--artset", "ink", "--sink", "null", "--fps", "0"], "--fps is 0"),
     ],

@@ -111,7 +111,7 @@ def test_impaired_link_keeps_render_rate_and_recovers_live(renderer_factory: obj
 _SENDER = """
 import os, socket, sys, time
 import numpy as np
-from inkface.sender._wire import make_encoder
+from inkface.sender.wire import make_encoder
 from syshelpers import truth_recording
 target, seconds = (sys.argv[1], int(sys.argv[2])), float(sys.argv[3])
 junk_on = sys.argv[4] == "junk"

@@ -21,7 +21,7 @@ from inkface.commands import receive as cmd_receive
 from inkface.protocol import Datagram, decode_datagram, encode_datagram
 from inkface.protocol._datagram import HeldFrame
 from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
-from inkface.sender._wire import make_encoder
+from inkface.sender.wire import make_encoder
 
 FPS = 30.0
 

@@ -21,8 +21,8 @@ from inkface import cli
 from inkface.commands.send import _destination
 from inkface.protocol import VMC_PORT, dequantise, parse_vmc, read_recording
 from inkface.protocol._vmc import blendshapes_from_parameters
-from inkface.sender._wire import VmcEncoder
 from inkface.sender.daemon import SenderConfig, SenderPipeline, SendError
+from inkface.sender.wire import VmcEncoder
 
 FRAMES = 36
 VIDEO = "video/liveportrait_d18.mp4"

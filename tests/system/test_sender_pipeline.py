@@ -6,10 +6,9 @@ import numpy as np
 from syshelpers import truth_recording
 
 from inkface.bench.linkemu import LinkConfig, LinkModel
-from inkface.protocol import FrameReceived, ReceiverSession, dequantise
-from inkface.protocol._auth import ReplayGuard, Signer
-from inkface.sender._wire import make_encoder
+from inkface.protocol import FrameReceived, ReceiverSession, ReplayGuard, Signer, dequantise
 from inkface.sender.daemon import SenderPipeline
+from inkface.sender.wire import make_encoder
 
 
 def _decode(datagrams: list[bytes], verifier: object = None) -> list[FrameReceived]:

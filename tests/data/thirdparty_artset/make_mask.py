@@ -6,7 +6,7 @@ The Rhubarb "Matt" head (shared/data/art/rhubarb_spine_matt/head.png) was drawn 
 mouths pasted *on top*; an inkface head goes on top of its parts, so it needs holes over
 the eye and mouth regions. This mask (canvas-sized, grey: 255 = keep the head, 0 = see
 through) is multiplied into the head's alpha at load (``mask`` in artset.toml). It uses
-the same rounded-rectangle smooth-step holes as the bundled sets (artsets/draw.py).
+the same rounded-rectangle smooth-step holes as the bundled sets (artsets/draw/faces.py).
 """
 
 from __future__ import annotations

@@ -1,42 +1,38 @@
 """The sender's wire side: decimation and the payload formats, behind one interface.
 
-This file knows which protocol pieces make a stream (averaging decimator, SenderSession
-for our ten parameters, FAP datagrams for ``--format fap``, VMC bundles for
-``--output vmc``, the optional authenticator);
-it knows nothing about sockets, threads or video.
+This file knows which protocol pieces make a stream (averaging decimator, a SenderSession
+of our ten parameters or of FAP frames for ``--format fap``, VMC bundles for
+``--output vmc``, the optional signer, rate control on a slow line) and the choices of
+frames per datagram and key interval; the sequencing and the bytes are the protocol's.
+It knows nothing about sockets, threads or video.
 """
 
 from __future__ import annotations
 
-import math
-import secrets
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from inkface.protocol import (
+    AUTH_TAG_BYTES,
+    KIND_FAP,
     NEUTRAL,
-    PARAM_COUNT,
     SenderSession,
     SenderSessionConfig,
+    Signer,
+    fap_frame_from_parameters,
+    key_datagram_bytes,
     quantise,
+    vmc_bundles,
 )
-from inkface.protocol._auth import Signer
-from inkface.protocol._datagram import (
-    AUTH_TAG_BYTES,
-    CLOCK_MODULUS,
-    HEADER_BYTES,
-    SEQ_MODULUS,
-    STREAM_BLOCK_BYTES,
-    TIMESTAMP_MODULUS,
-    StreamInfo,
-)
+from inkface.protocol import Decimator as AveragingDecimator
 from inkface.sender._rate import RateControl, latency_budget_s
 
 __all__ = [
-    "Decimator",
     "Encoder",
+    "FrameDecimator",
     "RateControl",
     "VmcEncoder",
     "make_decimator",
@@ -48,15 +44,20 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 Frame = tuple[FloatArray | None, bool, float]
+"""(parameters (10,) or None, tracked, capture time s)."""
 
 
-class Decimator(Protocol):
+class FrameDecimator(Protocol):
+    """Source frames with their capture times in, stream frames out (``make_decimator``)."""
+
     def push(self, params: FloatArray | None, tracked: bool, now: float) -> list[Frame]: ...
 
     def flush(self) -> list[Frame]: ...
 
 
 class Encoder(Protocol):
+    """Frames in, (the codes the frame was sent as, the datagrams to send now) out."""
+
     def encode(
         self, params: FloatArray | None, tracked: bool, now: float
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]: ...
@@ -64,29 +65,32 @@ class Encoder(Protocol):
     def flush(self, now: float) -> list[bytes]: ...
 
 
-def make_decimator(factor: int) -> Decimator:
+class _TimedDecimator:
+    """``protocol.Decimator`` with capture times: an output frame's time is its group's
+    last capture time (when it could first be sent)."""
+
+    def __init__(self, factor: int) -> None:
+        self._inner = AveragingDecimator(factor)
+
+    def push(self, params: FloatArray | None, tracked: bool, now: float) -> list[Frame]:
+        out = self._inner.push(params, tracked and params is not None)
+        if out is None:
+            return []
+        values, ok = out
+        return [(np.asarray(values, np.float64) if ok else None, bool(ok), now)]
+
+    def flush(self) -> list[Frame]:
+        self._inner.reset()
+        return []
+
+
+def make_decimator(factor: int) -> FrameDecimator:
     """The protocol's averaging decimator (``protocol.Decimator``), with capture times.
 
     An output frame's time is its group's last capture time (when it could first be
     sent); a partial group at the end is dropped, as the protocol specifies.
     """
-    from inkface.protocol import Decimator as ProtocolDecimator
-
-    inner = ProtocolDecimator(factor)
-
-    class _Timed:
-        def push(self, params: FloatArray | None, tracked: bool, now: float) -> list[Frame]:
-            out = inner.push(params, tracked and params is not None)
-            if out is None:
-                return []
-            values, ok = out
-            return [(np.asarray(values, np.float64) if ok else None, bool(ok), now)]
-
-        def flush(self) -> list[Frame]:
-            inner.reset()
-            return []
-
-    return _Timed()
+    return _TimedDecimator(factor)
 
 
 def frames_per_datagram(fps: float, authenticated: bool) -> int:
@@ -97,12 +101,10 @@ def frames_per_datagram(fps: float, authenticated: bool) -> int:
     return 2 if 12 < fps <= 20 else 3
 
 
-KEY_DATAGRAM_BYTES = HEADER_BYTES + STREAM_BLOCK_BYTES + (1 + 8 * PARAM_COUNT + 7) // 8
-"""21: header, stream block, one key frame (docs/protocol.md 3.7)."""
 SLOW_LINE_KEY_S = 20.0
 
 
-def key_interval(fps: float, link_baud: float | None = None, tag_bytes: int = 0) -> int:
+def key_interval(fps: float, link_baud: float | None = None, authenticated: bool = False) -> int:
     """Frames between key datagrams: one second's worth, or 20 s worth on a paced line
     where a key datagram alone outlasts the latency budget (800 baud: 21 bytes = 210 ms).
 
@@ -112,31 +114,31 @@ def key_interval(fps: float, link_baud: float | None = None, tag_bytes: int = 0)
     """
     frames = max(1, round(fps))
     if link_baud:
-        key_s = 8 * (KEY_DATAGRAM_BYTES + tag_bytes) / link_baud
+        key_s = 8 * key_datagram_bytes(authenticated) / link_baud
         if key_s > latency_budget_s(fps) + 1e-9:
             frames = max(1, round(fps * SLOW_LINE_KEY_S))
     return frames
 
 
 class _OursEncoder:
+    """Our parameter frames (payload kind 0); on a paced serial line (``link_baud``, one
+    frame a datagram) through RateControl, and with one startup key instead of two, the
+    second sent as soon as the line is idle."""
+
     def __init__(
         self,
         fps: float,
-        key: bytes | None,
         per_datagram: int | None,
         keys: int | None,
         signer: Signer | None,
         link_baud: float | None = None,
     ) -> None:
-        per = per_datagram or frames_per_datagram(fps, key is not None)
+        per = per_datagram or frames_per_datagram(fps, signer is not None)
         paced = bool(link_baud) and per == 1
-        tag_bytes = AUTH_TAG_BYTES if signer else 0
+        keys = keys or key_interval(fps, link_baud if paced else None, signer is not None)
         self.session = SenderSession(
             SenderSessionConfig(
-                fps=fps,
-                frames_per_datagram=per,
-                key_interval=keys or key_interval(fps, link_baud if paced else None, tag_bytes),
-                startup_keys=1 if paced else 2,
+                fps=fps, frames_per_datagram=per, key_interval=keys, startup_keys=1 if paced else 2
             ),
             authenticator=signer,
         )
@@ -144,7 +146,11 @@ class _OursEncoder:
         self._spare_key = paced
         self._last = quantise(NEUTRAL)
         self.rate = (
-            RateControl(link_baud, max_latency_s=latency_budget_s(fps), tag_bytes=tag_bytes)
+            RateControl(
+                link_baud,
+                max_latency_s=latency_budget_s(fps),
+                tag_bytes=AUTH_TAG_BYTES if signer else 0,
+            )
             if link_baud and paced
             else None
         )
@@ -176,69 +182,34 @@ class _OursEncoder:
 
 
 class _FapEncoder:
-    """FAP datagrams (payload kind 1): every frame stands alone; a key datagram (with the
-    stream block) every ``keys`` frames and the first two."""
+    """FAP frames (payload kind 1) through a SenderSession: every frame stands alone; a
+    key datagram (with the stream block) every ``keys`` frames and the first two."""
 
     def __init__(
         self, fps: float, per_datagram: int | None, keys: int | None, signer: Signer | None
     ) -> None:
-        self.fps = fps
-        self.per = per_datagram or 1
-        self.keys = keys or key_interval(fps)
-        self.stream_id = secrets.randbelow(256)
-        self._signer = signer
-        self._seq = 0
-        self._clock = 0
-        self._last_key: int | None = None
-        self._sent_keys = 0
-        self._batch: list[tuple[Any, float]] = []
+        self.session = SenderSession(
+            SenderSessionConfig(
+                fps=fps,
+                frames_per_datagram=per_datagram or 1,
+                key_interval=keys or key_interval(fps),
+                kind=KIND_FAP,
+            ),
+            authenticator=signer,
+        )
         self._last = quantise(NEUTRAL)
 
     def encode(
         self, params: FloatArray | None, tracked: bool, now: float
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
-        from inkface.protocol._fap_packet import fap_frame_from_parameters
-
         frame = None
         if tracked and params is not None:
             frame = fap_frame_from_parameters(params)
             self._last = quantise(params)
-        self._batch.append((frame, now))
-        return self._last.copy(), (self.flush(now) if len(self._batch) >= self.per else [])
+        return self._last.copy(), self.session.push_fap(frame, now)
 
     def flush(self, now: float) -> list[bytes]:
-        from inkface.protocol._fap_packet import FapDatagram, encode_fap_datagram
-
-        if not self._batch:
-            return []
-        key = (
-            self._sent_keys < 2
-            or self._last_key is None
-            or self._clock - self._last_key >= self.keys
-        )
-        stream = (
-            StreamInfo(
-                self.stream_id,
-                round(self.fps * 100),
-                self._clock % CLOCK_MODULUS,
-                math.floor(self._batch[0][1] * 1000) % TIMESTAMP_MODULUS,
-            )
-            if key
-            else None
-        )
-        tag = bytes(AUTH_TAG_BYTES) if self._signer is not None else None
-        data = encode_fap_datagram(
-            FapDatagram(self._seq, tuple(f for f, _ in self._batch), stream, tag)
-        )
-        if self._signer is not None:
-            data = data[:-AUTH_TAG_BYTES] + self._signer(data[:-AUTH_TAG_BYTES])
-        if key:
-            self._last_key = self._clock
-            self._sent_keys += 1
-        self._clock += len(self._batch)
-        self._seq = (self._seq + 1) % SEQ_MODULUS
-        self._batch = []
-        return [data]
+        return self.session.flush()
 
 
 class VmcEncoder:
@@ -257,8 +228,6 @@ class VmcEncoder:
     def encode(
         self, params: FloatArray | None, tracked: bool, now: float
     ) -> tuple[npt.NDArray[np.uint8], list[bytes]]:
-        from inkface.protocol import vmc_bundles
-
         if not tracked or params is None:
             return self._last.copy(), []
         self._last = quantise(params)
@@ -277,7 +246,7 @@ def make_encoder(
     *,
     per_datagram: int | None = None,
     keys: int | None = None,
-    clock: Any = None,
+    clock: Callable[[], float] | None = None,
     link_baud: float | None = None,
 ) -> Encoder:
     """The encoder for ``--format`` (``ours`` or ``fap``), signing when ``key`` is given;
@@ -287,4 +256,4 @@ def make_encoder(
         return _FapEncoder(fps, per_datagram, keys, signer)
     if fmt != "ours":
         raise ValueError(f"format {fmt!r}: expected 'ours' or 'fap'")
-    return _OursEncoder(fps, key, per_datagram, keys, signer, link_baud)
+    return _OursEncoder(fps, per_datagram, keys, signer, link_baud)

@@ -29,15 +29,15 @@ class Gaussian:
     cov: FloatArray
 
     @staticmethod
-    def fit(samples: npt.NDArray[np.floating], robust: bool = True) -> Gaussian | None:
-        """Fit to (..., d) samples; with ``robust`` the 20% farthest samples are dropped
+    def fit(samples: npt.NDArray[np.floating]) -> Gaussian | None:
+        """Fit to (..., d) samples; with 40 or more, the 20% farthest samples are dropped
         and the fit repeated. None for fewer than 12 samples."""
         array = np.asarray(samples, dtype=np.float64)
         x = array.reshape(-1, array.shape[-1])
         if len(x) < 12:
             return None
         mean, cov = _moments(x)
-        if robust and len(x) >= 40:
+        if len(x) >= 40:
             d2 = _mahalanobis2(x, mean, cov)
             keep = d2 <= np.quantile(d2, 0.8)
             mean, cov = _moments(x[keep])

@@ -12,12 +12,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from inkface.sender._track_util import FloatArray, Image
+from inkface.sender._track_util import FaceAxes, FloatArray, Image
 
 # Where the pupils sit in a box from haarcascade_frontalface_default (measured on
 # frontal faces: mean of x/w, y/h).
 PUPIL_RIGHT_IN_BOX = (0.315, 0.40)
 PUPIL_LEFT_IN_BOX = (0.685, 0.39)
+IPD_IN_BOX = 0.37  # the inter-pupil distance, fraction of the box's width
+BOX_CENTRE_BELOW_PUPILS = 0.28  # the box's centre below the pupils' midpoint, IPD
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,11 +37,20 @@ class FaceBox:
         return self.point(0.5, 0.5)
 
 
+def box_around(axes: FaceAxes) -> FaceBox:
+    """The face box the detector would give for a face with these pupils."""
+    width = axes.scale / IPD_IN_BOX
+    centre = axes.point(0.0, BOX_CENTRE_BELOW_PUPILS)
+    return FaceBox(centre[0] - width / 2, centre[1] - width / 2, width, width)
+
+
 class Detector:
     """Haar face and eye cascades (each tracker owns one: cascades are not shared between
-    threads)."""
+    threads). ``detect_width`` and ``min_face`` as in ``TrackerConfig``; a pair of eyes
+    counts only as far apart as ``ipd_in_box`` (smallest, largest) fractions of the face
+    box's width."""
 
-    def __init__(self, detect_width: int, min_face: int) -> None:
+    def __init__(self, detect_width: int, min_face: int, ipd_in_box: tuple[float, float]) -> None:
         root: str = cv2.data.haarcascades  # type: ignore[attr-defined]
         self._face = cv2.CascadeClassifier(root + "haarcascade_frontalface_default.xml")
         self._face_alt = cv2.CascadeClassifier(root + "haarcascade_frontalface_alt2.xml")
@@ -48,6 +59,7 @@ class Detector:
             raise RuntimeError(f"OpenCV Haar cascades missing under {root}")
         self._detect_width = detect_width
         self._min_face = min_face
+        self._ipd_in_box = ipd_in_box
 
     def faces(self, grey: Image, near: FloatArray | None = None) -> list[FaceBox]:
         """Faces in a grey frame, largest first (or nearest to ``near`` first)."""
@@ -126,6 +138,7 @@ class Detector:
         if len(right) != 1 or len(left) != 1:
             return None
         distance = float(np.hypot(*(left[0] - right[0])))
-        if not 0.25 * box.w <= distance <= 0.55 * box.w:
+        low, high = self._ipd_in_box
+        if not low * box.w <= distance <= high * box.w:
             return None
         return right[0], left[0]

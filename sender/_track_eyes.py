@@ -15,7 +15,7 @@
   profile across it) is matched along the face's vertical; the best correlation wins.
 
 All of it runs in a patch cut around the predicted pupil at ``PX`` pixels per IPD,
-aligned with the face, so sizes are constants (the iris radius is learnt per eye). This
+aligned with the face, so sizes are constants (the iris radius too: ``IRIS_RADIUS``). This
 file knows one eye; the tracker owns two of them.
 """
 
@@ -42,16 +42,25 @@ from inkface.sender._track_util import (
 PX = 64.0  # patch pixels per inter-pupil distance
 X_RANGE = (-0.42, 0.42)  # patch extent around the predicted pupil, IPD units
 Y_RANGE = (-0.92, 0.34)
-# Iris radius candidates, IPD (an iris is ~11.7 mm across, an IPD ~63 mm: 0.093). Picking
-# among several by the detector's response favoured the whole dark eye area over the
+# Iris radius, IPD (an iris is ~11.7 mm across, an IPD ~63 mm: 0.093). Picking among
+# several sizes by the detector's response favoured the whole dark eye area over the
 # iris on the test clips, so one anatomical size is used.
-IRIS_RADII = (0.09,)
+IRIS_RADIUS = 0.09
 _LID_REACH_UP = 0.17  # how far above the pupil the upper lid is searched, IPD
 _LID_REACH_DOWN = 0.14  # how far below it the lower lid is
 _BROW_RANGE = (0.1, 0.8)  # brow search, IPD above the pupil
 _BROW_HALF = int(round(0.15 * PX))  # half length of the stored brow cross-section
 _BROW_BAND = int(round(0.12 * PX))  # half width of the strip averaged across the brow
 _GLINT = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+_LID_MIN_CONTRAST = 8.0  # lid skin this little brighter than the pupil (grey levels): no lid
+_TAG_LEVEL = 0.35  # pupil-coloured: this far from the darkest toward the median red level
+# A new eye's open references: lid distance (IPD) clipped to a range, the pupil's
+# darkness and the iris response (grey levels) at least these; a template flatter than
+# _MIN_TEMPLATE_STD grey levels is no eye.
+_OPEN_REF_RANGE = (0.07, 0.13)
+_MIN_DARK_REF = 16.0
+_MIN_IRIS_REF = 10.0
+_MIN_TEMPLATE_STD = 3.0
 
 F32 = npt.NDArray[np.float32]
 
@@ -79,7 +88,7 @@ class EyeModel:
         """How open the eye looks now compared with usual (about 1 when open, well under
         for a blink): template score, iris response and lid distance, each relative to
         its recent median (the score counts twice: it is the most reliable cue)."""
-        if len(self.history) >= 10:
+        if len(self.history) >= HISTORY_MIN:
             score, iris, opening = np.median(np.asarray(self.history), axis=0)
         else:
             score, iris, opening = self.score_ref, self.iris_ref, self.open_ref
@@ -107,7 +116,6 @@ class EyeResult:
     opening: float  # lid distance, IPD
     brow: FloatArray
     brow_score: float
-    brow_offset: float  # IPD above the pupil
 
 
 def eye_patch(frame: Image, centre: FloatArray, axes: FaceAxes) -> Patch:
@@ -165,13 +173,13 @@ def _iris_at(channel: F32, point: FloatArray, radius: float) -> float:
 
 
 def find_iris(
-    channel: F32, patch: Patch, radius: float, reach: float, near: FloatArray | None = None
+    channel: F32, patch: Patch, radius: float, reach: float
 ) -> tuple[FloatArray, float] | None:
-    """Iris search: the iris centre (patch px) within ``reach`` IPD of ``near`` (default
-    the anchor) and its ``iris_score`` response (grey levels)."""
+    """Iris search: the iris centre (patch px) within ``reach`` IPD of the patch's anchor
+    and its ``iris_score`` response (grey levels)."""
     response = iris_score(channel, radius)
     h, w = response.shape
-    centre = patch.anchor if near is None else near
+    centre = patch.anchor
     ys, xs = np.mgrid[0:h, 0:w]
     margin = int(round(1.2 * radius))
     mask = (xs - centre[0]) ** 2 + ((ys - centre[1]) * 1.4) ** 2 <= (reach * PX) ** 2
@@ -186,6 +194,7 @@ def find_iris(
 TEMPLATE_SPAN = (1.7, 1.2)
 SCORE_WEIGHT = 2.0  # weight of the template score among the openness cues
 HISTORY = 20  # frames of an eye's recent look that "usual" is the median of
+HISTORY_MIN = 10  # fewer frames than this: "usual" is the learnt open references
 HISTORY_OPENNESS = 0.65  # frames that look less open than this do not enter the history
 
 
@@ -259,7 +268,7 @@ def measure_lids(
 
     def crossing(step: int, skin: float) -> float:
         contrast = skin - iris
-        if contrast < 8.0:
+        if contrast < _LID_MIN_CONTRAST:
             return float(start)
         threshold = iris + 0.5 * contrast
         if dark_ref is not None:
@@ -280,26 +289,23 @@ def measure_lids(
 
 
 def learn_eye(
-    frame: Image, centre: FloatArray, axes: FaceAxes, reach: float = 0.22
+    frame: Image, centre: FloatArray, axes: FaceAxes, *, search: float, min_contrast: float
 ) -> tuple[EyeModel, FloatArray] | None:
-    """Find the iris near ``centre`` (frame px), trying each iris size, and learn the
-    eye's template and brow cross-section there. Returns (model, pupil in frame px)."""
+    """Find the iris within ``search`` IPD of ``centre`` (frame px), with an
+    ``iris_score`` response of at least ``min_contrast`` grey levels, and learn the eye's
+    template and brow cross-section there. Returns (model, pupil in frame px)."""
     patch = eye_patch(frame, centre, axes)
     channel = prepare(patch)
-    best: tuple[FloatArray, float, float] | None = None
-    for fraction in IRIS_RADII:
-        radius = fraction * PX
-        found = find_iris(channel, patch, radius, reach)
-        if found is not None and (best is None or found[1] > best[1]):
-            best = (found[0], found[1], radius)
-    if best is None:
+    radius = IRIS_RADIUS * PX
+    found = find_iris(channel, patch, radius, search)
+    if found is None:
         return None
-    pupil, contrast, radius = best
-    if contrast < 6.0:
+    pupil, contrast = found
+    if contrast < min_contrast:
         return None
     template = _cut_template(channel, pupil, radius)
     brow = _learn_brow(channel, pupil)
-    if template is None or brow is None or template.std() < 3.0:
+    if template is None or brow is None or template.std() < _MIN_TEMPLATE_STD:
         return None
     top, bottom, depth = measure_lids(channel, pupil)
     opening = (bottom - top) / PX
@@ -308,9 +314,9 @@ def learn_eye(
         radius=radius,
         brow_section=brow[0],
         brow_offset=brow[1],
-        open_ref=float(np.clip(opening, 0.07, 0.13)),
-        dark_ref=max(depth, 16.0),
-        iris_ref=max(contrast, 10.0),
+        open_ref=float(np.clip(opening, *_OPEN_REF_RANGE)),
+        dark_ref=max(depth, _MIN_DARK_REF),
+        iris_ref=max(contrast, _MIN_IRIS_REF),
     )
     return model, patch.frame_points(pupil)
 
@@ -328,7 +334,7 @@ def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[
     # Pupil-coloured pixels: dark in the red channel relative to this eye's surroundings.
     rows = channel[int(max(patch.anchor[1] - 0.3 * PX, 0)) : int(patch.anchor[1] + 0.3 * PX)]
     low, mid = float(rows.min()), float(np.median(rows))
-    tags = channel[ty : ty + sh, tx : tx + sw] <= low + 0.35 * (mid - low)
+    tags = channel[ty : ty + sh, tx : tx + sw] <= low + _TAG_LEVEL * (mid - low)
     tags = cv2.dilate(tags.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & in_reach
     best = peak_2d(score_map, tags) if tags.any() else None
     if best is None:
@@ -342,11 +348,17 @@ def track_eye(
     predicted: FloatArray,
     axes: FaceAxes,
     model: EyeModel,
+    *,
     closed_below: float,
     search: float,
-    closed_darkness: float = 0.55,
+    closed_darkness: float,
+    fallback_search: float,
+    fallback_min_iris: float,
+    brow_search: float,
 ) -> EyeResult:
-    """Track one eye in ``frame`` from its predicted pupil (frame px)."""
+    """Track one eye in ``frame`` from its predicted pupil (frame px). The thresholds are
+    the ``TrackerConfig`` fields ``closed_below``, ``eye_search``, ``closed_darkness``,
+    ``iris_fallback_search``, ``iris_fallback_min`` and ``brow_search``."""
     patch = eye_patch(frame, predicted, axes)
     channel = prepare(patch)
     h, w = channel.shape
@@ -355,8 +367,8 @@ def track_eye(
     if not matched:
         # The stored picture does not fit (eyes opened wide, looking far up, a new
         # light): fall back on the iris detector near the prediction.
-        iris = find_iris(channel, patch, model.radius, 0.18)
-        if iris is not None and iris[1] >= 0.6 * model.iris_ref:
+        iris = find_iris(channel, patch, model.radius, fallback_search)
+        if iris is not None and iris[1] >= fallback_min_iris * model.iris_ref:
             matched, pupil = True, iris[0]
     if matched:
         # Sub-pixel refinement on the iris itself, within a small radius of the match.
@@ -390,7 +402,7 @@ def track_eye(
         )
         centres = np.arange(len(ncc)) + _BROW_HALF + b0  # patch row of each candidate brow centre
         offsets = (pupil[1] - centres) / PX
-        allowed = np.abs(offsets - model.brow_offset) <= 0.22
+        allowed = np.abs(offsets - model.brow_offset) <= brow_search
         if allowed.any():
             k = int(np.argmax(np.where(allowed, ncc, -np.inf)))
             brow_score = float(ncc[k])
@@ -417,32 +429,47 @@ def track_eye(
         opening,
         points[3],
         brow_score,
-        brow_offset,
     )
 
 
 def reacquire_eye(
-    frame: Image, expected: FloatArray, axes: FaceAxes, model: EyeModel, reach: float = 0.3
+    frame: Image,
+    expected: FloatArray,
+    axes: FaceAxes,
+    model: EyeModel,
+    *,
+    search: float,
+    min_iris: float,
 ) -> FloatArray | None:
-    """Look for a lost pupil with the iris detector around where it should be (frame px);
-    the pupil (frame px) if an iris about as clear as this eye's open iris is there."""
+    """Look for a lost pupil with the iris detector within ``search`` IPD of where it
+    should be (frame px); the pupil (frame px) if an iris at least ``min_iris`` times as
+    clear as this eye's open iris is there."""
     patch = eye_patch(frame, expected, axes)
     channel = prepare(patch)
-    found = find_iris(channel, patch, model.radius, reach)
-    if found is None or found[1] < 0.7 * model.iris_ref:
+    found = find_iris(channel, patch, model.radius, search)
+    if found is None or found[1] < min_iris * model.iris_ref:
         return None
     return patch.frame_points(found[0])
 
 
-def adapt_model(model: EyeModel, result: EyeResult, rate: float) -> None:
-    """Follow slow changes of the open eye (lighting, camera distance): the open lid
-    distance, the pupil's darkness and the usual match scores, from frames where the eye
-    is clearly open."""
+def adapt_model(
+    model: EyeModel,
+    result: EyeResult,
+    rate: float,
+    *,
+    min_darkness: float,
+    min_opening: float,
+    min_score: float,
+) -> None:
+    """Follow slow changes of the open eye (lighting, camera distance) at ``rate``: the
+    open lid distance, the pupil's darkness and the usual match scores, from frames where
+    the eye is clearly open (darkness, lid distance and match score above these fractions
+    of the open references)."""
     if (
         result.found
-        and result.darkness > 0.75
-        and result.opening > 0.5 * model.open_ref
-        and result.score > 0.9 * model.score_ref
+        and result.darkness > min_darkness
+        and result.opening > min_opening * model.open_ref
+        and result.score > min_score * model.score_ref
     ):
         model.open_ref += rate * (result.opening - model.open_ref)
         model.dark_ref += rate * (result.darkness * model.dark_ref - model.dark_ref)
@@ -454,10 +481,9 @@ def adapt_model(model: EyeModel, result: EyeResult, rate: float) -> None:
         model.history.append((result.score, result.iris, result.opening))
 
 
-def refine_model(
-    model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxes, rate: float
-) -> None:
-    """Average this frame's eye picture into the template (used while learning)."""
+def refine_model(model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxes) -> None:
+    """Average this frame's eye picture into the template (used while learning): the
+    template becomes the plain mean of the pictures so far."""
     if not result.found:
         return
     patch = eye_patch(frame, result.pupil, axes)
@@ -465,6 +491,6 @@ def refine_model(
     template = _cut_template(channel, patch.anchor, model.radius)
     if template is None or template.shape != model.template.shape:
         return
-    weight = max(rate, 1.0 / (model.samples + 1))
+    weight = 1.0 / (model.samples + 1)
     model.template = ((1 - weight) * model.template + weight * template).astype(np.float32)
     model.samples += 1

@@ -66,6 +66,12 @@ _MIN_SEPARATION = 0.5
 _TOP_MARGIN = 0.1  # how far above its resting place the upper lip may rise, IPD
 _LINE_FADE = 0.5  # the line between the lips ends where it is this much shallower than mid-mouth
 _LINE_REACH = 0.1  # how far beyond the lip colour a corner may be followed, IPD
+# A lip blob is a mouth only this wide (corner x distance), high and large, IPD (IPD^2).
+_BLOB_WIDTH = (0.2, 1.3)
+_BLOB_MAX_HEIGHT = 1.0
+_BLOB_MAX_AREA = 0.6
+_USUAL_AREA_AFTER = 10  # frames of blob areas before their median is the usual area
+_CENTRE_RATE = 0.3  # per-frame rate at which the expected mouth centre follows the blob
 
 
 @dataclass(slots=True)
@@ -124,17 +130,18 @@ def learn_skin(frame: Image, axes: FaceAxes) -> Gaussian | None:
     return Gaussian.fit(np.concatenate(samples))
 
 
-def skin_fraction(frame: Image, axes: FaceAxes, skin: Gaussian) -> float:
-    """Fraction of skin-coloured pixels (chroma within 3 sigma) on the cheeks and nose."""
+def skin_fraction(frame: Image, axes: FaceAxes, skin: Gaussian, sigma: float) -> float:
+    """Fraction of skin-coloured pixels (chroma within ``sigma`` standard deviations) on
+    the cheeks and nose."""
     patch = cut_patch(frame, axes.origin, axes, 16.0, (-0.55, 0.55), (0.25, 0.8))
     d2 = skin.chroma_distance2(to_ycrcb(patch.image))
-    return float((d2 <= 9.0).mean())
+    return float((d2 <= sigma * sigma).mean())
 
 
 # -- the blob ----------------------------------------------------------------------------
 
 
-def _prior(model: MouthModel, shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
+def _prior(model: MouthModel) -> npt.NDArray[np.uint8]:
     """Where the lips can be in this frame: around last frame's blob (the lower lip may
     drop far)."""
     assert model.blob is not None
@@ -429,23 +436,25 @@ def _plausible(shape: _Shape, blob: npt.NDArray[np.uint8]) -> bool:
     width = abs(shape.left[0] - shape.right[0]) / PX
     height = abs(shape.lower[1] - shape.upper[1]) / PX
     touches = bool(blob[0].any() or blob[-1].any() or blob[:, 0].any() or blob[:, -1].any())
-    return not touches and 0.2 <= width <= 1.3 and height <= 1.0 and shape.area <= 0.6
+    return (
+        not touches
+        and _BLOB_WIDTH[0] <= width <= _BLOB_WIDTH[1]
+        and height <= _BLOB_MAX_HEIGHT
+        and shape.area <= _BLOB_MAX_AREA
+    )
 
 
 def track_mouth(
-    frame: Image, axes: FaceAxes, model: MouthModel, adapt: float
+    frame: Image, axes: FaceAxes, model: MouthModel, adapt: float, *, max_adapt_area: float
 ) -> MouthResult | None:
     """Find the mouth of the face with these axes; adapts the colour models by ``adapt``
-    (0: not in this frame).
+    (0: not in this frame) unless the blob's area is over ``max_adapt_area`` times its
+    recent median.
     None when no plausible mouth is found (the next frame then searches afresh around
     the line between the lips)."""
     patch = mouth_patch(frame, axes)
     features = lip_features(patch.image)
-    region = (
-        _prior(model, features.shape)
-        if model.blob is not None
-        else _reacquire_region(model, features, patch)
-    )
+    region = _prior(model) if model.blob is not None else _reacquire_region(model, features, patch)
     mask = _segment(model, features, region)
     blob = _select_blob(mask, patch, model.centre)
     light = cast(npt.NDArray[np.float32], cv2.GaussianBlur(features[:, :, 0], (3, 3), 0))
@@ -466,9 +475,9 @@ def track_mouth(
         shape.area,
         width,
     )
-    usual = float(np.median(model.areas)) if len(model.areas) >= 10 else shape.area
+    usual = float(np.median(model.areas)) if len(model.areas) >= _USUAL_AREA_AFTER else shape.area
     model.areas.append(shape.area)
-    if adapt > 0.0 and shape.area <= 1.5 * usual:
+    if adapt > 0.0 and shape.area <= max_adapt_area * usual:
         # Follow the light only on an ordinary-looking mouth: a blob that has grown onto
         # the chin must not teach the lip model that chin is lip.
         lip, skin = _fit_models(features, blob)
@@ -476,11 +485,6 @@ def track_mouth(
             model.lip = model.lip.blend(lip, adapt)
             model.skin = model.skin.blend(skin, adapt)
             model.classifier = LinearClassifier.between(model.lip, model.skin)
-    model.centre = 0.7 * model.centre + 0.3 * centre
+    model.centre = (1.0 - _CENTRE_RATE) * model.centre + _CENTRE_RATE * centre
     model.blob = blob
     return result
-
-
-def forget_position(model: MouthModel) -> None:
-    """Drop the temporal prior (after a frame in which the face was not trusted)."""
-    model.blob = None

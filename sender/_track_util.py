@@ -1,4 +1,4 @@
-"""Small geometry helpers shared by the tracker's parts: cropping and face axes.
+"""Small geometry helpers shared by the tracker's parts: face axes, peaks, patches.
 
 This file knows pixels and vectors; it knows nothing about faces.
 """
@@ -14,31 +14,6 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 Image = npt.NDArray[np.uint8]
-
-
-@dataclass(frozen=True, slots=True)
-class Crop:
-    """A rectangular part of a frame: ``image`` and its top-left corner in the frame."""
-
-    image: npt.NDArray[np.generic]
-    x0: int
-    y0: int
-
-    @property
-    def offset(self) -> FloatArray:
-        return np.array([self.x0, self.y0], dtype=np.float64)
-
-
-def crop(frame: npt.NDArray[np.generic], x0: float, y0: float, x1: float, y1: float) -> Crop | None:
-    """The part of ``frame`` in [x0, x1) x [y0, y1), clipped to the frame; None if empty."""
-    height, width = frame.shape[:2]
-    ix0 = max(int(np.floor(x0)), 0)
-    iy0 = max(int(np.floor(y0)), 0)
-    ix1 = min(int(np.ceil(x1)), width)
-    iy1 = min(int(np.ceil(y1)), height)
-    if ix1 - ix0 < 2 or iy1 - iy0 < 2:
-        return None
-    return Crop(frame[iy0:iy1, ix0:ix1], ix0, iy0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,26 +48,6 @@ class FaceAxes:
     def angle(self) -> float:
         """Roll, counter-clockwise positive as the viewer sees it (protocol convention)."""
         return float(np.arctan2(-self.across[1], self.across[0]))
-
-
-def sample_strip(
-    image: npt.NDArray[np.float32],
-    start: FloatArray,
-    direction: FloatArray,
-    lateral: FloatArray,
-    length: int,
-    width: int,
-    step: float,
-) -> npt.NDArray[np.float32]:
-    """Bilinear samples along a strip: ``length`` samples from ``start`` in ``direction``
-    (``step`` pixels apart), averaged over ``width`` samples across it (``lateral``, one
-    pixel apart, centred). Coordinates are in ``image`` pixels. Returns (length,)."""
-    t = np.arange(length, dtype=np.float32) * np.float32(step)
-    u = np.arange(width, dtype=np.float32) - (width - 1) / 2.0
-    xs = (start[0] + t[:, None] * direction[0] + u[None, :] * lateral[0]).astype(np.float32)
-    ys = (start[1] + t[:, None] * direction[1] + u[None, :] * lateral[1]).astype(np.float32)
-    values = cv2.remap(image, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return np.asarray(values.mean(axis=1), dtype=np.float32)
 
 
 def parabolic_peak(values: npt.NDArray[np.floating], index: int) -> float:
@@ -143,10 +98,6 @@ class Patch:
     def frame_points(self, points: npt.ArrayLike) -> FloatArray:
         p = np.asarray(points, dtype=np.float64)
         return np.asarray(p @ self.to_frame[:, :2].T + self.to_frame[:, 2])
-
-    def patch_points(self, points: npt.ArrayLike) -> FloatArray:
-        p = np.asarray(points, dtype=np.float64) - self.to_frame[:, 2]
-        return np.asarray(p @ np.linalg.inv(self.to_frame[:, :2]).T)
 
 
 def cut_patch(

@@ -413,7 +413,6 @@ class FaceTracker:
             cfg.detect_width, cfg.min_face, (cfg.min_ipd_in_box, cfg.max_ipd_in_box)
         )
         self._face: _Face | None = None
-        self._frames = 0
         self._since_detect = 0
         self._last_centre: FloatArray | None = None
 
@@ -432,7 +431,6 @@ class FaceTracker:
             image = cast(Image, cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"frame must be BGR uint8 (H, W, 3), got {image.dtype} {image.shape}")
-        self._frames += 1
         if self._face is None:
             due = self._since_detect % self.config.detect_every == 0
             self._since_detect += 1
@@ -520,10 +518,9 @@ class FaceTracker:
         assert face is not None
         predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
         search_axes = replace(predicted, scale=face.scale)  # last frame, smoothed size
-        left, right, tracked_left, tracked_right = self._locate_eyes(
+        left, right, pupil_left, pupil_right = self._locate_eyes(
             frame, face, predicted, search_axes
         )
-        pupil_left, pupil_right = _place_pupils(face, left, right, tracked_left, tracked_right)
         axes = FaceAxes.from_pupils(pupil_right, pupil_left)
         mouth = (
             self._find_mouth(frame, face, axes) if self._plausible(face, axes, predicted) else None
@@ -559,9 +556,9 @@ class FaceTracker:
     def _locate_eyes(
         self, frame: Image, face: _Face, predicted: FaceAxes, search_axes: FaceAxes
     ) -> tuple[EyeResult, EyeResult, FloatArray, FloatArray]:
-        """Both eyes near last frame's pupils: (left, right, and the pupils where the eyes
-        were tracked to, before slip checks and searches). A slipped eye counts as not
-        found; pupils unseen for ``reacquire_after`` frames are searched for again."""
+        """Both eyes near last frame's pupils, and this frame's pupils: (left, right,
+        pupil_left, pupil_right). A slipped eye counts as not found; pupils unseen for
+        ``reacquire_after`` frames are searched for again (``_place_pupils``)."""
         right = self._track_eye(frame, face.pupil_right, search_axes, face.eye_right)
         left = self._track_eye(frame, face.pupil_left, search_axes, face.eye_left)
         tracked_left, tracked_right = left.pupil, right.pupil
@@ -569,8 +566,8 @@ class FaceTracker:
         face.lost_left = 0 if left.found else face.lost_left + 1
         face.lost_right = 0 if right.found else face.lost_right + 1
         if max(face.lost_left, face.lost_right) >= self.config.reacquire_after:
-            left, right = self._reacquire(frame, search_axes, left, right)
-        return left, right, tracked_left, tracked_right
+            left, right = self._reacquire(frame, face, search_axes, left, right)
+        return left, right, *_place_pupils(face, left, right, tracked_left, tracked_right)
 
     def _drop_slipped(
         self, face: _Face, predicted: FaceAxes, left: EyeResult, right: EyeResult
@@ -593,14 +590,12 @@ class FaceTracker:
         return left, replace(right, found=False)
 
     def _reacquire(
-        self, frame: Image, axes: FaceAxes, left: EyeResult, right: EyeResult
+        self, frame: Image, face: _Face, axes: FaceAxes, left: EyeResult, right: EyeResult
     ) -> tuple[EyeResult, EyeResult]:
         """Search again, with the iris detector, for pupils unseen for a while (a long
         blink, a glance far off): where the other (seen) pupil says they should be, else
         where they were. A find must keep the inter-pupil distance; a find counts as
         seen (and resets the eye's count of unseen frames)."""
-        face = self._face
-        assert face is not None
         cfg = self.config
         offset = face.pupil_left - face.pupil_right
         found_left = found_right = None

@@ -55,6 +55,8 @@ Lines = list[tuple[Vec, Vec]]  # control lines, canvas px
 
 @dataclass(frozen=True)
 class Layout:
+    """Where the face sits on the canvas (px) and how big its features are (IPD)."""
+
     canvas: tuple[int, int] = (CANVAS_SIDE, CANVAS_SIDE)
     ipd: float = 124.0
     pupil_mid: tuple[float, float] = (CANVAS_SIDE / 2, 222.0)
@@ -297,9 +299,12 @@ def region_mask(sheet: Sheet, layout: Layout, grow: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Style:
+    """One bundled set: its name and manifest description, seeds, skin, line pen, the
+    painter that draws it and the layout it draws on."""
+
     name: str
     description: str
-    seed: int
+    seed: int  # with the name, seeds every drawing's generators (``rng_for``)
     skin: Colour
     line: Pen
     painter: Callable[[Style, Textures], Painter]
@@ -309,6 +314,7 @@ class Style:
 
 
 def rng_for(style: Style, *names: str) -> np.random.Generator:
+    """The seeded generator of one drawing (or one use) of ``style``, named by ``names``."""
     digest = hashlib.sha256("/".join((style.name, str(style.seed), *names)).encode()).digest()
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
 
@@ -659,7 +665,7 @@ def manifest_header(style: Style, layout: Layout) -> list[str]:
         "[meta]",
         f'name = "{style.name}"',
         f'style = "{style.description}"',
-        'author = "inkface project (artsets/draw.py)"',
+        'author = "inkface project (artsets/draw/)"',
         'licence = "CC0-1.0"',
         f"canvas = [{layout.canvas[0]}, {layout.canvas[1]}]",
         "",

@@ -259,10 +259,9 @@ class Sheet:
         opacity: float = 1.0,
         grain: float = 0.0,
         clip: np.ndarray | None = None,
-        mode: str = "over",
     ) -> None:
-        """Lay ``colour`` down through ``cov`` ("over" or "multiply"), thinned by the
-        pencil grain and by a full-sheet ``clip`` mask."""
+        """Lay ``colour`` down over the sheet through ``cov``, thinned by the pencil grain
+        and by a full-sheet ``clip`` mask."""
         if cov is None:
             return
         mask, (x0, y0, x1, y1) = cov
@@ -274,10 +273,7 @@ class Sheet:
             a = a * clip[y0:y1, x0:x1]
         col = np.asarray(colour, np.float32) / 255.0
         rgb = self.rgb[y0:y1, x0:x1]
-        if mode == "multiply":
-            rgb *= 1.0 - a[..., None] * (1.0 - col)
-        else:
-            rgb += (col - rgb) * a[..., None]
+        rgb += (col - rgb) * a[..., None]
         al = self.alpha[y0:y1, x0:x1]
         al += (1.0 - al) * a
 
@@ -383,7 +379,6 @@ def fill(
     wobble: float = 0.0,
     grain: float = 0.0,
     clip: np.ndarray | None = None,
-    mode: str = "over",
 ) -> None:
     """Flat fill of a closed outline, misregistered by up to ``offset`` px like a hand fill."""
     pts = resample(outline, 1.0)
@@ -394,7 +389,7 @@ def fill(
         pts = c + r * (1.0 + wobble * smooth_noise(rng, len(pts), 20.0)[:, None] / rad[:, None])
     if offset:
         pts = pts + rng.normal(0.0, offset, 2)
-    sheet.paint(sheet.coverage([pts]), colour, opacity, grain, clip, mode)
+    sheet.paint(sheet.coverage([pts]), colour, opacity, grain, clip)
 
 
 def wash(

@@ -81,3 +81,25 @@ def test_missing_input_is_a_clean_error(tmp_path: Path, capsys: pytest.CaptureFi
     (tmp_path / "bad.ifp").write_bytes(b"hello")
     assert cli.main(["bench", "bandwidth", "--input", str(tmp_path / "bad.ifp")]) == 2
     assert "not an .ifp recording" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags", [[], ["--reference"]])
+def test_without_shared_data_the_bench_says_how_to_give_it(
+    flags: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("INKFACE_SHARED_DATA", raising=False)
+    assert cli.main(["bench", "bandwidth", *flags]) == 2
+    assert capsys.readouterr().err == (
+        "inkface: error: inkface bench bandwidth: no shared data: "
+        "pass --data-dir DIR or set INKFACE_SHARED_DATA\n"
+    )
+
+
+def test_data_dir_option(
+    shared_data: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("INKFACE_SHARED_DATA", raising=False)
+    result = run_json(capsys, "--reference", "--data-dir", str(shared_data))
+    assert "reference_osf" in str(result["source"])
+    assert cli.main(["bench", "bandwidth", "--data-dir", str(shared_data / "nope")]) == 2
+    assert "--data-dir" in capsys.readouterr().err

@@ -94,3 +94,51 @@ def test_full_bench_meets_the_targets(capsys: pytest.CaptureFixture[str]) -> Non
     summary = json.loads(capsys.readouterr().out)["summary"]
     assert summary["pupil_err_median"] <= 0.05
     assert summary["tracked_fraction"] >= 0.95
+
+
+def test_without_shared_data_the_bench_says_how_to_give_it(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("INKFACE_SHARED_DATA", raising=False)
+    assert cli.main(["bench", "tracker"]) == 2
+    assert capsys.readouterr().err == (
+        "inkface: error: inkface bench tracker: no shared data: "
+        "pass --data-dir DIR or set INKFACE_SHARED_DATA\n"
+    )
+
+
+def test_data_dir_names_the_videos_and_references(
+    shared_data: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    clip = trackhelpers.clip_path(shared_data)
+    reference = shared_data / "reference_osf" / f"{clip.stem}.npz"
+    for folder, source in (("video", clip), ("reference_osf", reference)):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / source.name).symlink_to(source)
+    monkeypatch.delenv("INKFACE_SHARED_DATA", raising=False)
+    argv = ["bench", "tracker", "--data-dir", str(tmp_path), "--max-frames", "10", "--json"]
+    assert cli.main(argv) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert list(report["videos"]) == [clip.stem] and "landmarks" not in report
+    assert report["videos"][clip.stem]["reference_frames"] == 10
+    assert "blink_recall" in report["videos"][clip.stem]  # the packaged labels know the clip
+
+
+def test_named_videos_need_no_shared_data(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import cv2
+    import numpy as np
+
+    path = tmp_path / "noise.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30, (64, 48))
+    for _ in range(3):
+        writer.write(np.zeros((48, 64, 3), np.uint8))
+    writer.release()
+    monkeypatch.delenv("INKFACE_SHARED_DATA", raising=False)
+    assert cli.main(["bench", "tracker", str(path), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["videos"]["noise"]["frames"] == 3 and "landmarks" not in report

@@ -3,6 +3,8 @@ finding the face again, determinism, profiles."""
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +12,7 @@ import pytest
 import trackhelpers
 
 from inkface.protocol import PARAMETERS
+from inkface.sender import tracker as tracker_module
 from inkface.sender.capture import open_source
 from inkface.sender.profile import calibrate
 from inkface.sender.tracker import FEATURE_COLUMNS, FaceTracker, TrackerConfig
@@ -126,5 +129,30 @@ def test_config_is_frozen_and_checked() -> None:
     config = TrackerConfig()
     with pytest.raises(AttributeError):
         config.detect_every = 3  # type: ignore[misc]
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="detect_every must be at least 1"):
         TrackerConfig(detect_every=0)
+    with pytest.raises(ValueError, match="colour_every must be at least 1"):
+        TrackerConfig(colour_every=0)
+    with pytest.raises(ValueError, match="max_drift must not be negative"):
+        TrackerConfig(max_drift=-0.1)
+
+
+def test_every_config_field_is_documented() -> None:
+    """Each TrackerConfig field has a docstring under it (its unit and meaning)."""
+    source = Path(tracker_module.__file__).read_text(encoding="utf-8")
+    config = next(
+        node
+        for node in ast.walk(ast.parse(source))
+        if isinstance(node, ast.ClassDef) and node.name == "TrackerConfig"
+    )
+    documented = set()
+    for field, after in zip(config.body, config.body[1:], strict=False):
+        if (
+            isinstance(field, ast.AnnAssign)
+            and isinstance(field.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            documented.add(field.target.id)
+    assert documented == {f.name for f in dataclasses.fields(TrackerConfig)}

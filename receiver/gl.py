@@ -116,7 +116,7 @@ def render_limits(ctx: moderngl.Context) -> RenderLimits:
 
 
 def _shader(name: str) -> str:
-    return resources.files("receiver").joinpath("shaders", name).read_text(encoding="utf-8")
+    return resources.files("inkface.receiver").joinpath("shaders", name).read_text(encoding="utf-8")
 
 
 def strip_indices(rows: int, cols: int) -> npt.NDArray[np.uint32]:

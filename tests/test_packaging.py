@@ -53,6 +53,7 @@ def test_the_wheel_installs_only_inkface(wheel: Path) -> None:
     for artset in ("ink", "wavy", "blue", "monster"):
         assert f"inkface/artsets/{artset}/artset.toml" in names
     assert any(name.startswith("inkface/receiver/shaders/") for name in names)
+    assert "inkface/bench/data/blink_labels.json" in names
     assert any(name.endswith(".dist-info/licenses/LICENSE") for name in names)
 
 
@@ -104,3 +105,25 @@ def test_python_dash_m_inkface_runs_from_the_installed_wheel(wheel: Path, tmp_pa
         check=True,
     )
     assert where.stdout.startswith(str(target)), where.stdout
+    # package data is read through the package, not the checkout
+    data = subprocess.run(
+        [sys.executable, "-c", _READ_PACKAGE_DATA],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert data.returncode == 0, data.stderr
+    assert data.stdout.split() == ["blue", "ink", "monster", "wavy", "4", "ok"], data.stdout
+
+
+_READ_PACKAGE_DATA = """
+from inkface.receiver.artset import installed_artsets, load_artset
+from inkface.receiver.gl import _shader
+from inkface.bench.tracker import load_blink_labels
+print(*installed_artsets())
+print(len([_shader(n) for n in ("part.vert", "part.frag", "quad.vert", "quad.frag")]))
+load_artset("ink")
+assert load_blink_labels()
+print("ok")
+"""

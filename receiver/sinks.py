@@ -55,6 +55,7 @@ import errno
 import os
 import shutil
 import sys
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
@@ -75,6 +76,7 @@ __all__ = [
     "SinkClosed",
     "SinkError",
     "SinkFull",
+    "Soundtrack",
     "VideoSink",
     "encode_png",
     "open_sink",
@@ -295,6 +297,57 @@ def _check_parent(path: Path, what: str) -> Path:
     return parent
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class Soundtrack:
+    """Audio for a ``VideoSink`` (``audio=``): AAC in .mp4, Opus in .webm, from time 0."""
+
+    samples: npt.NDArray[np.float32]
+    """(N,) mono float32 in -1..1."""
+    sample_rate: int
+    """Samples per second."""
+
+
+class _AudioTrack:
+    """A soundtrack's stream in an open container, encoded in step with the video (so
+    the muxer can interleave): ``until(seconds)`` gives the packets up to there."""
+
+    CODECS: ClassVar[dict[str, tuple[str, int]]] = {".mp4": ("aac", 0), ".webm": ("libopus", 48000)}
+
+    def __init__(self, av: Any, container: Any, suffix: str, track: Soundtrack) -> None:
+        codec, rate = self.CODECS[suffix]
+        rate = rate or int(track.sample_rate)
+        self._stream: Any = container.add_stream(codec, rate=rate)
+        self._stream.layout = "mono"
+        self._resampler = av.AudioResampler(
+            format=self._stream.format.name, layout="mono", rate=rate
+        )
+        self._av = av
+        self._track = track
+        self._sent = 0
+
+    def until(self, seconds: float | None) -> list[Any]:
+        """Encoded packets of the samples up to ``seconds`` (None: all, and flush)."""
+        total = len(self._track.samples)
+        end = total if seconds is None else min(total, int(seconds * self._track.sample_rate))
+        packets: list[Any] = []
+        if end > self._sent:
+            piece = np.ascontiguousarray(self._track.samples[self._sent : end], dtype=np.float32)
+            frame = self._av.AudioFrame.from_ndarray(
+                piece.reshape(1, -1), format="flt", layout="mono"
+            )
+            frame.sample_rate = int(self._track.sample_rate)
+            frame.pts = self._sent
+            frame.time_base = Fraction(1, int(self._track.sample_rate))
+            self._sent = end
+            for out in self._resampler.resample(frame):
+                packets += self._stream.encode(out)
+        if seconds is None:
+            for out in self._resampler.resample(None):
+                packets += self._stream.encode(out)
+            packets += self._stream.encode(None)
+        return packets
+
+
 class VideoSink(Sink):
     """A video file through PyAV: ``.mp4`` = H.264 (libx264), ``.webm`` = VP9; yuv420p.
 
@@ -336,10 +389,13 @@ class VideoSink(Sink):
         options: dict[str, str] | None = None,
         threads: int = 0,
         live: bool = False,
+        audio: Soundtrack | None = None,
     ) -> None:
         super().__init__(size, fps)
         import av  # local: PyAV is heavy to import
 
+        self._soundtrack = audio
+        self._audio: _AudioTrack | None = None
         self.path = Path(path)
         suffix = self.path.suffix.lower()
         if suffix not in self.CODECS:
@@ -404,6 +460,9 @@ class VideoSink(Sink):
         if threads:
             stream.codec_context.thread_count = threads
         self._stream = stream
+        if self._soundtrack is not None:
+            suffix = self.path.suffix.lower()
+            self._audio = _AudioTrack(self._av, self._container, suffix, self._soundtrack)
 
     def _write(self, rgb: Frame) -> None:
         frame = self._av.VideoFrame.from_ndarray(rgb, format="rgb24")
@@ -423,6 +482,15 @@ class VideoSink(Sink):
         frame.pts = slot
         frame.time_base = self._time_base
         self._mux(self._stream.encode(frame))
+        if self._audio is not None:
+            self._mux_audio(self._audio.until((slot + 1) / self.fps))
+
+    def _mux_audio(self, packets: list[Any]) -> None:
+        """Mux soundtrack packets (not counted as frames) while there is room."""
+        for packet in packets:
+            if self._file.full is None:
+                self._packet_bytes += packet.size
+                self._container.mux(packet)
 
     def _mux(self, packets: Any) -> None:
         """Mux ``packets`` while there is room; keep the reserve ahead of the index."""
@@ -447,6 +515,8 @@ class VideoSink(Sink):
                 # the last slot shows the last frame again, so the file lasts to its end
                 self._encode(self._last_frame, self.frames_written - 1)
             self._mux(self._stream.encode(None))
+            if self._audio is not None:
+                self._mux_audio(self._audio.until(None))
         except (OSError, self._av.FFmpegError) as error:
             raise self._failed(error) from error
         self._finish()

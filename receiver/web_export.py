@@ -181,7 +181,9 @@ def _delaunay_data(mapping: PartMapping) -> dict[str, Any]:
                 continue
             start, delta = corners[t, a], corners[t, b] - corners[t, a]
             length2 = max(float((delta**2).sum()), 1e-300)
-            hull.append([float(start[0]), float(start[1]), float(delta[0]), float(delta[1]), length2])
+            hull.append(
+                [float(start[0]), float(start[1]), float(delta[0]), float(delta[1]), length2]
+            )
             hull_tri.append(t)
             hull_slots.append([a, b])
     return {

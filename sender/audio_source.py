@@ -13,6 +13,7 @@ rate (``RATE_HZ`` unless asked otherwise), in blocks.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import threading
@@ -35,6 +36,7 @@ __all__ = [
     "MicrophoneAudio",
     "open_audio",
     "read_audio",
+    "resample",
 ]
 
 RATE_HZ = 16_000
@@ -103,6 +105,21 @@ def _decode(container: Any, sample_rate: int, target: Path) -> Samples:
         pieces.append(out.to_ndarray().reshape(-1).astype(np.float32))
     samples = np.concatenate(pieces) if pieces else np.zeros(0, np.float32)
     return np.clip(samples, -1.0, 1.0).astype(np.float32)
+
+
+def resample(samples: npt.ArrayLike, rate: int, to_rate: int = RATE_HZ) -> Samples:
+    """Mono float32 ``samples`` at ``rate`` -> at ``to_rate`` (FFmpeg's resampler)."""
+    import av
+
+    source = np.ascontiguousarray(np.asarray(samples, dtype=np.float32).reshape(1, -1))
+    if rate == to_rate:
+        return source.reshape(-1).copy()
+    frame = av.AudioFrame.from_ndarray(source, format="flt", layout="mono")
+    frame.sample_rate = rate
+    resampler = av.AudioResampler(format="flt", layout="mono", rate=to_rate)
+    pieces = [out.to_ndarray().reshape(-1) for out in resampler.resample(frame)]
+    pieces += [out.to_ndarray().reshape(-1) for out in resampler.resample(None)]
+    return np.concatenate(pieces).astype(np.float32) if pieces else np.zeros(0, np.float32)
 
 
 class AudioSource:
@@ -194,10 +211,8 @@ class MicrophoneAudio(AudioSource):
             self._stream.close()
         except Exception:  # noqa: BLE001, S110 - closing a device that already went
             pass
-        try:
+        with contextlib.suppress(queue.Full):
             self._blocks.put_nowait(None)
-        except queue.Full:
-            pass
 
 
 def _import_sounddevice() -> Any:
@@ -226,6 +241,6 @@ def open_audio(spec: str, sample_rate: int = RATE_HZ) -> AudioSource:
     """A file's audio when ``spec`` is an existing file, else the input device it names."""
     if Path(spec).is_file():
         return FileAudio(spec, sample_rate)
-    if os.sep in spec or Path(spec).suffix:
+    if os.sep in spec or Path(spec).suffix[1:].isalpha():
         raise AudioError(f"audio {spec}: no such file")
     return MicrophoneAudio(spec, sample_rate)

@@ -76,15 +76,15 @@ class Viseme:
 VISEMES: Final[dict[str, Viseme]] = {
     v.name: v
     for v in (
-        Viseme("X", "rest: lips together, relaxed (silence)", 0.82, 0.10, 0.12, 1.0, 0.030),
-        Viseme("A", "closed: lips pressed (m, b, p)", 0.80, 0.09, 0.05, 6.0, 0.010),
-        Viseme("B", "teeth: slightly open, teeth together (most consonants, ee)", 0.90, 0.12, 0.22, 0.3, 0.020),
-        Viseme("C", "open: mid open (e, eh, a in cat)", 0.92, 0.15, 0.42, 1.0, 0.035),
-        Viseme("D", "wide: wide open (aa, ah, the a of I)", 0.92, 0.18, 0.62, 1.0, 0.035),
-        Viseme("E", "round: slightly rounded, open (aw, er, o)", 0.66, 0.17, 0.40, 1.0, 0.035),
-        Viseme("F", "pucker: lips rounded, small (oo, w)", 0.52, 0.15, 0.24, 1.5, 0.035),
-        Viseme("G", "lip on teeth: lower lip tucked under the upper teeth (f, v)", 0.84, 0.12, 0.09, 3.0, 0.012),
-        Viseme("H", "tongue: open, tongue up (l, th)", 0.88, 0.14, 0.32, 0.6, 0.020),
+        Viseme("X", "rest: lips together, relaxed (silence)", 0.82, 0.10, 0.12, 1.0, 0.015),
+        Viseme("A", "closed: lips pressed (m, b, p)", 0.80, 0.09, 0.05, 6.0, 0.006),
+        Viseme("B", "teeth: near closed, teeth together (ee, t, s)", 0.90, 0.12, 0.22, 0.3, 0.008),
+        Viseme("C", "open: mid open (e, eh, a in cat)", 0.92, 0.15, 0.42, 1.0, 0.012),
+        Viseme("D", "wide: wide open (aa, ah, the a of I)", 0.92, 0.18, 0.62, 1.0, 0.012),
+        Viseme("E", "round: slightly rounded, open (aw, er, o)", 0.66, 0.17, 0.40, 1.0, 0.012),
+        Viseme("F", "pucker: lips rounded, small (oo, w)", 0.52, 0.15, 0.24, 1.5, 0.015),
+        Viseme("G", "lip on teeth: lower lip to upper teeth (f, v)", 0.84, 0.12, 0.09, 3.0, 0.006),
+        Viseme("H", "tongue: open, tongue up (l, th)", 0.88, 0.14, 0.32, 0.6, 0.008),
     )
 }  # fmt: skip
 """The mouth classes, by letter."""
@@ -124,14 +124,14 @@ DIPHTHONGS: Final[dict[str, tuple[str, str]]] = {
 }  # fmt: skip
 """Gliding vowels: (first half, second half)."""
 
-SMOOTH_S: Final = 0.012
+SMOOTH_S: Final = 0.015
 """A last Gaussian smoothing of the trajectory (standard deviation, seconds)."""
 _GRID_HZ: Final = 1000
 
 
 def viseme_of(phoneme: str) -> tuple[str, ...]:
     """The viseme letters of one espeak-ng phoneme (two for a diphthong)."""
-    name = phoneme.strip().lstrip("'',%=")
+    name = phoneme.strip().lstrip("',%=")
     if name in DIPHTHONGS:
         return DIPHTHONGS[name]
     if name in PHONEME_VISEMES:
@@ -166,7 +166,7 @@ def _trajectory(phones: Sequence[TimedPhone], grid: FloatArray) -> FloatArray:
         weight = viseme.dominance * np.exp(-outside / viseme.reach_s)
         total += weight
         shape += weight[:, None] * np.array([viseme.width, viseme.upper, viseme.lower])
-    return shape / total[:, None]
+    return np.asarray(shape / total[:, None], dtype=np.float64)
 
 
 def _gaussian_smooth(values: FloatArray, sigma_samples: float) -> FloatArray:
@@ -192,7 +192,8 @@ def mouth_track(phones: Sequence[TimedPhone], fps: float, frames: int) -> FloatA
     edges = np.round(np.arange(frames + 1) / fps * _GRID_HZ).astype(np.int64)
     sums = np.vstack([np.zeros((1, 3)), np.cumsum(fine, axis=0)])
     counts = np.maximum(edges[1:] - edges[:-1], 1)[:, None]
-    return (sums[np.minimum(edges[1:], len(fine))] - sums[edges[:-1]]) / counts
+    means = (sums[np.minimum(edges[1:], len(fine))] - sums[edges[:-1]]) / counts
+    return np.asarray(means, dtype=np.float64)
 
 
 def viseme_track(phones: Sequence[TimedPhone], fps: float, frames: int) -> list[str]:

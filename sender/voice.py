@@ -10,18 +10,23 @@ when its last sample arrives, from the ``window_s`` of audio ending there (a Han
 32 ms: the frame itself), so the algorithmic delay is one frame at most; the estimate is
 the frame's own sound, with no look-ahead.
 
-* **Opening** follows the energy in 300..3000 Hz, where the first two formants of voiced
-  speech lie: a vowel puts its energy there, a closure (m, b, p) and silence do not, and
-  a nasal murmur (m, n) lies lower. The level in dB is placed between a noise floor
-  that follows the quietest frames and a peak that follows the loudest (both adapt: the
-  gain of the microphone doesn't matter), then shaped and mapped onto the lips: the lower
-  lip takes most of the opening, as the jaw does. Strong hiss above 3.5 kHz (s, sh, f)
-  holds the mouth nearer closed: teeth together.
+* **Features**: the energy in 12 bands, log-spaced from 100 Hz to 7 kHz, in dB relative
+  to a running peak of the speaker's level (so the microphone's gain doesn't matter),
+  clipped to the 50 dB below it and scaled to 0..1; for this frame and the one before,
+  and the squares of this frame's. A vowel puts its energy in the formant bands (an
+  open one higher: F1 rises as the jaw drops), a closure (m, b, p) and silence put none
+  there, a nasal murmur lies low, a fricative (s, sh, f) high.
+* **Opening** (upper + lower lip, IPD) is a linear function of those 37 numbers,
+  ``OPENING_WEIGHTS``: ridge regression fitted on espeak-ng speech of 16 training
+  sentences (two voices, three rates) against the phoneme-derived opening
+  (``sender.visemes``); ``inkface bench lipsync --fit`` refits and prints them. The
+  benchmark's sentences are not among the training ones.
 * **Width** follows the spectral centroid of 800..3000 Hz (a proxy for the second
   formant): a high F2 is a spread vowel (ee, eh) and widens the mouth, a low F2 is a
   rounded one (oo, o) and narrows it, relative to the speaker's own running mean.
-* A one-pole smoother opens quickly and closes a little slower (attack ``attack_s``,
-  release ``release_s``), the way lips move.
+* The opening is split over the lips as the viseme table does (the lower lip, on the
+  jaw, takes most of it), and a one-pole smoother opens and closes over ``attack_s`` /
+  ``release_s``, the way lips move.
 * The viseme class (Rhubarb's letters, ``sender.visemes``) is the target nearest the
   estimate, for display and diagnostics.
 """
@@ -38,6 +43,8 @@ from inkface.protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError
 from inkface.sender.visemes import VISEMES
 
 __all__ = [
+    "BAND_COUNT",
+    "OPENING_WEIGHTS",
     "MouthFrame",
     "VoiceAnalyser",
     "VoiceConfig",
@@ -47,6 +54,20 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
+
+BAND_COUNT = 12
+BAND_EDGES_HZ = tuple(float(f) for f in np.geomspace(100.0, 7000.0, BAND_COUNT + 1))
+FEATURE_RANGE_DB = 50.0
+OPENING_WEIGHTS: FloatArray = np.array(
+    [
+        -0.0374, 0.0132, 0.0062, 0.0342, 0.0046, 0.1126, -0.0732, 0.0406, -0.0353, 0.0543,
+        0.0799, 0.0114, -0.0567, -0.0015, 0.0008, 0.0291, 0.0048, 0.1034, -0.0213, 0.0048,
+        -0.0264, 0.038, 0.0837, -0.0154, -0.0663, -0.0215, -0.0117, 0.0153, -0.0687, 0.0936,
+        0.0407, 0.0754, -0.026, -0.0309, 0.0238, 0.0248, 0.2515,
+    ]
+)  # fmt: skip
+"""Opening (IPD) = features . weights; features: 12 bands now, 12 the frame before, the
+12 squared, 1 (``inkface bench lipsync --fit`` prints a refit)."""
 
 
 class VoiceError(InkfaceError):
@@ -61,31 +82,21 @@ class VoiceConfig:
     """Output frames per second."""
     window_s: float = 0.032
     """Analysis window ending at each frame's end, seconds (at most one frame)."""
-    floor_rise_db_s: float = 2.0
-    """How fast the noise floor creeps up to a louder background, dB per second."""
     peak_fall_db_s: float = 1.5
-    """How fast the peak level forgets a loud moment, dB per second."""
-    absolute_floor_db: float = -65.0
-    """Never treat sound quieter than this as speech (dB of full scale)."""
-    range_db: float = 30.0
-    """Speech dynamic range assumed above the floor before the peak has been learnt, dB."""
-    gate_db: float = 6.0
-    """A frame is silent (mouth at rest) unless this far above the noise floor, dB."""
-    attack_s: float = 0.012
+    """How fast the running peak forgets a loud moment, dB per second."""
+    quietest_peak_db: float = -40.0
+    """The running peak never falls below this (dB of full scale): silence stays silent."""
+    attack_s: float = 0.04
     """Opening time constant, seconds."""
-    release_s: float = 0.03
+    release_s: float = 0.04
     """Closing time constant, seconds."""
-    closed: tuple[float, float, float] = (0.82, 0.10, 0.08)
-    """Width, upper lip, lower lip (IPD) of the closed mouth."""
-    open_upper: float = 0.10
-    """Upper-lip rise at full opening, IPD."""
-    open_lower: float = 0.52
-    """Lower-lip drop at full opening, IPD."""
     width_swing: float = 0.22
     """Width change (IPD) from the most rounded to the most spread sound, full opening."""
+    weights: tuple[float, ...] | None = None
+    """Opening weights (37 numbers) instead of ``OPENING_WEIGHTS``."""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class MouthFrame:
     """One frame's estimate."""
 
@@ -96,11 +107,20 @@ class MouthFrame:
     mouth: tuple[float, float, float]
     """Mouth width, upper lip, lower lip, IPD (the ten parameters' 7, 8, 9)."""
     opening: float
-    """0 (closed) .. 1 (wide open), before the mapping onto the lips."""
-    level_db: float
-    """The frame's 300..3000 Hz level, dB of full scale."""
+    """Upper + lower lip, IPD (smoothed)."""
     viseme: str
     """The nearest viseme letter (``sender.visemes.VISEMES``)."""
+    features: FloatArray
+    """The 37 numbers the opening was computed from (for fitting)."""
+
+
+_CLOSED = VISEMES["A"]
+_WIDE = VISEMES["D"]
+_UPPER_SHARE = (_WIDE.upper - _CLOSED.upper) / (
+    (_WIDE.upper + _WIDE.lower) - (_CLOSED.upper + _CLOSED.lower)
+)
+_CLOSED_OPENING = _CLOSED.upper + _CLOSED.lower
+_REST_WIDTH = VISEMES["X"].width
 
 
 class VoiceAnalyser:
@@ -110,6 +130,10 @@ class VoiceAnalyser:
         self.config = config or VoiceConfig()
         if not (sample_rate >= 8000 and math.isfinite(self.config.fps) and self.config.fps > 0):
             raise VoiceError(f"voice analysis needs >= 8000 samples/s, got {sample_rate}")
+        weights = self.config.weights
+        self._weights = OPENING_WEIGHTS if weights is None else np.asarray(weights, np.float64)
+        if self._weights.shape != OPENING_WEIGHTS.shape:
+            raise VoiceError(f"voice weights: {len(self._weights)} numbers, expected 37")
         self.sample_rate = int(sample_rate)
         self._window = max(64, int(round(self.config.window_s * sample_rate)))
         self._history = np.zeros(self._window, dtype=np.float64)
@@ -117,15 +141,15 @@ class VoiceAnalyser:
         self._next_frame = 0
         self._taper = np.hanning(self._window)
         freqs = np.fft.rfftfreq(self._window, 1.0 / sample_rate)
-        self._speech_band = (freqs >= 300) & (freqs < 3000)
+        self._band_of = np.digitize(freqs, BAND_EDGES_HZ) - 1  # -1 or 12: outside
+        self._inside = (self._band_of >= 0) & (self._band_of < BAND_COUNT)
         self._width_band = (freqs >= 800) & (freqs < 3000)
-        self._hiss_band = (freqs >= 3500) & (freqs < min(8000, sample_rate / 2))
         self._width_freqs = freqs[self._width_band]
-        self._floor_db = self.config.absolute_floor_db
-        self._peak_db = self.config.absolute_floor_db + self.config.range_db
+        self._peak_db = self.config.quietest_peak_db
+        self._previous = np.zeros(BAND_COUNT)
         self._centroid_mean = 1600.0
-        self._state = np.array(self.config.closed, dtype=np.float64)
-        self._opening = 0.0
+        self._opening = _CLOSED_OPENING
+        self._width = _REST_WIDTH
 
     def frame_end(self, index: int) -> int:
         """The sample count at which frame ``index`` is complete."""
@@ -156,59 +180,48 @@ class VoiceAnalyser:
     def _analyse(self) -> MouthFrame:
         index = self._next_frame
         self._next_frame += 1
-        power = np.abs(np.fft.rfft(self._history * self._taper)) ** 2 / self._window
-        speech = float(power[self._speech_band].sum())
-        hiss = float(power[self._hiss_band].sum())
-        level_db = 10.0 * math.log10(speech + 1e-12)
-        opening = self._opening_of(level_db, hiss / (speech + hiss + 1e-12))
-        spread = self._spread_of(power[self._width_band], opening)
-        target = self._lips(opening, spread)
-        self._smooth(target, opening)
-        mouth = (float(self._state[0]), float(self._state[1]), float(self._state[2]))
+        power = np.abs(np.fft.rfft(self._history * self._taper)) ** 2
+        features = self._features(power)
+        opening = max(_CLOSED_OPENING, float(features @ self._weights))
+        width = _REST_WIDTH + self._spread_of(power[self._width_band], opening)
+        self._smooth(opening, width)
+        upper = _CLOSED.upper + _UPPER_SHARE * (self._opening - _CLOSED_OPENING)
+        mouth = (self._width, upper, self._opening - upper)
         return MouthFrame(
-            index, index / self.config.fps, mouth, self._opening, level_db, _nearest(mouth)
+            index, index / self.config.fps, mouth, self._opening, _nearest(mouth), features
         )
 
-    def _opening_of(self, level_db: float, hiss_share: float) -> float:
-        """0..1 from the level between the adaptive floor and peak."""
-        c = self.config
-        dt = 1.0 / c.fps
-        level = max(level_db, c.absolute_floor_db)
-        self._floor_db = min(level, self._floor_db + c.floor_rise_db_s * dt)
-        self._peak_db = max(level, self._peak_db - c.peak_fall_db_s * dt)
-        self._peak_db = max(self._peak_db, self._floor_db + c.gate_db + 12.0)
-        low = self._floor_db + c.gate_db
-        x = (level - low) / (self._peak_db - low)
-        opening = min(max(x, 0.0), 1.0) ** 0.8
-        return opening * (1.0 - 0.6 * max(0.0, hiss_share - 0.3) / 0.7)
+    def _features(self, power: FloatArray) -> FloatArray:
+        """The 37 numbers: bands now (0..1 under the running peak), before, squared, 1."""
+        bands = np.bincount(
+            self._band_of[self._inside], weights=power[self._inside], minlength=BAND_COUNT
+        )
+        level_db = 10.0 * math.log10(float(power.sum()) + 1e-10)
+        fall = self.config.peak_fall_db_s / self.config.fps
+        self._peak_db = max(level_db, self._peak_db - fall, self.config.quietest_peak_db)
+        relative = 10.0 * np.log10(bands + 1e-10) - self._peak_db
+        now = np.clip(relative, -FEATURE_RANGE_DB, 0.0) / FEATURE_RANGE_DB + 1.0
+        features = np.concatenate([now, self._previous, now**2, [1.0]])
+        self._previous = now
+        return features
 
     def _spread_of(self, band: FloatArray, opening: float) -> float:
-        """-1 (rounded) .. 1 (spread) from the 800..3000 Hz centroid vs its running mean."""
+        """Width change, IPD: + for a spread sound, - for a rounded one, 0 when closed."""
         total = float(band.sum())
-        if total <= 0 or opening <= 0.05:
+        openness = min(1.0, max(0.0, (opening - _CLOSED_OPENING) / 0.3))
+        if total <= 0 or openness <= 0.0:
             return 0.0
         centroid = float((band * self._width_freqs).sum() / total)
         self._centroid_mean += 0.02 * (centroid - self._centroid_mean)
-        return math.tanh((centroid - self._centroid_mean) / 350.0)
+        spread = math.tanh((centroid - self._centroid_mean) / 350.0)
+        return 0.5 * self.config.width_swing * spread * openness
 
-    def _lips(self, opening: float, spread: float) -> FloatArray:
+    def _smooth(self, opening: float, width: float) -> None:
         c = self.config
-        width, upper, lower = c.closed
-        return np.array(
-            [
-                width + 0.5 * c.width_swing * spread * min(1.0, 2.0 * opening),
-                upper + c.open_upper * opening,
-                lower + c.open_lower * opening,
-            ]
-        )
-
-    def _smooth(self, target: FloatArray, opening: float) -> None:
-        c = self.config
-        dt = 1.0 / c.fps
         tau = c.attack_s if opening >= self._opening else c.release_s
-        alpha = 1.0 - math.exp(-dt / tau)
-        self._state += alpha * (target - self._state)
+        alpha = 1.0 - math.exp(-1.0 / (c.fps * tau))
         self._opening += alpha * (opening - self._opening)
+        self._width += alpha * (width - self._width)
 
 
 _TARGETS = np.array([[v.width, v.upper, v.lower] for v in VISEMES.values()])
@@ -228,9 +241,7 @@ def analyse(
     return analyser.push(samples)
 
 
-def face_parameters(
-    mouth: npt.ArrayLike, eyelids: npt.ArrayLike | None = None
-) -> FloatArray:
+def face_parameters(mouth: npt.ArrayLike, eyelids: npt.ArrayLike | None = None) -> FloatArray:
     """(N, 10) parameters: the neutral face with ``mouth`` (N, 3) and, when given, both
     eyelids (N,) (a blink track); the pose and brows stay neutral."""
     rows = np.asarray(mouth, dtype=np.float64).reshape(-1, 3)

@@ -197,11 +197,21 @@ export class Renderer {
     const [cw, ch] = this.manifest.canvas;
     this.heads = this.manifest.heads.map((name) =>
       texture2D(gl, cw, ch, artset.images[name].data, gl.NEAREST));
-    this.canvasTexture = texture2D(gl, cw, ch, null, gl.LINEAR);
-    this.canvasFbo = gl.createFramebuffer();
-    gl.bindFramebuffer(gl.FRAMEBUFFER, this.canvasFbo);
-    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, this.canvasTexture, 0);
+    // One canvas per head. Outside the parts' bounding box a canvas is the head alone and
+    // never changes, so each frame redraws only that box: cleared, the parts, the head
+    // over them (scissored). The pixels are those of clearing and drawing it all.
+    this.canvases = this.heads.map(() => {
+      const texture = texture2D(gl, cw, ch, null, gl.LINEAR);
+      const fbo = gl.createFramebuffer();
+      gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
+      gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
+      return { texture, fbo, primed: false };
+    });
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    const regions = this.manifest.parts.map((p) => p.region);
+    const x0 = Math.min(...regions.map((r) => r[0])), y0 = Math.min(...regions.map((r) => r[1]));
+    const x1 = Math.max(...regions.map((r) => r[0] + r[2])), y1 = Math.max(...regions.map((r) => r[1] + r[3]));
+    this.partsBox = [x0, y0, x1 - x0, y1 - y0];
     this.quadVao = gl.createVertexArray();
     gl.bindVertexArray(this.quadVao);
     const corners = gl.createBuffer();
@@ -227,7 +237,7 @@ export class Renderer {
     gl.enable(gl.BLEND);
     gl.blendFunc(gl.ONE, gl.ONE_MINUS_SRC_ALPHA);
     gl.blendEquation(gl.FUNC_ADD);
-    this._drawCanvas(frameIndex);
+    const canvas = this._drawCanvas(frameIndex);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     gl.viewport(0, 0, width, height);
     const [r, g, b, a] = this.background;
@@ -242,7 +252,7 @@ export class Renderer {
     gl.uniform1i(quad.uniforms.clip, 1);
     gl.uniform1f(quad.uniforms.flip, -1.0);
     gl.activeTexture(gl.TEXTURE0);
-    gl.bindTexture(gl.TEXTURE_2D, this.canvasTexture);
+    gl.bindTexture(gl.TEXTURE_2D, canvas.texture);
     gl.bindVertexArray(this.quadVao);
     gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
     gl.bindVertexArray(null);
@@ -251,9 +261,19 @@ export class Renderer {
   _drawCanvas(frameIndex) {
     const gl = this.gl;
     const [cw, ch] = this.manifest.canvas;
-    gl.bindFramebuffer(gl.FRAMEBUFFER, this.canvasFbo);
+    const count = this.heads.length;
+    const head = ((frameIndex % count) + count) % count;
+    const canvas = this.canvases[head];
+    gl.bindFramebuffer(gl.FRAMEBUFFER, canvas.fbo);
     gl.viewport(0, 0, cw, ch);
     gl.clearColor(0, 0, 0, 0);
+    if (!canvas.primed) {
+      gl.clear(gl.COLOR_BUFFER_BIT);
+      this._drawHead(head);
+      canvas.primed = true;
+    }
+    gl.enable(gl.SCISSOR_TEST);
+    gl.scissor(...this.partsBox);
     gl.clear(gl.COLOR_BUFFER_BIT);
     const program = this.partProgram;
     gl.useProgram(program.program);
@@ -272,6 +292,15 @@ export class Renderer {
     }
     gl.bindVertexArray(null);
     gl.viewport(0, 0, cw, ch);
+    this._drawHead(head);
+    gl.disable(gl.SCISSOR_TEST);
+    return canvas;
+  }
+
+  /** The head over the bound canvas (NEAREST: a 1:1 copy), within the scissor if set. */
+  _drawHead(head) {
+    const gl = this.gl;
+    const [cw, ch] = this.manifest.canvas;
     const quad = this.quadProgram;
     gl.useProgram(quad.program);
     gl.uniform1i(quad.uniforms.image, 0);
@@ -281,10 +310,10 @@ export class Renderer {
     gl.uniform1f(quad.uniforms.margin, 0.0);
     gl.uniform1i(quad.uniforms.clip, 0);
     gl.uniform1f(quad.uniforms.flip, 1.0);
-    const heads = this.heads;
-    gl.bindTexture(gl.TEXTURE_2D, heads[((frameIndex % heads.length) + heads.length) % heads.length]);
+    gl.bindTexture(gl.TEXTURE_2D, this.heads[head]);
     gl.bindVertexArray(this.quadVao);
     gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+    gl.bindVertexArray(null);
   }
 
   /** The page canvas as drawn, RGBA premultiplied, rows top first (call right after render). */

@@ -1,0 +1,166 @@
+"""``inkface bench web --viewers N``: a recording through ``inkface web`` to N headless
+Chromium pages; how fast they draw, how late, and how close to the GL renderer.
+
+This file knows how to run the server (``inkface.commands.web``) and the pages
+(``inkface.headless``) together and read their figures; it prints one JSON object with
+``--json``:
+
+- ``viewers``: N; ``frames_sent``: frames the server relayed (the recording's, once);
+- ``frames_drawn_min``: the fewest frames a page drew since its first frame came;
+- ``fps_min``: the slowest page's drawing rate over its last 5 s (reported as the
+  recording ends);
+- ``latency_ms_p95``: the worst page's 95th percentile of (first drawn - the sender's
+  capture time), the page's clock synchronised to the server's;
+- ``server_cpu_ms_per_frame``: CPU time of the server's thread while the recording
+  played, per frame sent (every viewer's frames together);
+- ``mean_abs_diff_vs_gl``: one page's frame of the last codes (drawn exactly, head 0)
+  over white vs ``receiver.gl.Renderer`` of the same codes over white, 8-bit levels
+  averaged over R, G, B at the output size.
+
+Targets (issue 18): 4 viewers, every page >= 29 fps, p95 <= 100 ms, difference <= 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import base64
+import json
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from inkface._options import add_artset, positive_int
+
+KEYS = (
+    "viewers",
+    "frames_sent",
+    "frames_drawn_min",
+    "fps_min",
+    "latency_ms_p95",
+    "server_cpu_ms_per_frame",
+    "mean_abs_diff_vs_gl",
+)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--viewers", type=positive_int, default=4, metavar="N", help="pages (default 4)"
+    )
+    add_artset(parser, default="blue", help="art set name or folder (default blue)")
+    parser.add_argument(
+        "--seconds", type=positive_int, default=10, metavar="S", help="recording (default 10 s)"
+    )
+
+
+def _recording(folder: Path, seconds: int) -> Path:
+    from inkface.bench.render import walk
+    from inkface.protocol import Recording, quantise, write_recording
+
+    codes = quantise(walk(seconds * 30))
+    path = folder / "bench-web.ifp"
+    write_recording(path, Recording(fps=30.0, codes=codes, tracked=np.ones(len(codes), bool)))
+    return path
+
+
+def gl_difference(artset_name: str, codes: list[int], rgba: bytes, size: tuple[int, int]) -> float:
+    """Mean |page over white - GL over white| (R, G, B, 8-bit levels) for ``codes``."""
+    from inkface.protocol import dequantise
+    from inkface.receiver import gl
+    from inkface.receiver.artset import load_artset
+
+    width, height = size
+    page = np.frombuffer(rgba, np.uint8).reshape(height, width, 4).astype(np.float64)
+    over_white = page[..., :3] + (255.0 - page[..., 3:4])  # premultiplied "over" white
+    ctx = gl.create_context()
+    try:
+        with gl.Renderer(ctx, load_artset(artset_name), size=size) as renderer:
+            frame = renderer.render(dequantise(np.array(codes, np.uint8)), 0)
+    finally:
+        ctx.release()
+    return float(np.abs(over_white - frame[..., :3]).mean())
+
+
+async def _viewers(url: str, count: int, done: Any) -> tuple[list[Any], dict[str, Any]]:
+    from inkface.headless import Browser
+
+    async with Browser() as browser:
+        pages = [await browser.open(url) for _ in range(count)]
+        for page in pages:
+            ready = "window.inkface && (window.inkface.ready || window.inkface.error)"
+            await page.wait_for(ready, 120)
+            error = await page.evaluate("window.inkface.error")
+            if error:
+                raise RuntimeError(f"the page failed: {error}")
+        while not done():
+            await asyncio.sleep(0.05)
+        await asyncio.sleep(0.3)  # the playout's delay: the last frames get drawn
+        for page in pages:
+            await page.evaluate("window.inkface.report()")
+        last = await pages[0].evaluate("window.inkface.captureLast()")
+        await asyncio.sleep(0.3)
+        return pages, last
+
+
+def measure(viewers: int, artset: str, seconds: int) -> dict[str, Any]:
+    from inkface.commands.web import WebConfig, serve_in_thread
+
+    with tempfile.TemporaryDirectory(prefix="inkface-bench-web-") as tmp:
+        config = WebConfig(
+            listen=("127.0.0.1", 0), artset=artset, recording=_recording(Path(tmp), seconds),
+            wait_viewers=viewers,
+        )  # fmt: skip
+        thread = serve_in_thread(config)
+        server = thread.server
+        assert server is not None
+        try:
+            cpu: dict[str, float] = {}
+
+            def done() -> bool:
+                if "start" not in cpu and server.hub.frames_sent:
+                    cpu["start"] = thread.call(time.thread_time)
+                finished = bool(thread.call(server.recording_done.is_set))
+                if finished and "end" not in cpu:
+                    cpu["end"] = thread.call(time.thread_time)
+                return finished
+
+            _, last = asyncio.run(_viewers(server.url, viewers, done))
+            stats_url = server.url.replace("/?", "/stats.json?")
+            with urllib.request.urlopen(stats_url, timeout=10) as reply:
+                stats = json.loads(reply.read())
+        finally:
+            thread.stop()
+    frames = int(stats["frames_sent"])
+    pages = [v for v in stats["viewers"] if v.get("frames_drawn") is not None]
+    latencies = [v["latency_ms_p95"] for v in pages if v["latency_ms_p95"] is not None]
+    pixels = base64.b64decode(last["pixels"])
+    return {
+        "viewers": viewers,
+        "frames_sent": frames,
+        "frames_drawn_min": min((int(v["frames_drawn"]) for v in pages), default=0),
+        "fps_min": round(min((float(v["fps"]) for v in pages), default=0.0), 2),
+        "latency_ms_p95": round(max(latencies), 1) if latencies else None,
+        "server_cpu_ms_per_frame": round(
+            (cpu.get("end", 0.0) - cpu.get("start", 0.0)) * 1000 / max(frames, 1), 4
+        ),
+        "mean_abs_diff_vs_gl": round(gl_difference(artset, last["codes"], pixels, (640, 480)), 3),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    result = measure(args.viewers, args.artset, args.seconds)
+    if args.json:
+        print(json.dumps({key: result[key] for key in KEYS}))
+    else:
+        print(
+            f"{result['viewers']} viewers: {result['frames_sent']} frames sent, slowest page "
+            f"{result['fps_min']} fps ({result['frames_drawn_min']} drawn), latency p95 "
+            f"{result['latency_ms_p95']} ms, server {result['server_cpu_ms_per_frame']} ms CPU "
+            f"a frame, {result['mean_abs_diff_vs_gl']} levels from GL"
+        )
+    return 0

@@ -77,6 +77,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "inkface.commands.train",
         "per-user training: pick the user's frame for each drawing",
     ),
+    "web": ("inkface.commands.web", "serve the cartoon to browsers (WebGL), e.g. an OBS source"),
 }
 
 # `inkface bench NAME`: name -> (module, one-line help).
@@ -95,6 +96,7 @@ BENCHES: dict[str, tuple[str, str]] = {
         "inkface.bench.tracker",
         "face tracker accuracy vs reference landmarks, blink labels and speed",
     ),
+    "web": ("inkface.bench.web", "a recording to N headless browser viewers: fps, latency"),
 }
 
 # pyproject's optional extras: name -> the third-party modules it brings (import names).
@@ -102,6 +104,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "sender": ("cv2", "av"),
     "receiver": ("moderngl", "glcontext", "av", "scipy"),
     "window": ("pyglet",),
+    "web": ("aiohttp",),
 }
 
 # The extras each command needs; play, fap and bridge run on the core dependencies.
@@ -119,6 +122,7 @@ COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {
     "send": ("sender",),
     "track": ("sender",),
     "train": ("sender", "receiver"),
+    "web": ("receiver", "web"),
 }
 BENCH_EXTRAS: dict[str, tuple[str, ...]] = {
     "bandwidth": ("sender",),
@@ -129,6 +133,7 @@ BENCH_EXTRAS: dict[str, tuple[str, ...]] = {
     "morph": ("sender", "receiver"),
     "render": ("receiver",),
     "tracker": ("sender",),
+    "web": ("receiver", "web"),
 }
 
 _VERBOSE_HELP = "more log output (-v info, -vv debug)"

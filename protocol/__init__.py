@@ -148,6 +148,30 @@ from ._recording import (
     recording_from_bytes,
     write_recording,
 )
+from ._room import (
+    EXPIRE_S as ROOM_EXPIRE_S,
+)
+from ._room import (
+    HEARTBEAT_S as ROOM_HEARTBEAT_S,
+)
+from ._room import (
+    PRESENCE_LIMIT,
+    ROOM_PREFIX,
+    ParticipantJoined,
+    ParticipantLeft,
+    ParticipantUpdated,
+    Presence,
+    RoomEvent,
+    RoomRoster,
+    RoomSubject,
+    datagram_subject,
+    decode_presence,
+    encode_presence,
+    parse_subject,
+    presence_subject,
+    room_subscriptions,
+)
+from ._room import check_name as check_room_name
 from ._session import (
     ReceiverCounters,
     ReceiverSession,
@@ -316,4 +340,23 @@ __all__ = [
     "parameters_from_geometry",
     "parameters_from_landmarks",
     "parameters_from_osf",
+    # rooms: subjects, names, presence and the roster (docs/rooms.md)
+    "PRESENCE_LIMIT",
+    "ROOM_EXPIRE_S",
+    "ROOM_HEARTBEAT_S",
+    "ROOM_PREFIX",
+    "ParticipantJoined",
+    "ParticipantLeft",
+    "ParticipantUpdated",
+    "Presence",
+    "RoomEvent",
+    "RoomRoster",
+    "RoomSubject",
+    "check_room_name",
+    "datagram_subject",
+    "decode_presence",
+    "encode_presence",
+    "parse_subject",
+    "presence_subject",
+    "room_subscriptions",
 ]

@@ -51,19 +51,23 @@ def test_console_script_runs() -> None:
 INKFACE = [sys.executable, "-m", "inkface"]
 
 
-def test_a_reader_that_leaves_is_no_error(tmp_path: Path) -> None:
+@pytest.mark.parametrize("words", [["artset", "list"], ["play", "REC", "--stdout"], ["--help"]])
+def test_a_reader_that_leaves_is_no_error(words: list[str], tmp_path: Path) -> None:
     # was: "inkface: error: Broken pipe" (exit 2) from `inkface artset list | head -1`
+    rec = tmp_path / "r.ifp"
+    write_recording(rec, Recording.from_parameters(30.0, np.tile(NEUTRAL, (3, 1))))
     read_end, write_end = os.pipe()
     os.close(read_end)  # the reader is gone before the first line
     try:
         done = subprocess.run(
-            [*INKFACE, "artset", "list"], stdout=write_end, stderr=subprocess.PIPE,
-            timeout=60, check=False,
+            [*INKFACE, *[str(rec) if w == "REC" else w for w in words]], stdout=write_end,
+            stderr=subprocess.PIPE, timeout=60, check=False,
         )  # fmt: skip
     finally:
         os.close(write_end)
     assert done.stderr.decode() == ""
-    assert done.returncode == 128 + signal.SIGPIPE  # as git and coreutils, killed by SIGPIPE
+    # as git and coreutils, killed by SIGPIPE; --help's text: argparse drops a failed write
+    assert done.returncode == (0 if words == ["--help"] else 128 + signal.SIGPIPE)
 
 
 def test_a_reader_that_leaves_through_a_shell_pipe() -> None:

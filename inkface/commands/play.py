@@ -160,11 +160,8 @@ def run(args: argparse.Namespace) -> int:
     key = None if args.stdout else read_key(args.key_file)
     stop = threading.Event()
     with stop_on_signals(stop.set):
-        if to is None:
-            try:
-                play_stream(recording, sys.stdout.buffer, args.speed, stop)
-            except BrokenPipeError:
-                return 0
+        if to is None:  # a reader that leaves (| head) ends it as for every command: 141
+            play_stream(recording, sys.stdout.buffer, args.speed, stop)
         else:
             play_udp(recording, to, args.speed, args.format, key, stop)
     return 0

@@ -16,7 +16,9 @@ partial file and leaves the old output in place (exit 130); what a SIGKILL leave
 (``.OUT.inkface-partial-PID-XXXXXXXX.tmp``) the next render of OUT removes; a full disk
 closes the video with the frames so far and says so (``receiver.sinks.SinkFull``). An
 output that is one of the inputs (the recording, the training profile, the background
-image, the art set's folder) is refused before anything is read.
+image, the art set's folder) is refused before anything is read; a video given as the
+recording is named as one, with the ``inkface track`` command that makes a recording of
+it. A render ends with one line on standard error: frames, seconds, size and where.
 
 Per-user training (issue 9): ``--training PROFILE`` applies the profile to the art set
 (``receiver.training.apply_training``) before rendering, as ``inkface receive`` does.

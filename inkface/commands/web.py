@@ -114,8 +114,15 @@ class WebServer:
         await web.TCPSite(self._runner, host, port).start()
         bound = self._runner.addresses[0]
         self.address = (str(bound[0]), int(bound[1]))
+        if self.config.udp is not None:
+            self._open_relay(self.config.udp)
         self.input_task = asyncio.create_task(self._input())
         self._tasks.append(self.input_task)
+
+    @property
+    def udp_address(self) -> tuple[str, int] | None:
+        """Where the UDP input listens (the kernel's port for port 0), if it does."""
+        return None if self._relay is None else self._relay.address
 
     @property
     def url(self) -> str:
@@ -176,7 +183,7 @@ class WebServer:
         decoder = RecordingDecoder()
         stream = sys.stdin.buffer
         while True:
-            chunk = stream.read1(65536)
+            chunk = stream.read1(65536) if hasattr(stream, "read1") else stream.read(65536)
             for item in decoder.feed(chunk) if chunk else decoder.close():
                 if isinstance(item, RecordingHeader):
                     loop.call_soon_threadsafe(self._set_fps, float(item.fps))
@@ -187,19 +194,21 @@ class WebServer:
                 loop.call_soon_threadsafe(self.recording_done.set)
                 return
 
-    async def _relay_udp(self) -> None:
+    def _open_relay(self, listen: tuple[str, int]) -> None:
         from inkface.receiver.relay import RelayedFrame, UdpRelay
 
         loop = asyncio.get_running_loop()
-        config = self.config
-        assert config.udp is not None
 
         def relayed(frame: RelayedFrame) -> None:  # on the relay's thread
             args = (frame.codes, frame.tracked, frame.media_s, frame.captured_wall_s, frame.restart)
             loop.call_soon_threadsafe(self.publish, *args)
 
-        self._relay = UdpRelay(config.udp, relayed, key=config.key, peers=config.peers)
+        config = self.config
+        self._relay = UdpRelay(listen, relayed, key=config.key, peers=config.peers)
         print(f"inkface web: receiving UDP on {show(self._relay.address)}", file=sys.stderr)
+
+    async def _relay_udp(self) -> None:
+        assert self._relay is not None
         self._relay.start()
         while True:
             await asyncio.sleep(0.005)
@@ -403,7 +412,11 @@ async def _serve(config: WebConfig) -> int:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     waiting = asyncio.create_task(stop.wait())
-    with stop_on_signals(lambda: loop.call_soon_threadsafe(stop.set)):
+
+    def on_signal() -> None:
+        loop.call_soon_threadsafe(stop.set)
+
+    with stop_on_signals(on_signal):
         try:
             # until a signal or --duration (a recording that ends leaves the pages easing
             # to neutral), or the input fails

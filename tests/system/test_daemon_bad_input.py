@@ -85,7 +85,10 @@ def test_send_fps_outside_the_choices_is_a_usage_error(capsys: pytest.CaptureFix
     with pytest.raises(SystemExit) as exit_:
         cli.main(["send", "sample", "--to", "127.0.0.1:9", "--fps", "25"])
     assert exit_.value.code == 2
-    assert "--fps" in _one_error_line(capsys)
+    assert capsys.readouterr().err == (  # a usage error names its command
+        "inkface send: error: argument --fps: invalid choice: 25 (choose from 30, 15, 10) "
+        "(see inkface send --help)\n"
+    )
 
 
 @pytest.mark.parametrize(

@@ -57,7 +57,8 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
@@ -71,7 +72,15 @@ from inkface.receiver.mapping import PartMapping
 from inkface.receiver.reference import canvas_to_output, premultiply
 from inkface.receiver.warp import WarpTables
 
-__all__ = ["Renderer", "RendererError", "create_context", "render_limits", "strip_indices"]
+__all__ = [
+    "GridFace",
+    "GridRenderer",
+    "Renderer",
+    "RendererError",
+    "create_context",
+    "render_limits",
+    "strip_indices",
+]
 
 RESTART = 0xFFFFFFFF  # moderngl enables GL_PRIMITIVE_RESTART_FIXED_INDEX: -1 as u4
 
@@ -491,6 +500,374 @@ class Renderer:
         self._objects.clear()
 
     def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+@dataclass(frozen=True, slots=True)
+class GridFace:
+    """One face of a ``GridRenderer`` frame."""
+
+    artset: str
+    """The name it was added under (``GridRenderer.add_artset``)."""
+    params: npt.NDArray[np.float64]
+    """(10,) physical parameters (NaN entries -> neutral)."""
+    cell: tuple[int, int, int, int]
+    """(x, y, w, h) output pixels the face is fitted into (as ``canvas_to_output`` fits a
+    face into a whole output), and clipped to."""
+    label: npt.NDArray[np.uint8] | None = None
+    """An (h, w) coverage mask (0..255) drawn in ``label_colour`` centred under the cell."""
+
+
+class _SharedPart:
+    """One part of an art set in the grid: its drawings (one mipmapped texture array),
+    mesh positions and indices, shared by every face drawn in the set."""
+
+    def __init__(self, ctx: moderngl.Context, part: Part, tables: WarpTables) -> None:
+        self.part, self.tables, self.mapping = part, tables, part.mapping
+        self.slice = part.parameter_slice
+        self.size = part.size
+        layers = np.stack([premultiply(d.image) for d in part.drawings])
+        self.texture = ctx.texture_array((*part.size, len(part.drawings)), 4, layers.tobytes())
+        _mipmapped(self.texture)
+        self.grid = np.ascontiguousarray(tables.grid, dtype=np.float32)
+        rows, cols = self.grid.shape[0] - 1, self.grid.shape[1] - 1
+        self.positions = ctx.buffer(self.grid.tobytes())
+        self.indices = ctx.buffer(strip_indices(rows, cols).tobytes())
+
+    def release(self) -> None:
+        for obj in (self.positions, self.indices, self.texture):
+            obj.release()
+
+
+class _FacePart:
+    """The per-face remainder of a part: its source positions (the one per-frame upload)."""
+
+    def __init__(self, ctx: moderngl.Context, program: moderngl.Program, shared: _SharedPart):
+        self.shared = shared
+        self.sources = np.empty((*shared.grid.shape[:2], 3, 2), dtype=np.float32)
+        self.sources[:] = shared.grid[:, :, None, :]
+        self.buffer = ctx.buffer(self.sources.tobytes(), dynamic=True)
+        self.vao = ctx.vertex_array(
+            program,
+            [
+                (shared.positions, "2f", "position"),
+                (self.buffer, "2f 2f 2f", "source0", "source1", "source2"),
+            ],
+            index_buffer=shared.indices,
+            index_element_size=4,
+        )
+        self.layers, self.weights = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
+
+    def prepare(self, values: npt.NDArray[np.float64]) -> None:
+        shared = self.shared
+        blend = shared.mapping.blend(values[shared.slice])
+        indices = [int(i) for i in blend.indices]
+        weights = [float(w) for w in blend.weights]
+        for k in range(3):
+            if weights[k] > 0.0:
+                offsets = shared.tables.texcoord_offsets(indices[k], blend.others(k))
+                np.add(shared.grid, offsets, out=self.sources[:, :, k, :])
+            else:
+                self.sources[:, :, k, :] = shared.grid
+        self.layers = (float(indices[0]), float(indices[1]), float(indices[2]))
+        self.weights = (weights[0], weights[1], weights[2])
+        self.buffer.write(self.sources)
+
+    def release(self) -> None:
+        self.vao.release()
+        self.buffer.release()
+
+
+class _GridSet:
+    """An art set's GL objects in the grid: one texture set (parts, heads) and mesh,
+    and per face slot the part buffers that differ between faces."""
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        program: moderngl.Program,
+        artset: ArtSet,
+        slots: int,
+        grid: tuple[int, int],
+        cache: bool | str,
+    ) -> None:
+        self.artset = artset
+        self.canvas = artset.meta.canvas
+        self.parts = [
+            _SharedPart(ctx, part, WarpTables.build(part, grid=grid, cache=cache))
+            for part in artset.parts
+        ]
+        self.heads = []
+        for head in artset.heads:
+            texture = ctx.texture(self.canvas, 4, premultiply(head.image).tobytes())
+            _mipmapped(texture)
+            self.heads.append(texture)
+        self.faces = [
+            [_FacePart(ctx, program, shared) for shared in self.parts] for _ in range(slots)
+        ]
+
+    def release(self) -> None:
+        for face in self.faces:
+            for part in face:
+                part.release()
+        for shared in self.parts:
+            shared.release()
+        for texture in self.heads:
+            texture.release()
+
+
+def _mipmapped(texture: Any) -> None:
+    """Trilinear, CLAMP_TO_EDGE: a grid cell draws a drawing at a fraction of its size."""
+    texture.build_mipmaps()
+    texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    texture.repeat_x = False
+    texture.repeat_y = False
+
+
+class GridRenderer:
+    """Many faces in one output frame, each drawn at its cell's size, in one pass.
+
+    ctx: a moderngl context (the caller's). size: (width, height) of the output.
+    max_faces: the most faces in one frame (each art set keeps that many part buffers).
+
+    Every art set is uploaded once (``add_artset``: one texture set and one mesh per art
+    set, whatever number of faces use it). A frame (``render``) draws every face's canvas
+    into one shared canvas atlas (the output's size; a face's canvas lies at its cell's
+    origin, scaled to the size it will be shown at: drawings are mipmapped), then every
+    canvas into the output (the pose transform of ``reference.canvas_to_output`` fitted
+    to the cell, clipped to the cell), then reads the output back once; per face only
+    its part source positions are uploaded. Labels are composited after the readback.
+    """
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        size: tuple[int, int],
+        *,
+        max_faces: int = 16,
+        background: tuple[int, int, int] = (255, 255, 255),
+        label_colour: tuple[int, int, int] = (40, 40, 40),
+        grid: tuple[int, int] = (32, 32),
+        cache: bool | str = True,
+    ) -> None:
+        width, height = int(size[0]), int(size[1])
+        if not (1 <= width <= 16384 and 1 <= height <= 16384):
+            raise RendererError(f"output size {width}x{height} is out of range (1..16384 per side)")
+        if max_faces < 1:
+            raise RendererError(f"max_faces is {max_faces}, it must be 1 or more")
+        self.ctx, self.size, self.max_faces = ctx, (width, height), max_faces
+        self.background = tuple(v / 255.0 for v in background)
+        self.label_colour = np.array(label_colour, dtype=np.float32)
+        self._grid, self._cache = grid, cache
+        self._sets: dict[str, _GridSet] = {}
+        self._objects: list[Any] = []
+        self._released = False
+        try:
+            self._setup()
+        except BaseException:
+            self.release()
+            raise
+
+    def _setup(self) -> None:
+        ctx = self.ctx
+        keep = self._objects.append
+        self._part_program = ctx.program(
+            vertex_shader=_shader("part.vert"), fragment_shader=_shader("part.frag")
+        )
+        keep(self._part_program)
+        self._part_program["drawings"] = 0
+        self._head_program = ctx.program(
+            vertex_shader=_shader("quad.vert"), fragment_shader=_shader("quad.frag")
+        )
+        keep(self._head_program)
+        self._head_program["image"] = 0
+        self._face_program = ctx.program(
+            vertex_shader=_shader("grid_quad.vert"), fragment_shader=_shader("grid_quad.frag")
+        )
+        keep(self._face_program)
+        self._face_program["image"] = 0
+        self._atlas = ctx.texture(self.size, 4)
+        keep(self._atlas)
+        self._atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self._atlas.repeat_x = self._atlas.repeat_y = False
+        self._atlas_fbo = ctx.framebuffer(color_attachments=[self._atlas])
+        keep(self._atlas_fbo)
+        self._output = ctx.renderbuffer(self.size, 4)
+        keep(self._output)
+        self._output_fbo = ctx.framebuffer(color_attachments=[self._output])
+        keep(self._output_fbo)
+        corners = ctx.buffer(np.array([0, 0, 1, 0, 0, 1, 1, 1], dtype=np.float32).tobytes())
+        keep(corners)
+        self._head_quad = ctx.vertex_array(self._head_program, [(corners, "2f", "corner")])
+        self._face_quad = ctx.vertex_array(self._face_program, [(corners, "2f", "corner")])
+        keep(self._head_quad)
+        keep(self._face_quad)
+
+    def add_artset(self, name: str, artset: ArtSet) -> None:
+        """Upload ``artset`` under ``name`` (once; a name already added is kept)."""
+        if self._released:
+            raise RendererError("add_artset() after release()")
+        if name not in self._sets:
+            self._sets[name] = _GridSet(
+                self.ctx, self._part_program, artset, self.max_faces, self._grid, self._cache
+            )
+
+    def has_artset(self, name: str) -> bool:
+        return name in self._sets
+
+    def render(
+        self,
+        faces: Sequence[GridFace],
+        frame_index: int = 0,
+        out: npt.NDArray[np.uint8] | None = None,
+    ) -> npt.NDArray[np.uint8]:
+        """(H, W, 4) uint8 RGBA (opaque), rows top first: every face in its cell."""
+        if self._released:
+            raise RendererError("render() after release()")
+        if len(faces) > self.max_faces:
+            raise RendererError(f"{len(faces)} faces, this renderer draws {self.max_faces} at most")
+        width, height = self.size
+        if out is None:
+            out = np.empty((height, width, 4), dtype=np.uint8)
+        placed = [self._place(slot, face) for slot, face in enumerate(faces)]
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        self._atlas_fbo.use()
+        self._atlas_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        for slot, item in enumerate(placed):
+            self._draw_canvas(slot, *item, frame_index)
+        self._output_fbo.use()
+        ctx.viewport = (0, 0, width, height)
+        r, g, b = self.background
+        self._output_fbo.clear(r, g, b, 1.0)
+        ctx.scissor = None
+        for item in placed:
+            self._draw_face(*item)
+        ctx.scissor = None
+        ctx.disable(moderngl.BLEND)
+        self._output_fbo.read_into(out, components=4, alignment=1)
+        for face in faces:
+            if face.label is not None:
+                self._stamp(out, face)
+        return out
+
+    def _place(
+        self, slot: int, face: GridFace
+    ) -> tuple[GridFace, _GridSet, npt.NDArray[np.float64], tuple[int, int]]:
+        grid_set = self._sets.get(face.artset)
+        if grid_set is None:
+            raise RendererError(f"art set {face.artset!r} was not added to the grid renderer")
+        values = np.asarray(face.params, dtype=np.float64)
+        if values.shape != (PARAM_COUNT,):
+            raise ValueError(f"parameters have shape {values.shape}, expected ({PARAM_COUNT},)")
+        values = np.where(np.isfinite(values), values, NEUTRAL)
+        canvas_w, canvas_h = grid_set.canvas
+        matrix = canvas_to_output(grid_set.artset, values, (face.cell[2], face.cell[3]))
+        scale = min(1.0, float(np.hypot(matrix[0, 0], matrix[1, 0])))  # shown at this size
+        pixels = (max(1, round(canvas_w * scale)), max(1, round(canvas_h * scale)))
+        for part in grid_set.faces[slot]:
+            part.prepare(values)
+        return face, grid_set, matrix, pixels
+
+    def _draw_canvas(
+        self,
+        slot: int,
+        face: GridFace,
+        grid_set: _GridSet,
+        values: npt.NDArray[np.float64],
+        pixels: tuple[int, int],
+        frame_index: int,
+    ) -> None:
+        ctx = self.ctx
+        x0, y0 = face.cell[0], face.cell[1]
+        sx, sy = pixels[0] / grid_set.canvas[0], pixels[1] / grid_set.canvas[1]
+        program = self._part_program
+        for part in grid_set.faces[slot]:
+            region = part.shared.part.region
+            w, h = part.shared.size
+            ctx.viewport = (
+                x0 + round(region.x * sx),
+                y0 + round(region.y * sy),
+                max(1, round(w * sx)),
+                max(1, round(h * sy)),
+            )
+            program["part_size"] = part.shared.size
+            program["layers"] = part.layers
+            program["weights"] = part.weights
+            part.shared.texture.use(0)
+            part.vao.render(moderngl.TRIANGLE_STRIP)
+        ctx.viewport = (x0, y0, *pixels)
+        head = self._head_program
+        head["source_size"] = grid_set.canvas
+        head["target_size"] = grid_set.canvas
+        head["transform"] = _mat3x2(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+        head["margin"] = 0.0
+        head["clip"] = False
+        grid_set.heads[frame_index % len(grid_set.heads)].use(0)
+        self._head_quad.render(moderngl.TRIANGLE_STRIP)
+
+    def _draw_face(
+        self,
+        face: GridFace,
+        grid_set: _GridSet,
+        matrix: npt.NDArray[np.float64],
+        pixels: tuple[int, int],
+    ) -> None:
+        x0, y0, cell_w, cell_h = face.cell
+        sx, sy = pixels[0] / grid_set.canvas[0], pixels[1] / grid_set.canvas[1]
+        transform = np.array(
+            [
+                [matrix[0, 0] / sx, matrix[0, 1] / sy, matrix[0, 2] + x0],
+                [matrix[1, 0] / sx, matrix[1, 1] / sy, matrix[1, 2] + y0],
+            ]
+        )
+        self.ctx.scissor = (x0, y0, cell_w, cell_h)
+        program = self._face_program
+        program["source_size"] = pixels
+        program["source_origin"] = (float(x0), float(y0))
+        program["atlas_size"] = self.size
+        program["target_size"] = self.size
+        program["transform"] = _mat3x2(transform)
+        program["margin"] = 1.0
+        self._atlas.use(0)
+        self._face_quad.render(moderngl.TRIANGLE_STRIP)
+
+    def _stamp(self, out: npt.NDArray[np.uint8], face: GridFace) -> None:
+        """The label's coverage in ``label_colour`` over the frame, under the cell."""
+        assert face.label is not None
+        x0, y0, cell_w, cell_h = face.cell
+        mask = face.label[: max(0, self.size[1] - (y0 + cell_h)), :cell_w]
+        h, w = mask.shape
+        if h == 0 or w == 0:
+            return
+        x = x0 + (cell_w - w) // 2
+        target = out[y0 + cell_h : y0 + cell_h + h, x : x + w, :3]
+        alpha = mask[:, :, None].astype(np.float32) / 255.0
+        target[:] = np.rint(target * (1.0 - alpha) + self.label_colour * alpha).astype(np.uint8)
+
+    def release(self) -> None:
+        """Free every GL object (idempotent; the context stays)."""
+        if self._released:
+            return
+        self._released = True
+        fbos = [getattr(self, n, None) for n in ("_atlas_fbo", "_output_fbo")]
+        if any(fbo is not None and self.ctx.fbo is fbo for fbo in fbos):
+            self.ctx.detect_framebuffer(0).use()
+        for grid_set in self._sets.values():
+            with contextlib.suppress(Exception):
+                grid_set.release()
+        self._sets.clear()
+        for obj in reversed(self._objects):
+            with contextlib.suppress(Exception):
+                obj.release()
+        self._objects.clear()
+
+    def __enter__(self) -> GridRenderer:
         return self
 
     def __exit__(self, *exc: object) -> None:

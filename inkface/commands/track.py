@@ -21,6 +21,7 @@ import argparse
 import csv
 import io
 import logging
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -56,7 +57,9 @@ class TrackError(InkfaceError):
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "source", help="video file, image folder, image, or webcam index (0, 1, ...)"
+        "source",
+        help="video file, image folder, image, webcam index (0, 1, ...) or /dev/videoN, "
+        "or 'sample' (the built-in sample video)",
     )
     parser.add_argument(
         "-o", "--output", required=True, type=Path, metavar="REC.ifp", help="recording to write"
@@ -129,7 +132,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from inkface.sample_video import ProgressLine, resolve_source
+
     profile = _check_outputs(args)
+    progress = ProgressLine("inkface track: rendering the built-in sample video (first use)")
+    args.source = resolve_source(args.source, progress=progress if sys.stderr.isatty() else None)
     with open_tracking(
         args.source, profile=profile, fps=args.fps, max_frames=args.max_frames
     ) as tracking:

@@ -5,5 +5,5 @@ RUN apt-get update \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /app
 COPY . /app
-RUN pip install --no-cache-dir ".[sender,receiver]"
+RUN pip install --no-cache-dir ".[sender,receiver,rooms]"
 ENV XDG_CACHE_HOME=/tmp/cache

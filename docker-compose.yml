@@ -21,5 +21,36 @@ services:
     depends_on: [receiver]
     command: ["inkface", "send", "sample", "--to", "receiver:5005", "--fps", "30"]
     networks: [inkface]
+  # A room: a NATS server and two participants (one tracked video, one webcam-less
+  # sample), drawn by one receiver into out/room.mp4:
+  #   docker compose --profile room up --build
+  nats:
+    image: nats:2.10
+    profiles: [room]
+    networks: [inkface]
+  room-receiver:
+    build: .
+    profiles: [room]
+    depends_on: [nats]
+    command: ["inkface", "receive", "--room", "demo", "--server", "nats://nats:4222",
+              "--sink", "/out/room.mp4", "--size", "1280x720", "--duration", "30",
+              "--stats-json", "/out/room-stats.json"]
+    volumes:
+      - ./out:/out
+    networks: [inkface]
+  alice:
+    build: .
+    profiles: [room]
+    depends_on: [room-receiver]
+    command: ["inkface", "send", "sample", "--room", "demo", "--server", "nats://nats:4222",
+              "--name", "alice", "--artset", "blue"]
+    networks: [inkface]
+  bob:
+    build: .
+    profiles: [room]
+    depends_on: [room-receiver]
+    command: ["inkface", "send", "sample", "--room", "demo", "--server", "nats://nats:4222",
+              "--name", "bob", "--artset", "ink"]
+    networks: [inkface]
 networks:
   inkface: {}

@@ -9,14 +9,26 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from inkface.protocol import InkfaceError
+
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
 
 __all__ = [
+    "TRANSPARENT",
+    "BackgroundError",
     "add_artset",
+    "add_background",
     "add_data_dir",
     "add_frames",
     "add_key_file",
+    "add_pixel_format",
     "add_training",
     "add_vmc_options",
+    "parse_background",
     "positive_int",
     "vmc_shapes",
 ]
@@ -112,4 +124,92 @@ def add_data_dir(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="folder of the shared real data (videos/, reference_osf/...); "
         "default: $INKFACE_SHARED_DATA",
+    )
+
+
+TRANSPARENT = (0, 0, 0, 0)
+"""``--background transparent``: the frames' alpha is the face's (its feathered mask)."""
+
+
+class BackgroundError(InkfaceError):
+    """A ``--background`` that is no colour (nor an image, where one is allowed)."""
+
+
+def add_background(
+    parser: argparse.ArgumentParser, *, default: str = "#ffffff", images: bool = True
+) -> None:
+    """``--background COLOUR|transparent[|IMAGE]``: what the face is drawn over.
+
+    Parse the value with ``parse_background`` (after the paths are checked: an image
+    is an input). ``transparent`` (or any colour whose alpha is under 255) makes the
+    frames RGBA: the sink must carry alpha (.webm, .mov, a PNG folder, ``-`` with
+    ``--pixel-format rgba``), docs/output.md.
+    """
+    image = "|IMAGE" if images else ""
+    parser.add_argument(
+        "--background",
+        default=default,
+        metavar=f"COLOUR|transparent{image}",
+        help="background: #rrggbb, #rrggbbaa, R,G,B[,A], transparent (RGBA output: "
+        ".webm, .mov, FOLDER/ or - with --pixel-format rgba)"
+        + (", or a PNG image stretched to the output" if images else "")
+        + f" (default {'white' if default == '#ffffff' else default})",
+    )
+
+
+def parse_background(text: str, *, images: bool = True) -> tuple[int, ...] | npt.NDArray[np.uint8]:
+    """``#rrggbb[aa]``, ``r,g,b[,a]``, ``transparent`` or a PNG path -> a colour tuple
+    (3 or 4 values 0..255, straight alpha) or an RGBA image; BackgroundError otherwise."""
+    value = text.strip()
+    if value.lower() == "transparent":
+        return TRANSPARENT
+    if value.startswith("#"):
+        return _hex_colour(text, value[1:])
+    if "," in value:
+        return _listed_colour(text, value)
+    if not images:
+        raise BackgroundError(
+            f"background {text!r} is not a colour: use #rrggbb, #rrggbbaa, R,G,B[,A] or transparent"
+        )
+    return _background_image(text, Path(value))
+
+
+def _hex_colour(text: str, digits: str) -> tuple[int, ...]:
+    if len(digits) in (6, 8) and all(c in "0123456789abcdefABCDEF" for c in digits):
+        return tuple(int(digits[i : i + 2], 16) for i in range(0, len(digits), 2))
+    raise BackgroundError(f"background {text!r} is not #rrggbb or #rrggbbaa")
+
+
+def _listed_colour(text: str, value: str) -> tuple[int, ...]:
+    try:
+        parts = tuple(int(p) for p in value.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) in (3, 4) and all(0 <= p <= 255 for p in parts):
+        return parts
+    raise BackgroundError(f"background {text!r} is not R,G,B or R,G,B,A with values 0..255")
+
+
+def _background_image(text: str, path: Path) -> npt.NDArray[np.uint8]:
+    if not path.is_file():
+        raise BackgroundError(
+            f"background {text!r} is neither a colour (#rrggbb, R,G,B, transparent) "
+            "nor an image file"
+        )
+    from inkface.receiver.images import ImageError, read_png
+
+    try:
+        return read_png(path)
+    except ImageError as error:
+        raise BackgroundError(f"background image: {error}") from None
+
+
+def add_pixel_format(parser: argparse.ArgumentParser) -> None:
+    """``--pixel-format rgb|rgba``: the layout of raw frames on standard output (``-``)."""
+    parser.add_argument(
+        "--pixel-format",
+        choices=("rgb", "rgba"),
+        default="rgb",
+        help="raw frames on standard output (-): rgb24 (default) or rgba "
+        "(with the alpha of --background transparent)",
     )

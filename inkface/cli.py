@@ -67,6 +67,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "play": ("inkface.commands.play", "stream a recording over UDP or to stdout, timed"),
     "receive": ("inkface.commands.receive", "render a received parameter stream"),
     "render": ("inkface.commands.render", "render a recording offline: video, PNGs, pipe, window"),
+    "room": ("inkface.commands.room", "rooms: run the embedded NATS server faces meet on"),
     "say": ("inkface.commands.say", "text to a talking cartoon: video with sound, or .ifp"),
     "send": ("inkface.commands.send", "track a face (video, webcam) and stream it over UDP"),
     "track": (
@@ -92,6 +93,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "receive": ("inkface.bench.receive", "the live receiver beside busy processes"),
     "morph": ("inkface.bench.morph", "fast-path warp error, mapping and reference-frame cost"),
     "render": ("inkface.bench.render", "GL ms per 640x480 frame vs the numpy reference"),
+    "room": ("inkface.bench.room", "a room of N faces through NATS, and M publishers beside"),
     "tracker": (
         "inkface.bench.tracker",
         "face tracker accuracy vs reference landmarks, blink labels and speed",
@@ -104,6 +106,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "sender": ("cv2", "av"),
     "receiver": ("moderngl", "glcontext", "av", "scipy"),
     "window": ("pyglet",),
+    "rooms": ("nats",),
     "web": ("aiohttp",),
 }
 
@@ -118,6 +121,7 @@ COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {
     "play": (),
     "receive": ("receiver",),
     "render": ("receiver",),
+    "room": ("rooms",),
     "say": ("sender", "receiver"),
     "send": ("sender",),
     "track": ("sender",),
@@ -132,6 +136,7 @@ BENCH_EXTRAS: dict[str, tuple[str, ...]] = {
     "receive": ("receiver",),
     "morph": ("sender", "receiver"),
     "render": ("receiver",),
+    "room": ("rooms", "receiver"),
     "tracker": ("sender",),
     "web": ("receiver", "web"),
 }

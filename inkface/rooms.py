@@ -67,6 +67,8 @@ class ServerConfig:
     """``nats-route://HOST:PORT`` URLs of the other nodes."""
     server_name: str | None = None
     """This node's name in the cluster (default: derived from its port)."""
+    monitor_port: int | None = None
+    """HTTP monitoring port on 127.0.0.1 (``/varz``: the benchmark's message counts)."""
     users: tuple[tuple[str, str], ...] = ()
     """(user, password) pairs clients must log in with. Default none: anyone who can
     reach the port (which is why it binds 127.0.0.1 unless told otherwise)."""
@@ -106,6 +108,8 @@ def server_config_text(config: ServerConfig, port: int, cluster_port: int | None
         "max_payload: 65536",
         "write_deadline: 2s",
     ]
+    if config.monitor_port is not None:
+        lines.append(f'http: "127.0.0.1:{config.monitor_port}"')
     if config.users:
         users = ", ".join(
             f"{{user: {_quoted(user)}, password: {_quoted(password)}}}"
@@ -228,10 +232,18 @@ def embedded_server(config: ServerConfig | None = None) -> Iterator[EmbeddedServ
 # -- the room options of send, play and receive -----------------------------------------
 
 
-def add_room_options(parser: argparse.ArgumentParser, *, name: bool = True) -> None:
-    """``--room NAME [--server URL] [--name ME] [--creds FILE]`` on a command's parser."""
+def add_room_options(
+    parser: argparse.ArgumentParser, *, name: bool = True, artset: bool = False, room: bool = True
+) -> None:
+    """``--room NAME [--server URL] [--name ME] [--creds FILE]`` on a command's parser
+    (``artset``: also ``--artset NAME``, the art set announced to the room)."""
     group = parser.add_argument_group("rooms (NATS; pip install 'inkface[rooms]')")
-    group.add_argument("--room", metavar="NAME", help="join this room instead of using UDP")
+    if room:  # (play has it among its exclusive destinations)
+        group.add_argument("--room", metavar="NAME", help="join this room instead of using UDP")
+    if artset:
+        group.add_argument(
+            "--artset", metavar="NAME", help="the art set you want to be drawn in (--room)"
+        )
     group.add_argument(
         "--server",
         metavar="URL",
@@ -308,3 +320,77 @@ def nats_options(creds: Path | None) -> dict[str, Any]:
     raise RoomError(
         f"--creds {creds}: not a .creds file, an nkey seed (SU...) or one line user:password"
     )
+
+
+DEFAULT_URL = "nats://127.0.0.1:4222"
+
+
+def _answers(host: str, port: int) -> bool:
+    try:
+        with socket.create_connection((host, port), 0.3):
+            return True
+    except OSError:
+        return False
+
+
+@contextlib.contextmanager
+def room_servers(server: str | None, command: str) -> Iterator[list[str]]:
+    """The server URLs of a room command: ``--server``'s (and nothing is started); else
+    the local 127.0.0.1:4222 when something answers there; else an embedded server
+    started there for as long as the command runs (``inkface room serve`` keeps one up
+    independently of any participant)."""
+    urls = room_urls(server)
+    if urls:
+        yield urls
+        return
+    if _answers("127.0.0.1", 4222):
+        yield [DEFAULT_URL]
+        return
+    try:
+        embedded = EmbeddedServer(ServerConfig(listen=("127.0.0.1", 4222)))
+    except RoomError:
+        if _answers("127.0.0.1", 4222):  # another command started one just now
+            yield [DEFAULT_URL]
+            return
+        raise
+    print(f"{command}: started an embedded NATS server at {embedded.url}", file=sys.stderr)
+    with embedded:
+        yield [embedded.url]
+
+
+def participant_name(args: argparse.Namespace) -> str:
+    """``--name`` checked (or this host's name)."""
+    from inkface.protocol import ProtocolError, check_room_name
+
+    name = args.name or default_name()
+    try:
+        check_room_name(args.room, "--room")
+        return check_room_name(name, "--name")
+    except ProtocolError as error:
+        raise RoomError(str(error)) from None
+
+
+@contextlib.contextmanager
+def room_publisher(
+    args: argparse.Namespace,
+    command: str,
+    *,
+    artset: str | None,
+    fps: float | None,
+    key: bytes | None,
+) -> Iterator[Any]:
+    """A started ``sender.room.RoomPublisher`` for ``--room``/``--server``/``--name``/
+    ``--creds`` (an embedded server behind it when no --server), closed at the end."""
+    from inkface.sender.room import RoomPublisher
+
+    name = participant_name(args)
+    options = nats_options(args.creds)
+    with room_servers(args.server, command) as urls:
+        publisher = RoomPublisher(
+            urls, args.room, name, artset=artset, fps=fps, key=key, options=options
+        )
+        publisher.start()
+        try:
+            yield publisher
+        finally:
+            publisher.close()

@@ -126,6 +126,10 @@ from ._params import (
     quantisation_step,
     quantise,
 )
+from ._partial import FULL_ERRNOS, PARTIAL_TAG, GuardedFile
+from ._partial import Partial as PartialOutput
+from ._partial import Reserve as SpaceReserve
+from ._partial import remove_stale as remove_stale_partials
 from ._recording import (
     EXTRA_LIMIT,
     IFP_FILE_LIMIT,
@@ -209,6 +213,13 @@ __all__ = [
     "check_output",
     "read_input",
     "write_atomic",
+    # partial outputs: the temporary siblings every output is written through
+    "FULL_ERRNOS",
+    "PARTIAL_TAG",
+    "GuardedFile",
+    "PartialOutput",
+    "SpaceReserve",
+    "remove_stale_partials",
     "cache_dir",
     "ProtocolError",
     # datagrams

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import os
 import stat
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Final
 
 from ._errors import InkfaceError, ProtocolError
+from ._partial import Partial, remove_stale
 
 __all__ = [
     "DEFAULT_INPUT_LIMIT",
@@ -173,30 +173,34 @@ def check_output(path: str | os.PathLike[str], what: str) -> Path:
 def write_atomic(
     path: str | os.PathLike[str], data: bytes, what: str, *, durable: bool = True
 ) -> None:
-    """Write ``data`` to ``path`` via a temporary sibling and a rename (mode 0644).
+    """Write ``data`` to ``path`` via a locked partial sibling (``_partial``:
+    ``.OUT.inkface-partial-PID-XXXXXXXX.tmp``) and a rename (mode 0644).
 
     Readers see the old file or the whole new one, never part of it; on failure the
-    temporary file is removed and FileError names ``what`` and ``path`` (never the
-    temporary name). ``durable`` fsyncs before the rename.
+    partial file is removed and FileError names ``what`` and ``path`` (never the
+    temporary name); partial files a killed run left for the same output are removed
+    first. ``durable`` fsyncs before the rename.
     """
     target = check_output(path, what)
+    remove_stale(target)
     try:
-        fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        partial = Partial(target)
     except OSError as error:
         raise FileError(f"cannot write {what} {target}: {error.strerror or error}") from None
     try:
-        with os.fdopen(fd, "wb") as handle:
+        with open(partial.fd, "wb", closefd=False) as handle:
             handle.write(data)
             if durable:
                 handle.flush()
                 os.fsync(handle.fileno())
-        os.chmod(temp, 0o644)  # mkstemp makes it private; this is an ordinary file
-        os.replace(temp, target)
+        os.chmod(partial.path, 0o644)  # mkstemp makes it private; this is an ordinary file
+        os.replace(partial.path, target)
+        partial.release()
     except OSError as error:
-        Path(temp).unlink(missing_ok=True)
+        partial.remove()
         raise FileError(f"cannot write {what} {target}: {error.strerror or error}") from None
     except BaseException:
-        Path(temp).unlink(missing_ok=True)
+        partial.remove()
         raise
 
 

@@ -17,6 +17,10 @@ the newest at the slot's time. So:
 - at ``close()`` the slots up to that moment are filled with the last frame, so the
   file is never shorter than the session.
 
+A sink that shows frames as they come (``Sink.realtime``: the virtual camera) gets no
+lag (``lag_s`` 0 by default): a camera in a call wants the newest frame now, and its
+steady rate, more than a moment of grace at the end.
+
 ``repeated`` counts the slots that held a frame already written; ``dropped`` the frames
 that no slot showed (several renders within one slot). An error of the wrapped sink (a
 full disk) is raised by the next ``write`` or by ``close``.
@@ -54,13 +58,13 @@ class ClockedSink:
     """The live face of a file sink: timed frames, a writer thread, a slot clock."""
 
     def __init__(
-        self, sink: Sink, clock: Callable[[], float] = time.monotonic, lag_s: float = LAG_S
+        self, sink: Sink, clock: Callable[[], float] = time.monotonic, lag_s: float | None = None
     ) -> None:
         self.sink = sink
         self.fps = sink.fps
         self.size = sink.size
         self.description = sink.description
-        self.lag_s = lag_s
+        self.lag_s = (0.0 if sink.realtime else LAG_S) if lag_s is None else lag_s
         self.repeated = 0
         self.dropped = 0
         self.frames_offered = 0
@@ -189,5 +193,8 @@ def _wrapped(sink: ClockedSink, error: BaseException) -> SinkError:
 
 
 def is_clockable(sink: Any) -> bool:
-    """Whether a live loop should put this sink behind a ClockedSink (files and pipes)."""
-    return isinstance(sink, VideoSink | FolderSink | RawSink)
+    """Whether a live loop should put this sink behind a ClockedSink (files, pipes, the
+    virtual camera)."""
+    from inkface.receiver.virtualcam import VirtualCameraSink
+
+    return isinstance(sink, VideoSink | FolderSink | RawSink | VirtualCameraSink)

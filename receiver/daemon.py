@@ -58,6 +58,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 Peer = tuple[str, int | None]
+Background = tuple[int, ...] | npt.NDArray[np.uint8]
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,6 +110,14 @@ class ReceiverConfig:
     """What arrives over UDP: our datagrams ("ours"), OpenSeeFace packets ("osf") or VMC
     (OSC) blendshapes ("vmc"); the last two through ``protocol.OsfInput`` and
     ``protocol.VmcInput``."""
+    background: Background = (255, 255, 255, 255)
+    """What the face is drawn over: an RGB(A) colour 0..255 (straight alpha) or an
+    (h, w, 3|4) uint8 image stretched to the output. Default opaque white. One that can
+    be see-through (``(0, 0, 0, 0)``: ``--background transparent``) makes the sink keep
+    the frames' alpha (``receiver.sinks.see_through``): .webm, .mov, a PNG folder, ``-``
+    with ``pixel_format`` "rgba"."""
+    pixel_format: str = "rgb"
+    """Raw frames on standard output (sink ``-``): "rgb" (rgb24) or "rgba"."""
 
 
 @dataclass(slots=True)
@@ -187,7 +196,7 @@ class ReceiverDaemon:
     # ----------------------------------------------------------------- run
     def run(self) -> dict[str, Any]:
         renderer = self._renderer or make_renderer(
-            self.config.artset, self.config.size, self.config.training
+            self.config.artset, self.config.size, self.config.training, self.config.background
         )
         sink = self._sink
         if sink is None:
@@ -236,6 +245,7 @@ class ReceiverDaemon:
         self.stats.render_ms.append((time.perf_counter() - start) * 1000.0)
         if self._live_sink is None or self._stream_started():
             sink.write(frame)  # a live file starts with the stream, not before it
+        self._status_window = getattr(sink, "show_status", None)  # the window's overlay
         self.stats.rendered += 1
         self.stats.rendered_at.append(time.monotonic())
         if self._on_render is not None:
@@ -412,13 +422,16 @@ class ReceiverDaemon:
 
     def _write_stats(self, final: bool = False) -> None:
         path = self.config.stats_json
-        if path is None and not self.config.status:
+        window = getattr(self, "_status_window", None)  # WindowSink.show_status
+        if path is None and not self.config.status and window is None:
             return
         now = time.monotonic()
         if not final and now - self._last_stats_write < 1.0:
             return
         self._last_stats_write = now
         snapshot = self.snapshot()
+        if window is not None:
+            window(status_line(snapshot))
         if self.config.status:
             _show_status(snapshot, final)
         if path is None:
@@ -472,21 +485,37 @@ def write_json_atomic(path: Path, data: dict[str, Any], *, durable: bool = False
 class _ReferenceRenderer:
     """The numpy reference renderer behind the Renderer surface (when GL is unavailable)."""
 
-    def __init__(self, artset: Any, size: tuple[int, int]) -> None:
+    def __init__(
+        self, artset: Any, size: tuple[int, int], background: Background = (255, 255, 255, 255)
+    ) -> None:
         self.artset, self.size = artset, size
+        if isinstance(background, np.ndarray):
+            logger.warning("the reference renderer draws no background image: white instead")
+            background = (255, 255, 255, 255)
+        colour = [int(v) for v in background]
+        alpha = colour[3] if len(colour) == 4 else 255
+        self.background = (colour[0], colour[1], colour[2], alpha)
 
     def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
         from inkface.receiver.reference import render_reference
 
-        return render_reference(self.artset, params, self.size, head_index=frame_index)
+        return render_reference(
+            self.artset, params, self.size, head_index=frame_index, background=self.background
+        )
 
     def release(self) -> None:
         pass
 
 
-def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None = None) -> Any:
+def make_renderer(
+    artset_name: str,
+    size: tuple[int, int],
+    training: Path | None = None,
+    background: Background = (255, 255, 255, 255),
+) -> Any:
     """The GL renderer (``receiver.gl``) for an art set, with a user's training profile
-    applied (``receiver.training``); the numpy reference renderer when GL can't load."""
+    applied (``receiver.training``), drawing over ``background`` (``ReceiverConfig``);
+    the numpy reference renderer when GL can't load."""
     from inkface.receiver.artset import load_artset
 
     artset = load_artset(artset_name)
@@ -498,10 +527,11 @@ def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None
         from inkface.receiver import gl
     except ImportError as error:
         logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
-        return _ReferenceRenderer(artset, size)
+        return _ReferenceRenderer(artset, size, background)
     ctx = gl.create_context()
     try:
-        return _OwnedRenderer(gl.Renderer(ctx, artset, size=size), ctx)
+        renderer = gl.Renderer(ctx, artset, size=size, background=_gl_background(background))
+        return _OwnedRenderer(renderer, ctx, background)
     except BaseException:
         ctx.release()
         raise
@@ -510,12 +540,20 @@ def make_renderer(artset_name: str, size: tuple[int, int], training: Path | None
 def _open_sink(config: ReceiverConfig, live: bool) -> Any:
     """The configured sink; a live receiver's video file keeps frames in display order
     (``VideoSink(live=True)``: its repeats are held frames)."""
-    from inkface.receiver.sinks import VideoSink, open_sink
+    from inkface.receiver.sinks import VideoSink, open_sink, see_through
 
     spec = config.sink
     video = Path(spec).suffix.lower() in VideoSink.CODECS and not spec.endswith("/")
-    extra = {"live": True} if live and video else {}
-    return open_sink(spec, config.size, config.fps, **extra)
+    extra: dict[str, Any] = {"live": True} if live and video else {}
+    if spec == "-":
+        extra["pixel_format"] = config.pixel_format
+    alpha = see_through(config.background)
+    return open_sink(spec, config.size, config.fps, alpha=alpha, **extra)
+
+
+def _gl_background(background: Background) -> Any:
+    """``background`` as ``receiver.gl.Renderer`` types it (a 3- or 4-tuple, an image)."""
+    return background if isinstance(background, np.ndarray) else tuple(background)
 
 
 def _scalable(renderer: Any) -> bool:
@@ -554,9 +592,12 @@ class _LiveRender:
 class _OwnedRenderer:
     """A GL Renderer together with the context made for it; ``release`` frees both."""
 
-    def __init__(self, renderer: Any, ctx: Any) -> None:
+    def __init__(
+        self, renderer: Any, ctx: Any, background: Background = (255, 255, 255, 255)
+    ) -> None:
         self._renderer, self._ctx = renderer, ctx
         self.size = renderer.size
+        self.background = background
 
     def render(self, params: npt.NDArray[np.float64], frame_index: int) -> npt.NDArray[np.uint8]:
         frame: npt.NDArray[np.uint8] = self._renderer.render(params, frame_index)
@@ -571,7 +612,13 @@ class _OwnedRenderer:
         size = (max(2, round(width * scale / 2) * 2), max(2, round(height * scale / 2) * 2))
         inner = self._renderer
         return gl.Renderer(
-            self._ctx, inner.artset, size, training=None, canvas_scale=scale, cache=True
+            self._ctx,
+            inner.artset,
+            size,
+            _gl_background(self.background),
+            training=None,
+            canvas_scale=scale,
+            cache=True,
         )
 
     def release(self) -> None:

@@ -25,9 +25,14 @@ The exact conventions, stage by stage:
    everything: out = src + (1 - src_alpha) * dst, premultiplied. A renderer draws
    frame n with head_index = n % len(heads) (the paper's shimmer).
 5. The canvas -> output transform (``canvas_to_output``), canvas pixels to output
-   pixels: q = s R(angle) (p - pupil_midpoint) + (W/2, H/2) + (pupil - neutral_pupil) * (W, H),
-   with s = FIT * min(W / canvas_w, H / canvas_h), FIT = 0.9, and
-   R(angle) = [[cos, sin], [-sin, cos]] (counter-clockwise on screen, y down).
+   pixels: q = s R(angle) (p - m) + (W/2, H/2) + s (m - c) + (pupil - neutral_pupil) * (W, H),
+   with m the pupil midpoint, c the centre of the head box (``head_box``: the bounding
+   box of every head drawing's alpha > 0, canvas pixels), s = FIT * min(W / box_w,
+   H / box_h), FIT = 0.9, and R(angle) = [[cos, sin], [-sin, cos]] (counter-clockwise on
+   screen, y down). So at neutral the whole head is centred and fills 90 % of the
+   output's limiting dimension, and the face turns about the pupil midpoint. (Fitting
+   the canvas about the pupil midpoint, as before, cut off the chin of every bundled
+   set at 640x480: their pupils sit above the canvas centre.)
    Each output pixel centre q is mapped back to p; if p lies on the canvas
    (0 <= p_x < canvas_w and 0 <= p_y < canvas_h: what rasterising the transformed canvas
    quad covers) the canvas is sampled as in 2. (bilinear, clamp-to-edge), otherwise the
@@ -43,6 +48,7 @@ NaN parameters (an untracked face) are replaced by the neutral values.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping
 from typing import Literal
 
@@ -63,6 +69,7 @@ __all__ = [
     "FIT",
     "canvas_to_output",
     "compose_canvas",
+    "head_box",
     "pixel_centres",
     "premultiply",
     "part_blend",
@@ -71,7 +78,7 @@ __all__ = [
     "sample_bilinear",
 ]
 
-FIT = 0.9  # the canvas fills this fraction of the output's limiting dimension
+FIT = 0.9  # the head box fills this fraction of the output's limiting dimension
 
 Method = Literal["tables", "exact"]
 Floats = npt.NDArray[np.float32]
@@ -130,9 +137,7 @@ def render_part(
             continue
         i = int(index)
         if method == "exact":
-            source = beier_neely(centres.reshape(-1, 2), in_between, lines[i]).reshape(
-                height, width, 2
-            )
+            source = _exact_source(centres, in_between, lines[i])
         else:
             assert tables is not None
             offsets = tables.texcoord_offsets(i, blend.others(position))
@@ -140,6 +145,26 @@ def render_part(
         texture = premultiply(part.drawings[i].image)
         out += np.float32(weight) * sample_bilinear(texture, source)
     return out
+
+
+_EXACT_BLOCK_VALUES = 1 << 22
+"""How many (point, line) pairs one Beier–Neely call handles at once: its temporaries are
+a few dozen bytes per pair, so a block stays near 100 MiB whatever the part's size."""
+
+
+def _exact_source(
+    centres: npt.NDArray[np.float64], dst_lines: npt.ArrayLike, src_lines: npt.ArrayLike
+) -> npt.NDArray[np.float64]:
+    """``beier_neely`` over every pixel centre (h, w, 2), a block of rows at a time, so a
+    4096-pixel part with 64 lines needs ~100 MiB of temporaries, not tens of GiB."""
+    height, width = centres.shape[:2]
+    lines = max(1, np.asarray(src_lines).shape[-3])
+    rows = max(1, _EXACT_BLOCK_VALUES // (lines * width))
+    source = np.empty((height, width, 2), dtype=np.float64)
+    for top in range(0, height, rows):
+        block = centres[top : top + rows].reshape(-1, 2)
+        source[top : top + rows] = beier_neely(block, dst_lines, src_lines).reshape(-1, width, 2)
+    return source
 
 
 def _over(src: Floats, dst: Floats) -> Floats:
@@ -179,19 +204,54 @@ def compose_canvas(
     return _over(premultiply(head.image).astype(np.float32) / 255.0, canvas)
 
 
+_head_boxes: dict[int, tuple[weakref.ref[ArtSet], tuple[float, float, float, float]]] = {}
+
+
+def head_box(artset: ArtSet) -> tuple[float, float, float, float]:
+    """(x0, y0, x1, y1) canvas pixels (edges): the box around every head's alpha > 0.
+
+    The whole canvas when no head has a visible pixel. Computed once per art set.
+    """
+    key = id(artset)
+    cached = _head_boxes.get(key)
+    if cached is not None and cached[0]() is artset:
+        return cached[1]
+    box = _alpha_box(artset)
+    _head_boxes[key] = (weakref.ref(artset, lambda _: _head_boxes.pop(key, None)), box)
+    return box
+
+
+def _alpha_box(artset: ArtSet) -> tuple[float, float, float, float]:
+    canvas_w, canvas_h = artset.meta.canvas
+    seen = np.zeros((canvas_h, canvas_w), dtype=bool)
+    for head in artset.heads:
+        alpha = head.image[..., 3] > 0
+        h, w = min(canvas_h, alpha.shape[0]), min(canvas_w, alpha.shape[1])
+        seen[:h, :w] |= alpha[:h, :w]
+    rows, cols = np.flatnonzero(seen.any(axis=1)), np.flatnonzero(seen.any(axis=0))
+    if not rows.size:
+        return 0.0, 0.0, float(canvas_w), float(canvas_h)
+    return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
+
+
 def canvas_to_output(
     artset: ArtSet, params: npt.ArrayLike, size: tuple[int, int] = (640, 480)
 ) -> npt.NDArray[np.float64]:
     """(2, 3) affine matrix A: output = A @ [canvas_x, canvas_y, 1] (stage 5), pixels."""
     values = _clean(params)
     out_w, out_h = size
-    canvas_w, canvas_h = artset.meta.canvas
-    scale = FIT * min(out_w / canvas_w, out_h / canvas_h)
+    x0, y0, x1, y1 = head_box(artset)
+    scale = FIT * min(out_w / (x1 - x0), out_h / (y1 - y0))
     cos, sin = np.cos(values[2]), np.sin(values[2])
     rotation = scale * np.array([[cos, sin], [-sin, cos]])
     neutral = np.asarray(artset.layout.neutral_pupil)
-    centre = np.array([out_w / 2, out_h / 2]) + (values[0:2] - neutral) * np.array([out_w, out_h])
     midpoint = np.asarray(artset.layout.pupil_midpoint, dtype=np.float64)
+    box_centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    centre = (
+        np.array([out_w / 2, out_h / 2])
+        + scale * (midpoint - box_centre)
+        + (values[0:2] - neutral) * np.array([out_w, out_h])
+    )
     return np.concatenate([rotation, (centre - rotation @ midpoint)[:, None]], axis=1)
 
 

@@ -154,6 +154,7 @@ class RoomInput:
         self.roster = RoomRoster(config.expire_s, max_members=max(64, config.max_faces))
         self.participants: dict[str, _Participant] = {}
         self._guards: dict[str, ReplayGuard | None] = {}
+        self._announced: dict[str, str | None] = {}  # art set of each, kept after a leave
         self.left: dict[str, dict[str, Any]] = {}
         """Final figures of participants who left (by name)."""
         self.counts = {"datagrams": 0, "presence": 0, "refused": 0, "bad_presence": 0}
@@ -298,6 +299,8 @@ class RoomInput:
                 self.counts["bad_presence"] += 1  # a name not its own subject's
                 return
             self.last_heard = mono
+            if presence.kind != "leave":
+                self._announced[presence.name] = presence.artset
             for event in self.roster.presence(presence, mono):
                 if isinstance(event, ParticipantLeft):
                     self._forget(event.name)
@@ -307,7 +310,7 @@ class RoomInput:
         self._guards.pop(name, None)
         if member is not None:
             self.leaves += 1
-            self.left[name] = _figures(member, None)
+            self.left[name] = _figures(member, self._announced.get(name))
 
     # ------------------------------------------------------------------ the render side
     def expressions(self, now: float) -> list[tuple[str, str | None, Expression]]:
@@ -432,6 +435,8 @@ class RoomDaemon:
         self.rendered = 0
         self.skipped_ticks = 0
         self.render_ms: deque[float] = deque(maxlen=10_000)
+        self.render_times: deque[float] = deque(maxlen=100_000)
+        """Monotonic times frames were rendered (a benchmark's rate over its window)."""
         self.faces_max = 0
         self._started = time.monotonic()
         self._labels: dict[tuple[str, int], npt.NDArray[np.uint8]] = {}
@@ -473,9 +478,8 @@ class RoomDaemon:
 
         spec = self.config.sink
         video = Path(spec).suffix.lower() in VideoSink.CODECS and not spec.endswith("/")
-        sink = open_sink(
-            spec, self.config.size, self.config.fps, **({"live": True} if video else {})
-        )
+        size, fps = self.config.size, self.config.fps
+        sink = open_sink(spec, size, fps, live=True) if video else open_sink(spec, size, fps)
         return (ClockedSink(sink), True) if is_clockable(sink) else (sink, False)
 
     def _close_sink(self, sink: Any, clocked: bool, ok: bool) -> None:
@@ -506,6 +510,7 @@ class RoomDaemon:
                 break
             self.render_ms.append((time.perf_counter() - start) * 1000.0)
             self.rendered += 1
+            self.render_times.append(time.monotonic())
             tick += period
             late = time.monotonic() - tick
             if late > 0.5 * period:  # far behind: skip ticks, never queue them

@@ -15,11 +15,24 @@ One small surface for every sink, like aiortc's ``MediaRecorder`` / ``MediaBlack
 ``"null"``          counts and checks frames, writes nothing
 ``"-"``             raw RGB24 frames on standard output, for
                     ``ffmpeg -f rawvideo -pix_fmt rgb24 -s WxH -r FPS -i - ...``
+                    (``pixel_format="rgba"``: RGBA, ``-pix_fmt rgba``)
 ``*.mp4``           H.264 (libx264), yuv420p, through PyAV
-``*.webm``          VP9 (libvpx-vp9), yuv420p, through PyAV
+``*.webm``          VP9 (libvpx-vp9), yuv420p; with ``alpha``: yuva420p, the track
+                    flagged ``AlphaMode 1`` (what browsers, OBS and editors read)
+``*.mov``           ProRes 4444 (prores_ks), yuv444p10le; with ``alpha``: yuva444p10le
+``"virtualcam"``    a virtual camera through pyvirtualcam (``"virtualcam:DEVICE"``
+                    names one), ``receiver.virtualcam.VirtualCameraSink``
 a folder            a PNG image sequence ``frame_000000.png``, ``frame_000001.png``, ...:
                     a path ending in ``/``, an existing folder, or a path with no suffix
+                    (RGB; with ``alpha``: RGBA, PNG colour type 6)
 ==================  ==========================================================
+
+``open_sink(..., alpha=True)`` asks for the frames' alpha to be kept (a render over a
+see-through background, ``see_through``): a .webm, a .mov, a PNG folder, ``-`` with
+``pixel_format="rgba"``, ``null`` and the window (which shows the see-through parts
+black: a view, not an output) take it; an .mp4, raw RGB and the virtual camera have
+no alpha channel and refuse it in ``open_sink`` with one line naming what does
+(``check_alpha``). Alpha is straight (not premultiplied), as the renderer gives it.
 
 ``sink.hold()`` repeats the last frame for one more slot of the rate, as cheaply as the
 format allows (a video file lengthens the frame's duration; nothing is encoded): a live
@@ -30,7 +43,7 @@ Every sink that writes files writes them atomically: into a partial sibling
 writes) that is renamed onto the target at ``close()``, so a reader never sees a
 half-written video and an interrupted render leaves the old output untouched. ``abort()``
 (an exception, Ctrl-C, SIGTERM in ``inkface render``) removes it; what a SIGKILL leaves is
-removed by the next sink opened on the same target (``receiver._partial.remove_stale``).
+removed by the next sink opened on the same target (``protocol.remove_stale_partials``).
 
 A video file or PNG sequence that runs out of room (a full disk, a quota, the file size
 limit) is not lost: the sink closes it with the frames it has, under the target's name,
@@ -44,8 +57,8 @@ place, a folder holding other files, an odd frame size for H.264, no display for
 window, a terminal on standard output for raw frames.
 
 Frames are ``uint8`` arrays of shape ``(height, width, 3)`` (RGB) or ``(height, width, 4)``
-(RGBA: the alpha channel is dropped, frames are meant to be opaque); a frame of another
-size or type is a programming error (``ValueError``).
+(RGBA: an opaque sink drops the alpha channel, an alpha sink keeps it and gives an RGB
+frame alpha 255); a frame of another size or type is a programming error (``ValueError``).
 """
 
 from __future__ import annotations
@@ -64,8 +77,14 @@ from typing import IO, Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from inkface.protocol import InkfaceError
-from inkface.receiver import _partial
+from inkface.protocol import (
+    FULL_ERRNOS,
+    GuardedFile,
+    InkfaceError,
+    PartialOutput,
+    SpaceReserve,
+    remove_stale_partials,
+)
 from inkface.receiver.images import encode_png
 
 __all__ = [
@@ -78,9 +97,12 @@ __all__ = [
     "SinkFull",
     "Soundtrack",
     "VideoSink",
+    "check_alpha",
     "encode_png",
+    "is_virtualcam",
     "open_sink",
     "parse_size",
+    "see_through",
 ]
 
 Frame = npt.NDArray[np.uint8]
@@ -131,6 +153,8 @@ class Sink:
 
     realtime: ClassVar[bool] = False
     description: str = "sink"
+    alpha: bool = False
+    """Whether the frames' alpha is kept: ``_write`` gets (H, W, 4) RGBA, else (H, W, 3)."""
 
     def __init__(self, size: tuple[int, int], fps: float) -> None:
         width, height = int(size[0]), int(size[1])
@@ -222,8 +246,11 @@ class Sink:
                 f"{self.description}: frame is {array.shape[1]}x{array.shape[0]}, "
                 f"the sink was opened for {width}x{height}"
             )
-        if array.shape[2] == 4:
+        if array.shape[2] == 4 and not self.alpha:
             array = array[:, :, :3]
+        elif array.shape[2] == 3 and self.alpha:
+            opaque = np.full((height, width, 1), 255, np.uint8)
+            array = np.concatenate([array, opaque], axis=2)
         return np.ascontiguousarray(array)
 
 
@@ -237,22 +264,40 @@ class NullSink(Sink):
 
 
 class RawSink(Sink):
-    """Raw RGB24 frames, row after row, on a binary stream (standard output by default)."""
+    """Raw frames, row after row, on a binary stream (standard output by default):
+    ``pixel_format`` "rgb" (rgb24, 3 bytes a pixel) or "rgba" (4, straight alpha)."""
 
-    description = "raw RGB on standard output"
+    PIXEL_FORMATS: ClassVar[dict[str, str]] = {"rgb": "rgb24", "rgba": "rgba"}
+    """Our name -> FFmpeg's ``-pix_fmt`` for the same bytes."""
 
-    def __init__(self, size: tuple[int, int], fps: float, stream: IO[bytes] | None = None) -> None:
+    def __init__(
+        self,
+        size: tuple[int, int],
+        fps: float,
+        stream: IO[bytes] | None = None,
+        pixel_format: str = "rgb",
+    ) -> None:
         super().__init__(size, fps)
+        if pixel_format not in self.PIXEL_FORMATS:
+            raise SinkError(f"raw pixel format {pixel_format!r} is not rgb or rgba")
+        self.alpha = pixel_format == "rgba"
+        self.pixel_format = pixel_format
+        self.description = f"raw {pixel_format.upper()} on standard output"
         if stream is None:
             if sys.stdout is None or sys.stdout.isatty():
                 raise SinkError(
                     "refusing to write raw video frames to a terminal; pipe standard output "
-                    "into a program (e.g. ffmpeg -f rawvideo -pix_fmt rgb24 "
+                    f"into a program (e.g. ffmpeg -f rawvideo -pix_fmt {self.ffmpeg_format} "
                     f"-s {self.size[0]}x{self.size[1]} -r {self.fps:g} -i - out.mp4)"
                 )
             sys.stdout.flush()
             stream = sys.stdout.buffer
         self._stream = stream
+
+    @property
+    def ffmpeg_format(self) -> str:
+        """What ``ffmpeg -f rawvideo -pix_fmt`` calls these bytes."""
+        return self.PIXEL_FORMATS[self.pixel_format]
 
     def _write(self, rgb: Frame) -> None:
         self._last = rgb
@@ -311,7 +356,11 @@ class _AudioTrack:
     """A soundtrack's stream in an open container, encoded in step with the video (so
     the muxer can interleave): ``until(seconds)`` gives the packets up to there."""
 
-    CODECS: ClassVar[dict[str, tuple[str, int]]] = {".mp4": ("aac", 0), ".webm": ("libopus", 48000)}
+    CODECS: ClassVar[dict[str, tuple[str, int]]] = {
+        ".mp4": ("aac", 0),
+        ".mov": ("aac", 0),
+        ".webm": ("libopus", 48000),
+    }
 
     def __init__(self, av: Any, container: Any, suffix: str, track: Soundtrack) -> None:
         codec, rate = self.CODECS[suffix]
@@ -349,9 +398,15 @@ class _AudioTrack:
 
 
 class VideoSink(Sink):
-    """A video file through PyAV: ``.mp4`` = H.264 (libx264), ``.webm`` = VP9; yuv420p.
+    """A video file through PyAV: ``.mp4`` = H.264 (libx264), ``.webm`` = VP9; yuv420p;
+    ``.mov`` = ProRes 4444 (prores_ks), yuv444p10le.
 
-    Written to a partial sibling (``receiver._partial``) renamed onto ``path`` at
+    ``alpha=True`` keeps the frames' alpha: a .webm is VP9 yuva420p (libvpx writes the
+    alpha as a second stream in Matroska's BlockAdditional and the muxer flags the track
+    ``AlphaMode 1`` from the pixel format), a .mov ProRes 4444 yuva444p10le; an .mp4
+    refuses it (SinkError: H.264 has no alpha).
+
+    Written to a partial sibling (``protocol.PartialOutput``) renamed onto ``path`` at
     ``close()``. ``options`` are passed to the encoder (defaults: x264 ``preset=veryfast
     crf=18``; VP9 realtime ``cpu-used=8 crf=30``), ``threads`` encoder threads (0 = FFmpeg
     decides). On a full disk (or at the file size limit) the video is finished with the
@@ -366,7 +421,16 @@ class VideoSink(Sink):
             "libvpx-vp9",
             {"deadline": "realtime", "cpu-used": "8", "crf": "30", "b": "0"},
         ),
+        # ProRes 4444 (with alpha when the pixels have it); vendor apl0 is what Final
+        # Cut and Apple's decoders expect of a ProRes file
+        ".mov": ("mov", "prores_ks", {"profile": "4444", "vendor": "apl0"}),
     }
+    PIXEL_FORMATS: ClassVar[dict[str, tuple[str, str | None]]] = {
+        ".mp4": ("yuv420p", None),
+        ".webm": ("yuv420p", "yuva420p"),
+        ".mov": ("yuv444p10le", "yuva444p10le"),
+    }
+    """suffix -> (opaque pixel format, pixel format with alpha or None: none)."""
     LIVE_OPTIONS: ClassVar[dict[str, dict[str, str]]] = {".mp4": {"bf": "0"}}
     """``live=True`` (a live receiver's file, with repeats as held frames): frames in
     display order, so each frame's length, a hold included, reaches the container."""
@@ -390,6 +454,7 @@ class VideoSink(Sink):
         threads: int = 0,
         live: bool = False,
         audio: Soundtrack | None = None,
+        alpha: bool = False,
     ) -> None:
         super().__init__(size, fps)
         import av  # local: PyAV is heavy to import
@@ -400,8 +465,14 @@ class VideoSink(Sink):
         suffix = self.path.suffix.lower()
         if suffix not in self.CODECS:
             raise SinkError(
-                f"cannot write video {self.path}: unknown suffix {suffix!r} (use .mp4 or .webm)"
+                f"cannot write video {self.path}: unknown suffix {suffix!r} "
+                "(use .mp4, .webm or .mov)"
             )
+        if alpha:
+            check_alpha(self.path)
+        self.alpha = alpha
+        opaque, see_through_format = self.PIXEL_FORMATS[suffix]
+        self._pix_fmt = see_through_format if alpha and see_through_format else opaque
         self._format = self.CODECS[suffix]
         if live and suffix in self.LIVE_OPTIONS:
             options = dict(self.LIVE_OPTIONS[suffix], **(options or {}))
@@ -410,7 +481,7 @@ class VideoSink(Sink):
         if width % 2 or height % 2:
             raise SinkError(
                 f"cannot write video {self.path}: {width}x{height} has an odd side; "
-                "yuv420p video needs an even width and height"
+                f"{self._pix_fmt} video needs an even width and height"
             )
         if self.path.is_dir():
             raise SinkError(f"cannot write video {self.path}: it is a folder")
@@ -427,12 +498,12 @@ class VideoSink(Sink):
         self._last_frame: Any = None
         self._held = False
         self._packet_bytes = 0
-        _partial.remove_stale(self.path)
+        remove_stale_partials(self.path)
         try:
-            self._partial = _partial.Partial(self.path)
+            self._partial = PartialOutput(self.path)
         except OSError as error:
             raise SinkError(f"cannot write video {self.path}: {error.strerror or error}") from None
-        self._reserve: _partial.Reserve | None = None
+        self._reserve: SpaceReserve | None = None
         try:
             self._open(rate, options or {}, threads)
         except BaseException as error:
@@ -443,10 +514,10 @@ class VideoSink(Sink):
 
     def _open(self, rate: Fraction, options: dict[str, str], threads: int) -> None:
         container_format, codec, default_options = self._format
-        self._reserve = _partial.Reserve(self.path)
+        self._reserve = SpaceReserve(self.path)
         if not self._reserve.ensure(self.ROOM_BASE):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        self._file = _partial.GuardedFile(self._partial.fd, self._reserve)
+        self._file = GuardedFile(self._partial.fd, self._reserve)
         self._container: Any = self._av.open(
             self._file,
             mode="w",
@@ -455,7 +526,7 @@ class VideoSink(Sink):
         )
         stream: Any = self._container.add_stream(codec, rate=rate)
         stream.width, stream.height = self.size
-        stream.pix_fmt = "yuv420p"
+        stream.pix_fmt = self._pix_fmt
         stream.codec_context.options = dict(default_options, **options)
         if threads:
             stream.codec_context.thread_count = threads
@@ -465,7 +536,7 @@ class VideoSink(Sink):
             self._audio = _AudioTrack(self._av, self._container, suffix, self._soundtrack)
 
     def _write(self, rgb: Frame) -> None:
-        frame = self._av.VideoFrame.from_ndarray(rgb, format="rgb24")
+        frame = self._av.VideoFrame.from_ndarray(rgb, format="rgba" if self.alpha else "rgb24")
         self._last_frame, self._held = frame, False
         try:
             self._encode(frame, self.frames_written)
@@ -577,7 +648,8 @@ FRAME_PATTERN = "frame_{:06d}.png"
 
 
 class FolderSink(Sink):
-    """A PNG image sequence ``frame_000000.png`` ... in a folder (RGB, 8 bits per channel).
+    """A PNG image sequence ``frame_000000.png`` ... in a folder (RGB, 8 bits per channel;
+    ``alpha=True``: RGBA, colour type 6, straight alpha).
 
     The frames go into a partial sibling folder (``receiver._partial``) that replaces
     ``path`` at ``close()``. An existing ``path`` is replaced only if it holds nothing but
@@ -591,11 +663,13 @@ class FolderSink(Sink):
         size: tuple[int, int],
         fps: float,
         compress_level: int = 6,
+        alpha: bool = False,
     ) -> None:
         super().__init__(size, fps)
         self.path = Path(path)
         self.description = f"PNG sequence {self.path}"
         self.compress_level = compress_level
+        self.alpha = alpha
         if self.path.exists():
             if not self.path.is_dir():
                 raise SinkError(
@@ -608,9 +682,9 @@ class FolderSink(Sink):
                     f"({', '.join(sorted(others)[:3])}{', ...' if len(others) > 3 else ''})"
                 )
         _check_parent(self.path, "PNG sequence")
-        _partial.remove_stale(self.path)
+        remove_stale_partials(self.path)
         try:
-            self._partial = _partial.Partial(self.path, folder=True)
+            self._partial = PartialOutput(self.path, folder=True)
         except OSError as error:
             raise SinkError(
                 f"cannot write PNG sequence {self.path}: {error.strerror or error}"
@@ -630,7 +704,7 @@ class FolderSink(Sink):
             name.write_bytes(data)
         except OSError as error:
             name.unlink(missing_ok=True)
-            if error.errno not in _partial.FULL_ERRNOS:
+            if error.errno not in FULL_ERRNOS:
                 self.abort()
                 raise SinkError(
                     f"writing PNG sequence {self.path} failed: {_reason(error)}"
@@ -684,32 +758,98 @@ def _umask() -> int:
     return mask
 
 
+def see_through(background: Any) -> bool:
+    """Whether frames rendered over ``background`` (a colour tuple with 3 or 4 values, or
+    an (h, w, 3|4) image, as ``receiver.gl.Renderer`` takes) can have alpha under 255:
+    then the sink should be opened with ``alpha=True``."""
+    if isinstance(background, np.ndarray):
+        return (
+            background.ndim == 3
+            and background.shape[2] == 4
+            and bool((background[..., 3] < 255).any())
+        )
+    values = tuple(background)
+    return len(values) == 4 and int(values[3]) < 255
+
+
+VIRTUALCAM = "virtualcam"
+"""The virtual camera's sink name: ``virtualcam`` or ``virtualcam:DEVICE``."""
+
+_ALPHA_FORMATS = ".webm (VP9 with alpha), .mov (ProRes 4444) or FOLDER/ (RGBA PNGs)"
+
+
+def is_virtualcam(spec: str | os.PathLike[str]) -> bool:
+    """Whether ``spec`` names the virtual camera (``virtualcam[:DEVICE]``)."""
+    text = os.fspath(spec)
+    return text == VIRTUALCAM or text.startswith(VIRTUALCAM + ":")
+
+
+def check_alpha(spec: str | os.PathLike[str], pixel_format: str = "rgb") -> None:
+    """SinkError, naming the sinks that can, when ``spec`` cannot keep alpha: an .mp4,
+    raw RGB (``-`` without ``pixel_format="rgba"``), the virtual camera."""
+    text = os.fspath(spec)
+    why = ""
+    if text == "-" and pixel_format != "rgba":
+        why = "raw RGB has no alpha: add --pixel-format rgba for raw RGBA, or write"
+    elif is_virtualcam(text):
+        why = "a virtual camera has no alpha channel (use a chroma-key colour), or write"
+    elif Path(text).suffix.lower() == ".mp4" and not text.endswith(("/", os.sep)):
+        why = f"{text}: H.264 in .mp4 has no alpha channel; write"
+    if why:
+        raise SinkError(
+            f"a transparent background needs an output with alpha: {why} {_ALPHA_FORMATS}"
+        )
+
+
 def open_sink(
-    spec: str | os.PathLike[str], size: tuple[int, int], fps: float, **options: Any
+    spec: str | os.PathLike[str],
+    size: tuple[int, int],
+    fps: float,
+    *,
+    alpha: bool = False,
+    **options: Any,
 ) -> Sink:
     """The sink for ``spec`` (see the module docstring); SinkError if it cannot open.
 
-    ``size`` is ``(width, height)`` of the frames that will be written. Keyword
-    ``options`` go to the sink's constructor (e.g. ``title=`` for the window).
+    ``size`` is ``(width, height)`` of the frames that will be written. ``alpha``: keep
+    the frames' alpha (SinkError from ``check_alpha`` where the format has none).
+    ``pixel_format`` ("rgb" or "rgba") is for ``-`` only. Keyword ``options`` go to the
+    sink's constructor (e.g. ``title=`` for the window).
     """
     text = os.fspath(spec)
+    pixel_format = str(options.pop("pixel_format", "rgb"))
+    if alpha:
+        check_alpha(text, pixel_format)
+    if text == "-":
+        return RawSink(size, fps, pixel_format=pixel_format, **options)
+    if pixel_format != "rgb":
+        raise SinkError(
+            f"pixel format {pixel_format} is for raw frames on standard output (-), "
+            f"not for {text or 'an empty sink name'}"
+        )
     if text == "window":
         from inkface.receiver.window import WindowSink
 
         return WindowSink(size, fps, **options)
     if text == "null":
         return NullSink(size, fps)
-    if text == "-":
-        return RawSink(size, fps, **options)
+    if is_virtualcam(text):
+        from inkface.receiver.virtualcam import VirtualCameraSink
+
+        device = text.partition(":")[2] or None
+        return VirtualCameraSink(size, fps, device=device, **options)
     if not text:
-        raise SinkError("empty sink name; use window, null, -, FILE.mp4, FILE.webm or a folder")
+        raise SinkError(
+            "empty sink name; use window, null, -, virtualcam, FILE.mp4, FILE.webm, FILE.mov "
+            "or a folder"
+        )
     path = Path(text)
     suffix = path.suffix.lower()
     if suffix in VideoSink.CODECS and not text.endswith(("/", os.sep)):
-        return VideoSink(path, size, fps, **options)
+        return VideoSink(path, size, fps, alpha=alpha, **options)
     if text.endswith(("/", os.sep)) or path.is_dir() or not suffix:
-        return FolderSink(path, size, fps, **options)
+        return FolderSink(path, size, fps, alpha=alpha, **options)
     raise SinkError(
-        f"unknown sink {text!r}: use window, null, - (raw RGB on stdout), FILE.mp4, FILE.webm "
-        "or a folder for PNG frames"
+        f"unknown sink {text!r}: use window, null, - (raw RGB on stdout), virtualcam, "
+        "FILE.mp4, FILE.webm, FILE.mov or a folder for PNG frames"
     )

@@ -50,7 +50,7 @@ from inkface.protocol import NEUTRAL, PARAMETERS
 from inkface.receiver.artset import ArtSet, Part
 from inkface.receiver.images import encode_png
 from inkface.receiver.mapping import PartMapping
-from inkface.receiver.reference import FIT, premultiply
+from inkface.receiver.reference import FIT, head_box, premultiply
 from inkface.receiver.warp import WarpTables
 
 __all__ = ["FORMAT", "WebArtSet", "export_artset", "mapping_data"]
@@ -102,6 +102,7 @@ def export_artset(
         "name": artset.name,
         "canvas": list(artset.meta.canvas),
         "fit": FIT,
+        "head_box": list(head_box(artset)),
         "pupil_midpoint": list(artset.layout.pupil_midpoint),
         "neutral_pupil": list(artset.layout.neutral_pupil),
         "params": {

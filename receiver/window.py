@@ -11,6 +11,10 @@ Opening fails at once with a SinkError when there is no display (``DISPLAY`` uns
 an X server that does not answer). Closing the window (the close button, Escape) makes
 the next ``write`` raise ``SinkClosed``.
 
+The status overlay: ``show_status(text)`` hands the window the receiver's status line
+(``receiver.daemon.status_line``, once a second); the ``s`` key (or ``toggle_status()``)
+shows or hides it, one `` | ``-separated field a row, in a dark box at the top left.
+
 ``window_id`` is the X11 window id, so a test can read the screen back (``XGetImage``)
 and compare it with the frame.
 """
@@ -36,7 +40,9 @@ class WindowSink(Sink):
 
     realtime: ClassVar[bool] = True
 
-    def __init__(self, size: tuple[int, int], fps: float, title: str = "inkface") -> None:
+    def __init__(
+        self, size: tuple[int, int], fps: float, title: str = "inkface", status: bool = False
+    ) -> None:
         super().__init__(size, fps)
         self.description = "window"
         display = os.environ.get("DISPLAY")
@@ -54,6 +60,9 @@ class WindowSink(Sink):
         self._shown = 0  # number of the newest frame that is on screen
         self._stop = False
         self._user_closed = False
+        self._status_text = ""
+        self._status_visible = status
+        self._redraw = False  # the overlay changed: draw the last frame again
         self._error: BaseException | None = None
         self._ready = threading.Event()
         self._thread = threading.Thread(target=self._main, name="inkface-window", daemon=True)
@@ -89,6 +98,28 @@ class WindowSink(Sink):
                 )
                 and self._shown >= self._written
             )
+
+    # -- the status overlay --------------------------------------------------------------
+    @property
+    def status_visible(self) -> bool:
+        with self._lock:
+            return self._status_visible
+
+    def show_status(self, text: str) -> None:
+        """The status line to show (shown while the overlay is on; the ``s`` key)."""
+        with self._lock:
+            if text != self._status_text:
+                self._status_text = text
+                self._redraw = self._redraw or self._status_visible
+                self._lock.notify_all()
+
+    def toggle_status(self) -> bool:
+        """Show or hide the status overlay (what the ``s`` key does); the new state."""
+        with self._lock:
+            self._status_visible = not self._status_visible
+            self._redraw = True
+            self._lock.notify_all()
+            return self._status_visible
 
     # -- Sink -------------------------------------------------------------------------
     def _write(self, rgb: Frame) -> None:
@@ -159,6 +190,8 @@ class WindowSink(Sink):
         def on_key_press(symbol: int, modifiers: int) -> bool:
             if symbol == pyglet.window.key.ESCAPE:
                 on_close()
+            elif symbol == pyglet.window.key.S:
+                sink.toggle_status()
             return True
 
         window.push_handlers(on_close=on_close, on_key_press=on_key_press)
@@ -177,27 +210,82 @@ class WindowSink(Sink):
         import pyglet
 
         width, height = self.size
+        overlay = _StatusOverlay(height)
+        number = 0
         while True:
             with self._lock:
-                self._lock.wait_for(lambda: self._stop or self._pending is not None, timeout=0.02)
+                self._lock.wait_for(
+                    lambda: self._stop or self._pending is not None or self._redraw, timeout=0.02
+                )
                 if self._stop:
                     return
-                frame, number = self._pending, self._written
-                self._pending = None
+                frame, redraw = self._pending, self._redraw
+                if frame is not None:
+                    number = self._written
+                self._pending, self._redraw = None, False
+                status = self._status_text if self._status_visible else None
             window.switch_to()
             window.dispatch_events()
-            if frame is None:
+            if frame is None and not redraw:
                 continue
-            # Rows come top first; a negative pitch tells pyglet so (GL's rows go bottom-up).
-            image = pyglet.image.ImageData(width, height, "RGB", frame.tobytes(), pitch=-width * 3)
-            texture.blit_into(image, 0, 0, 0)
+            if frame is not None:
+                # Rows come top first; a negative pitch tells pyglet so (GL's rows go up).
+                image = pyglet.image.ImageData(
+                    width, height, "RGB", frame.tobytes(), pitch=-width * 3
+                )
+                texture.blit_into(image, 0, 0, 0)
             window.clear()
             texture.blit(0, 0, width=width, height=height)
+            if status is not None:
+                overlay.draw(status)
             gl.glFinish()
             window.flip()
             with self._lock:
                 self._shown = number
                 self._lock.notify_all()
+
+
+class _StatusOverlay:
+    """The status line drawn over the frame: a dark box, one light row per field."""
+
+    FONT_SIZE = 9
+    ROW = 14  # pixels
+    PAD = 4
+
+    def __init__(self, height: int) -> None:
+        import pyglet
+
+        self._height = height
+        self._batch = pyglet.graphics.Batch()
+        self._box = pyglet.shapes.Rectangle(0, 0, 1, 1, color=(16, 16, 16, 220), batch=self._batch)
+        self._labels: list[Any] = []
+        self._text: str | None = None
+
+    def draw(self, text: str) -> None:
+        import pyglet
+
+        if text != self._text:
+            self._text = text
+            for label in self._labels:
+                label.delete()
+            rows = [row.strip() for row in text.split(" | ") if row.strip()] or ["(no status yet)"]
+            top = self._height - self.PAD
+            self._labels = [
+                pyglet.text.Label(
+                    row,
+                    font_name="DejaVu Sans Mono",
+                    font_size=self.FONT_SIZE,
+                    x=self.PAD + 2,
+                    y=top - (i + 1) * self.ROW + 3,
+                    color=(235, 235, 235, 255),
+                    batch=self._batch,
+                )
+                for i, row in enumerate(rows)
+            ]
+            width = max(label.content_width for label in self._labels) + 2 * self.PAD + 4
+            self._box.x, self._box.y = self.PAD - 2, top - len(rows) * self.ROW - 2
+            self._box.width, self._box.height = width, len(rows) * self.ROW + 4
+        self._batch.draw()
 
 
 def _one_line(error: BaseException) -> str:

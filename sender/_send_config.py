@@ -25,8 +25,9 @@ class SendError(InkfaceError):
 class SenderConfig:
     """Everything ``inkface send`` can be told."""
 
-    source: str
-    """Video file, image folder, webcam index, or ``sample`` (the built-in sample video)."""
+    source: str | None
+    """Video file, image folder, webcam index, or ``sample`` (the built-in sample video);
+    None: no camera, the voice (``audio``) alone drives the face."""
     to: tuple[str, int]
     """Receiver's UDP address."""
     fps: int = 30
@@ -73,6 +74,12 @@ class SenderConfig:
     """``output="vmc"``: also send VRM Joy/Sorrow/Angry. Default no."""
     vmc_head: bool = False
     """``output="vmc"``: also send the Head bone's rotation (roll). Default no."""
+    audio: str | None = None
+    """A sound file or input device whose voice drives the mouth (``sender._send_voice``).
+    Default none."""
+    mouth: Literal["audio", "camera", "mix"] | None = None
+    """With ``audio`` and a camera: who drives the mouth (``sender._send_voice.mouth_of``).
+    Default ``audio`` when there is audio."""
 
     def __post_init__(self) -> None:
         problems = _config_problems(self)
@@ -106,7 +113,7 @@ def _positive(value: float | None) -> bool:
 
 def _config_problems(config: SenderConfig) -> list[str]:
     """What makes no sense in ``config`` (--output and --format combine as documented)."""
-    numbers = _number_problems(config)
+    numbers = _number_problems(config) + _voice_problems(config)
     if numbers:
         return numbers
     if config.output not in ("ours", "vmc"):
@@ -129,3 +136,18 @@ def _config_problems(config: SenderConfig) -> list[str]:
     if not config.vmc_shapes or set(config.vmc_shapes) - {"vrm", "arkit"}:
         problems.append(f"--vmc-shapes {','.join(config.vmc_shapes)}: use vrm, arkit or vrm,arkit")
     return problems
+
+
+def _voice_problems(config: SenderConfig) -> list[str]:
+    """``--audio`` and ``--mouth`` that make no sense together or with the source."""
+    if config.source is None and config.audio is None:
+        return ["give a SOURCE (camera or video), --audio FILE|DEVICE, or both"]
+    if config.mouth is None:
+        return []
+    if config.mouth not in ("audio", "camera", "mix"):
+        return [f"--mouth {config.mouth}: use audio, camera or mix"]
+    if config.audio is None:
+        return [f"--mouth {config.mouth} needs --audio FILE|DEVICE"]
+    if config.source is None and config.mouth != "audio":
+        return [f"--mouth {config.mouth} needs a camera or video SOURCE beside --audio"]
+    return []

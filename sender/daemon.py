@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -30,6 +30,10 @@ from inkface.sender import wire
 from inkface.sender._record import RecordFile
 from inkface.sender._send_config import SenderConfig, SendError
 from inkface.sender._send_pipeline import SenderPipeline
+from inkface.sender._send_voice import VoiceSource, mouth_of, open_voice, voice_tracker
+
+if TYPE_CHECKING:
+    from inkface.sender.capture import CameraSettings  # (imports cv2: only when capturing)
 
 __all__ = [
     "SendError",
@@ -107,7 +111,13 @@ class SenderDaemon:
         config: SenderConfig,
         *,
         on_frame: Callable[[int, npt.NDArray[np.uint8], float], None] | None = None,
+        transport: Any = None,
+        camera: CameraSettings | None = None,
+        preview: bool = False,
     ) -> None:
+        """``camera``: what a camera source is asked for (size, fps). ``preview``: show
+        the camera and the tracked features in a window (``sender.preview``: it takes
+        the newest tracked frame and never holds the tracker up; closing it stops)."""
         from inkface.sender.capture import open_source
 
         self.config = config
@@ -115,10 +125,20 @@ class SenderDaemon:
         self._stop = threading.Event()
         self._first_done = threading.Event()
         self._on_frame = on_frame
-        spec = config.source
-        self._live = spec.strip().isdigit()
-        self.source = open_source(spec)
-        self.tracker = _make_tracker(config.profile)
+        # --audio: the voice's feed (sender._send_voice); with no camera it is the source
+        self.voice = open_voice(config.audio, config.fps, config.realtime)
+        self.source = (
+            VoiceSource(self.voice)
+            if config.source is None and self.voice is not None
+            else open_source(str(config.source), camera=camera)
+        )
+        self._live = self.source.live  # a camera (index, /dev/videoN, video=NAME)
+        self.preview = self._open_preview() if preview else None
+        self.tracker = (
+            _make_tracker(config.profile)
+            if config.source is not None
+            else voice_tracker(self.voice)
+        )
         self.pipeline = SenderPipeline(
             self.source.fps,
             config.fps,
@@ -141,7 +161,9 @@ class SenderDaemon:
         self._frames_cv = threading.Condition()
         self._results: deque[Any] = deque()
         self._results_cv = threading.Condition()
-        self._sock = _udp_socket(config.to)
+        # transport: anything with sendto(data, address) and close() in the socket's place
+        # (a room: sender.room.RoomPublisher); config.to is then not used
+        self._sock = transport if transport is not None else _udp_socket(config.to)
         self._capture_error: InkfaceError | None = None
         self._track_error: BaseException | None = None
         self._last_status = 0.0
@@ -166,6 +188,8 @@ class SenderDaemon:
     def run(self) -> SenderStats:
         capture = threading.Thread(target=self._capture, name="capture", daemon=True)
         track = threading.Thread(target=self._track, name="track", daemon=True)
+        if self.voice is not None and self.config.source is not None:
+            self.voice.start()  # its own thread: the newest voice frame, for the mouth
         capture.start()
         track.start()
         try:
@@ -175,7 +199,11 @@ class SenderDaemon:
             capture.join(timeout=5)
             track.join(timeout=5)
             self._count_unqueued()
+            if self.preview is not None:
+                self.preview.close()
             self.source.close()
+            if self.voice is not None:
+                self.voice.close()
             self._sock.close()
             self._finish_record(self._capture_error is None and self._track_error is None)
         if self._capture_error is not None:
@@ -256,6 +284,8 @@ class SenderDaemon:
                 self.stats.untracked += 1
             if self._on_frame is not None:
                 self._on_frame(index, frame, captured)
+            if self.preview is not None:
+                self.preview.offer(frame, measurement)  # returns at once
             self._deliver((index, measurement, captured))
         self._deliver(_END)
 
@@ -278,6 +308,9 @@ class SenderDaemon:
             tracked = bool(measurement.tracked)
             self._tracking_ok = tracked
             params = np.asarray(measurement.parameters, dtype=np.float64) if tracked else None
+            if params is not None and self.voice is not None and self.config.source is not None:
+                heard = self.voice.latest(time.time())
+                params = mouth_of(params, heard, self.config.mouth or "audio")
             self._send(self.pipeline.feed(params, tracked, captured, index=index))
             self._record_new()
             self._status()
@@ -318,12 +351,29 @@ class SenderDaemon:
         sys.stderr.write(line + ("\n" if final else ""))
         sys.stderr.flush()
 
+    def _open_preview(self) -> Any:
+        """The ``--preview`` window, the source's size (at most 1280 wide)."""
+        from inkface.sender.preview import PreviewWindow
+
+        width, height = self.source.size
+        scale = min(1.0, 1280 / width)
+        size = (max(1, round(width * scale)), max(1, round(height * scale)))
+        try:
+            return PreviewWindow(
+                size, title=f"inkface send: {self.source.description}", on_close=self.stop
+            )
+        except BaseException:
+            self.source.close()
+            raise
+
     # ----------------------------------------------------------------- --record
     def _open_record(self) -> RecordFile | None:
         """The ``--record`` file, created now (so a bad path fails before the session)."""
         if self.config.record is None:
             return None
         metadata = {"source": self.source.description, "tool": "inkface send"}
+        if self.voice is not None and self.config.source is not None:
+            metadata["mouth"] = f"{self.config.mouth or 'audio'}: {self.voice.description}"
         try:
             return RecordFile(self.config.record, self.pipeline.fps, metadata)
         except BaseException:

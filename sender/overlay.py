@@ -12,15 +12,19 @@ This file knows drawing and encoding; it knows nothing about tracking.
 from __future__ import annotations
 
 import os
-import tempfile
 from fractions import Fraction
-from pathlib import Path
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
-from inkface.protocol import FileError, InkfaceError, check_output
+from inkface.protocol import (
+    FileError,
+    InkfaceError,
+    PartialOutput,
+    check_output,
+    remove_stale_partials,
+)
 from inkface.sender.tracker import Measurement
 
 __all__ = ["OverlayWriter", "draw_measurement"]
@@ -115,27 +119,27 @@ def draw_measurement(frame: Frame, m: Measurement, label: str = "") -> Frame:
 
 
 class OverlayWriter:
-    """H.264 MP4 through PyAV, written to a temporary file and renamed on ``close()``."""
+    """H.264 MP4 through PyAV, written to a partial file (``protocol.PartialOutput``) and
+    renamed on ``close()``."""
 
     def __init__(self, path: str | os.PathLike[str], fps: float, size: tuple[int, int]) -> None:
         import av
 
         self.path = check_output(path, "overlay video")
-        folder = self.path.parent
+        remove_stale_partials(self.path)  # what a killed run left
         try:
-            fd, temp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=folder)
+            self._partial = PartialOutput(self.path)  # locked while written
         except OSError as error:
             reason = error.strerror or error
             raise FileError(f"cannot write overlay video {self.path}: {reason}") from None
-        os.close(fd)
-        self._temp = Path(temp)
+        self._temp = self._partial.path
         width, height = size
         self._size = (width - width % 2, height - height % 2)  # yuv420p wants even sizes
         rate = Fraction(fps).limit_denominator(1001) if fps > 0 else Fraction(30)
         try:
             self._container = av.open(str(self._temp), mode="w", format="mp4")
         except Exception as error:  # noqa: BLE001 - any FFmpeg failure is a one-line error
-            self._temp.unlink(missing_ok=True)
+            self._partial.remove()
             raise InkfaceError(f"cannot write overlay video {self.path}: {error}") from None
         for codec in ("libx264", "h264"):
             try:
@@ -145,7 +149,7 @@ class OverlayWriter:
                 continue
         else:
             self._container.close()
-            self._temp.unlink(missing_ok=True)
+            self._partial.remove()
             raise InkfaceError(
                 f"cannot write overlay video {self.path}: this FFmpeg has no H.264 encoder"
             )
@@ -180,12 +184,13 @@ class OverlayWriter:
             self._container.close()
             os.chmod(self._temp, 0o644)  # mkstemp makes it private
             os.replace(self._temp, self.path)
+            self._partial.release()
         except (OSError, av.error.FFmpegError) as error:  # never name the temp file
-            self._temp.unlink(missing_ok=True)
+            self._partial.remove()
             reason = error.strerror or error
             raise FileError(f"cannot write overlay video {self.path}: {reason}") from None
         except BaseException:
-            self._temp.unlink(missing_ok=True)
+            self._partial.remove()
             raise
 
     def abort(self) -> None:
@@ -195,7 +200,7 @@ class OverlayWriter:
             try:
                 self._container.close()
             finally:
-                self._temp.unlink(missing_ok=True)
+                self._partial.remove()
 
     def __enter__(self) -> OverlayWriter:
         return self

@@ -5,28 +5,31 @@ files, clocks or the network (``sender.audio_source`` brings the samples, the da
 time). Sans-IO: ``VoiceAnalyser.push(samples)`` takes any number of samples and returns
 the frames they complete.
 
-Method (all numpy, one FFT per frame): frame k (``[k / fps, (k + 1) / fps)``) is analysed
-when its last sample arrives, from the ``window_s`` of audio ending there (a Hann window,
-32 ms: the frame itself), so the algorithmic delay is one frame at most; the estimate is
-the frame's own sound, with no look-ahead.
+Method (all numpy, two FFTs per frame): frame k (``[k / fps, (k + 1) / fps)``) is
+analysed when its last sample arrives, from two Hann windows of ``window_s`` (32 ms):
+one ending at the frame's end, one half a frame earlier. Nothing after the frame's last
+sample is used, so the algorithmic delay is one frame at most, with no look-ahead.
 
-* **Features**: the energy in 12 bands, log-spaced from 100 Hz to 7 kHz, in dB relative
-  to a running peak of the speaker's level (so the microphone's gain doesn't matter),
-  clipped to the 50 dB below it and scaled to 0..1; for this frame and the one before,
-  and the squares of this frame's. A vowel puts its energy in the formant bands (an
-  open one higher: F1 rises as the jaw drops), a closure (m, b, p) and silence put none
-  there, a nasal murmur lies low, a fricative (s, sh, f) high.
-* **Opening** (upper + lower lip, IPD) is a linear function of those 37 numbers,
-  ``OPENING_WEIGHTS``: ridge regression fitted on espeak-ng speech of 16 training
-  sentences (two voices, three rates) against the phoneme-derived opening
-  (``sender.visemes``); ``inkface bench lipsync --fit`` refits and prints them. The
-  benchmark's sentences are not among the training ones.
+* **Features** (a log-mel front end): each window's power in ``MEL_BANDS`` (20)
+  triangular mel bands from 80 Hz to 7.6 kHz, in dB relative to a running peak of the
+  speaker's level (so the microphone's gain doesn't matter), clipped to the 50 dB below
+  it and scaled to 0..1; the frame's overall level on the same scale; its spectral flux
+  (how much the bands rose from the earlier window to the later); the previous frame's
+  two windows of bands; the squares of all of these; and 1 (``FEATURE_COUNT``, 165). A
+  vowel puts its energy in the formant bands (an open one higher: F1 rises as the jaw
+  drops), a closure (m, b, p) and silence put none there, a nasal murmur lies low, a
+  fricative (s, sh, f) high; the two windows see a closure or a release inside the frame.
+* **Opening** (upper + lower lip, IPD) is a linear function of those numbers,
+  ``OPENING_WEIGHTS``: ridge regression (lambda 1) fitted on espeak-ng speech of
+  ``inkface.bench.lipsync.TRAINING_SENTENCES`` (64 sentences, each twice: six voices,
+  five rates) against the phoneme-derived opening (``sender.visemes``); ``inkface bench
+  lipsync --fit`` refits and prints them. The benchmark's sentences are not among them.
 * **Width** follows the spectral centroid of 800..3000 Hz (a proxy for the second
   formant): a high F2 is a spread vowel (ee, eh) and widens the mouth, a low F2 is a
   rounded one (oo, o) and narrows it, relative to the speaker's own running mean.
 * The opening is split over the lips as the viseme table does (the lower lip, on the
   jaw, takes most of it), and a one-pole smoother opens and closes over ``attack_s`` /
-  ``release_s``, the way lips move.
+  ``release_s`` (20 ms, a causal smoothing well inside the frame budget).
 * The viseme class (Rhubarb's letters, ``sender.visemes``) is the target nearest the
   estimate, for display and diagnostics.
 """
@@ -43,7 +46,8 @@ from inkface.protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError
 from inkface.sender.visemes import VISEMES
 
 __all__ = [
-    "BAND_COUNT",
+    "FEATURE_COUNT",
+    "MEL_BANDS",
     "OPENING_WEIGHTS",
     "MouthFrame",
     "VoiceAnalyser",
@@ -55,19 +59,39 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-BAND_COUNT = 12
-BAND_EDGES_HZ = tuple(float(f) for f in np.geomspace(100.0, 7000.0, BAND_COUNT + 1))
+MEL_BANDS = 20
+MEL_RANGE_HZ = (80.0, 7600.0)
+SUB_WINDOWS = 2
+"""Windows per frame: one ending at the frame's end, one half a frame before."""
 FEATURE_RANGE_DB = 50.0
+_NOW_COUNT = SUB_WINDOWS * MEL_BANDS
+_BASE_COUNT = _NOW_COUNT + 2 + _NOW_COUNT  # bands now, level, flux, bands before
+FEATURE_COUNT = 2 * _BASE_COUNT + 1
+"""Numbers per frame the opening is computed from: the base ones, their squares, 1."""
 OPENING_WEIGHTS: FloatArray = np.array(
     [
-        -0.0374, 0.0132, 0.0062, 0.0342, 0.0046, 0.1126, -0.0732, 0.0406, -0.0353, 0.0543,
-        0.0799, 0.0114, -0.0567, -0.0015, 0.0008, 0.0291, 0.0048, 0.1034, -0.0213, 0.0048,
-        -0.0264, 0.038, 0.0837, -0.0154, -0.0663, -0.0215, -0.0117, 0.0153, -0.0687, 0.0936,
-        0.0407, 0.0754, -0.026, -0.0309, 0.0238, 0.0248, 0.2515,
+        0.0421, -0.1775, 0.0266, 0.0432, 0.1822, -0.0683, -0.1215, -0.0426, 0.0613,
+        -0.0495, 0.0546, -0.0705, 0.1244, -0.0565, 0.1899, 0.0062, -0.1071, 0.2559,
+        -0.1439, 0.0585, 0.1361, -0.1626, 0.0276, -0.0019, 0.0824, -0.0465, -0.0337,
+        0.0262, 0.0322, -0.0517, -0.0382, -0.0325, 0.0918, -0.1495, 0.1693, -0.0323,
+        -0.0457, 0.1577, -0.1177, 0.0062, 0.0295, 0.0376, 0.0535, -0.0582, 0.0289,
+        0.0477, 0.0530, -0.0391, -0.0710, 0.0239, 0.0479, -0.0294, 0.0219, -0.0435,
+        0.0399, -0.0739, 0.1833, 0.0375, -0.0211, 0.1266, -0.0729, -0.0123, 0.1123,
+        -0.1412, -0.0350, 0.0992, 0.0260, -0.1285, 0.0457, 0.0044, -0.0022, -0.0559,
+        0.0144, -0.0062, 0.1040, -0.1193, 0.0869, 0.0316, -0.0120, 0.0646, -0.0152,
+        -0.0157, -0.0578, 0.1210, 0.0385, -0.1187, 0.0128, 0.1531, 0.1277, -0.0101,
+        0.1113, 0.0132, -0.0219, 0.0424, -0.0384, -0.0259, -0.1862, -0.0383, -0.0780,
+        0.0370, 0.2165, -0.1445, -0.1481, 0.1065, 0.0092, -0.0241, -0.0813, 0.0858,
+        0.1174, -0.0718, 0.0407, 0.0508, 0.1394, 0.0718, -0.1075, 0.1087, -0.0952,
+        -0.0754, -0.0415, -0.0384, 0.2276, -0.1021, -0.0258, -0.1797, -0.1046, 0.0482,
+        0.0001, -0.0730, 0.0127, 0.0376, 0.0234, -0.0423, -0.0020, -0.0259, -0.0200,
+        0.0042, -0.0180, 0.0686, -0.1880, -0.0672, -0.0366, -0.0712, 0.0917, -0.0593,
+        -0.1111, 0.1491, -0.0193, -0.0585, 0.0148, 0.1481, 0.0492, -0.1249, 0.1003,
+        0.0851, 0.0321, 0.0036, -0.1265, 0.1927, -0.0876, -0.1345, 0.0378, -0.1125,
+        0.1595, -0.0006, 0.2556,
     ]
 )  # fmt: skip
-"""Opening (IPD) = features . weights; features: 12 bands now, 12 the frame before, the
-12 squared, 1 (``inkface bench lipsync --fit`` prints a refit)."""
+"""Opening (IPD) = features . weights (``inkface bench lipsync --fit`` prints a refit)."""
 
 
 class VoiceError(InkfaceError):
@@ -81,19 +105,19 @@ class VoiceConfig:
     fps: float = 30.0
     """Output frames per second."""
     window_s: float = 0.032
-    """Analysis window ending at each frame's end, seconds (at most one frame)."""
+    """Each analysis window, seconds (the later one ends at the frame's end)."""
     peak_fall_db_s: float = 1.5
     """How fast the running peak forgets a loud moment, dB per second."""
     quietest_peak_db: float = -40.0
     """The running peak never falls below this (dB of full scale): silence stays silent."""
-    attack_s: float = 0.04
+    attack_s: float = 0.02
     """Opening time constant, seconds."""
-    release_s: float = 0.04
+    release_s: float = 0.02
     """Closing time constant, seconds."""
     width_swing: float = 0.22
     """Width change (IPD) from the most rounded to the most spread sound, full opening."""
     weights: tuple[float, ...] | None = None
-    """Opening weights (37 numbers) instead of ``OPENING_WEIGHTS``."""
+    """Opening weights (``FEATURE_COUNT`` numbers) instead of ``OPENING_WEIGHTS``."""
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -111,7 +135,9 @@ class MouthFrame:
     viseme: str
     """The nearest viseme letter (``sender.visemes.VISEMES``)."""
     features: FloatArray
-    """The 37 numbers the opening was computed from (for fitting)."""
+    """The ``FEATURE_COUNT`` numbers the opening was computed from (for fitting)."""
+    level: float = 0.0
+    """The frame's loudness, 0..1: 1 at the speaker's running peak, 0 at 50 dB under it."""
 
 
 _CLOSED = VISEMES["A"]
@@ -121,6 +147,21 @@ _UPPER_SHARE = (_WIDE.upper - _CLOSED.upper) / (
 )
 _CLOSED_OPENING = _CLOSED.upper + _CLOSED.lower
 _REST_WIDTH = VISEMES["X"].width
+
+
+def mel_filters(window: int, sample_rate: int) -> FloatArray:
+    """(MEL_BANDS, window // 2 + 1) triangular mel filters over an rfft's bins."""
+    low, high = (min(f, sample_rate / 2) for f in MEL_RANGE_HZ)
+    mels = np.linspace(_mel(low), _mel(high), MEL_BANDS + 2)
+    corners = 700.0 * (10.0 ** (mels / 2595.0) - 1.0)
+    freqs = np.fft.rfftfreq(window, 1.0 / sample_rate)
+    rising = (freqs[None, :] - corners[:-2, None]) / (corners[1:-1] - corners[:-2])[:, None]
+    falling = (corners[2:, None] - freqs[None, :]) / (corners[2:] - corners[1:-1])[:, None]
+    return np.asarray(np.clip(np.minimum(rising, falling), 0.0, None), dtype=np.float64)
+
+
+def _mel(hz: float) -> float:
+    return 2595.0 * math.log10(1.0 + hz / 700.0)
 
 
 class VoiceAnalyser:
@@ -133,20 +174,22 @@ class VoiceAnalyser:
         weights = self.config.weights
         self._weights = OPENING_WEIGHTS if weights is None else np.asarray(weights, np.float64)
         if self._weights.shape != OPENING_WEIGHTS.shape:
-            raise VoiceError(f"voice weights: {len(self._weights)} numbers, expected 37")
+            raise VoiceError(
+                f"voice weights: {len(self._weights)} numbers, expected {FEATURE_COUNT}"
+            )
         self.sample_rate = int(sample_rate)
         self._window = max(64, int(round(self.config.window_s * sample_rate)))
-        self._history = np.zeros(self._window, dtype=np.float64)
+        self._step = int(round(sample_rate / self.config.fps / SUB_WINDOWS))
+        self._history = np.zeros(self._window + (SUB_WINDOWS - 1) * self._step)
         self._received = 0
         self._next_frame = 0
         self._taper = np.hanning(self._window)
+        self._mel = mel_filters(self._window, sample_rate)
         freqs = np.fft.rfftfreq(self._window, 1.0 / sample_rate)
-        self._band_of = np.digitize(freqs, BAND_EDGES_HZ) - 1  # -1 or 12: outside
-        self._inside = (self._band_of >= 0) & (self._band_of < BAND_COUNT)
         self._width_band = (freqs >= 800) & (freqs < 3000)
         self._width_freqs = freqs[self._width_band]
         self._peak_db = self.config.quietest_peak_db
-        self._previous = np.zeros(BAND_COUNT)
+        self._previous = np.zeros(_NOW_COUNT)
         self._centroid_mean = 1600.0
         self._opening = _CLOSED_OPENING
         self._width = _REST_WIDTH
@@ -171,39 +214,62 @@ class VoiceAnalyser:
 
     def _remember(self, piece: FloatArray) -> None:
         self._received += len(piece)
-        if len(piece) >= self._window:
-            self._history[:] = piece[-self._window :]
+        size = len(self._history)
+        if len(piece) >= size:
+            self._history[:] = piece[-size:]
         elif len(piece):
-            self._history = np.roll(self._history, -len(piece))
+            self._history[: -len(piece)] = self._history[len(piece) :].copy()
             self._history[-len(piece) :] = piece
+
+    def _spectra(self) -> list[FloatArray]:
+        """Power spectra of the windows, the latest (ending at the frame's end) first."""
+        spectra = []
+        for window in range(SUB_WINDOWS):
+            end = len(self._history) - window * self._step
+            piece = self._history[end - self._window : end]
+            spectra.append(np.abs(np.fft.rfft(piece * self._taper)) ** 2)
+        return spectra
 
     def _analyse(self) -> MouthFrame:
         index = self._next_frame
         self._next_frame += 1
-        power = np.abs(np.fft.rfft(self._history * self._taper)) ** 2
-        features = self._features(power)
+        spectra = self._spectra()
+        features = self._features(spectra)
         opening = max(_CLOSED_OPENING, float(features @ self._weights))
-        width = _REST_WIDTH + self._spread_of(power[self._width_band], opening)
+        width = _REST_WIDTH + self._spread_of(spectra[0][self._width_band], opening)
         self._smooth(opening, width)
         upper = _CLOSED.upper + _UPPER_SHARE * (self._opening - _CLOSED_OPENING)
         mouth = (self._width, upper, self._opening - upper)
         return MouthFrame(
-            index, index / self.config.fps, mouth, self._opening, _nearest(mouth), features
+            index,
+            index / self.config.fps,
+            mouth,
+            self._opening,
+            _nearest(mouth),
+            features,
+            level=float(features[_NOW_COUNT]),
         )
 
-    def _features(self, power: FloatArray) -> FloatArray:
-        """The 37 numbers: bands now (0..1 under the running peak), before, squared, 1."""
-        bands = np.bincount(
-            self._band_of[self._inside], weights=power[self._inside], minlength=BAND_COUNT
-        )
-        level_db = 10.0 * math.log10(float(power.sum()) + 1e-10)
+    def _features(self, spectra: list[FloatArray]) -> FloatArray:
+        """Mel bands now (0..1 under the running peak), level, flux, bands before;
+        the squares of those; 1."""
+        level_db = 10.0 * math.log10(float(spectra[0].sum()) + 1e-10)
         fall = self.config.peak_fall_db_s / self.config.fps
         self._peak_db = max(level_db, self._peak_db - fall, self.config.quietest_peak_db)
-        relative = 10.0 * np.log10(bands + 1e-10) - self._peak_db
-        now = np.clip(relative, -FEATURE_RANGE_DB, 0.0) / FEATURE_RANGE_DB + 1.0
-        features = np.concatenate([now, self._previous, now**2, [1.0]])
+        bands = [self._scaled(10.0 * np.log10(self._mel @ p + 1e-10)) for p in spectra]
+        now = np.concatenate(bands)
+        level = float(self._scaled(np.array([level_db]))[0])
+        flux = float(np.clip(bands[0] - bands[-1], 0.0, None).sum()) / MEL_BANDS
+        base = np.concatenate([now, [level, flux], self._previous])
         self._previous = now
-        return features
+        return np.concatenate([base, base**2, [1.0]])
+
+    def _scaled(self, db: FloatArray) -> FloatArray:
+        """dB -> 0..1: the running peak is 1, ``FEATURE_RANGE_DB`` under it and below 0."""
+        relative = db - self._peak_db
+        return np.asarray(
+            np.clip(relative, -FEATURE_RANGE_DB, 0.0) / FEATURE_RANGE_DB + 1.0, dtype=np.float64
+        )
 
     def _spread_of(self, band: FloatArray, opening: float) -> float:
         """Width change, IPD: + for a spread sound, - for a rounded one, 0 when closed."""

@@ -10,11 +10,15 @@ late; refined between frames by a parabola), ``cpu_ms_per_frame`` (median and p9
 ``VoiceAnalyser.push`` for one frame's samples, this process's CPU time), ``frames``.
 
 Real speech (``real``): the audio tracks of DATA/video/liveportrait_d3.mp4, d18 and d19
-(and d20, the one other clip whose track carries speech), against the mouth opening the
-face tracker measures on the same video (``inkface.tracking.track_video``), over the
-frames it tracked; the same figures, plus ``audio_peak`` (largest sample). A track that
-is digital silence (peak 0: d3, d18 and d19 as shared) has no correlation to give:
-``correlation`` and ``offset_ms`` are null and ``note`` says so.
+(and d9, d11, d12, d20, the other clips whose tracks carry sound), against the mouth
+opening the face tracker measures on the same video (``inkface.tracking.track_video``),
+over the frames it tracked; the same figures, plus ``audio_peak`` (largest sample). A
+track that is digital silence (peak 0: d3, d18 and d19 as shared; ffmpeg's volumedetect
+agrees, -91 dB, its floor) has no correlation to give: ``correlation`` and ``offset_ms``
+are null and ``note`` says so.
+
+``training`` says what the weights were fitted on and that the bench's sentences are not
+among it (``train_test_overlap``: 0).
 
 ``--fit`` instead refits ``sender.voice.OPENING_WEIGHTS`` on ``TRAINING_SENTENCES`` and
 prints them. This file knows how to score and fit; it knows nothing of how the analyser
@@ -72,8 +76,63 @@ TRAINING_SENTENCES = (
     "Good morning, how are you doing today?",
     "Papa plays the piano at the pub.",
     "We will meet at the library after lunch.",
+    "The birch canoe slid on the smooth planks.",
+    "Glue the sheet to the dark blue background.",
+    "It is easy to tell the depth of a well.",
+    "These days a chicken leg is a rare dish.",
+    "Rice is often served in round bowls.",
+    "The juice of lemons makes fine punch.",
+    "The box was thrown beside the parked truck.",
+    "The hogs were fed chopped corn and garbage.",
+    "Four hours of steady work faced us.",
+    "A large size in stockings is hard to sell.",
+    "The boy was there when the sun rose.",
+    "A rod is used to catch pink salmon.",
+    "The source of the huge river is the clear spring.",
+    "Kick the ball straight and follow through.",
+    "Help the woman get back to her feet.",
+    "A pot of tea helps to pass the evening.",
+    "Smoky fires lack flame and heat.",
+    "The soft cushion broke the man's fall.",
+    "The salt breeze came across from the sea.",
+    "The girl at the booth sold fifty bonds.",
+    "The small pup gnawed a hole in the sock.",
+    "The fish twisted and turned on the bent hook.",
+    "Press the pants and sew a button on the vest.",
+    "The swan dive was far short of perfect.",
+    "The beauty of the view stunned the young boy.",
+    "Two blue fish swam in the tank.",
+    "Her purse was full of useless trash.",
+    "The colt reared and threw the tall rider.",
+    "It snowed, rained, and hailed the same morning.",
+    "Read verse out loud for pleasure.",
+    "Hoist the load to your left shoulder.",
+    "Take the winding path to reach the lake.",
+    "Note closely the size of the gas tank.",
+    "Wipe the grease off his dirty face.",
+    "Mend the coat before you go out.",
+    "The wrist was badly strained and hung limp.",
+    "The stray cat gave birth to kittens.",
+    "The young girl gave no clear response.",
+    "The meal was cooked before the bell rang.",
+    "What joy there is in living.",
+    "A king ruled the state in the early days.",
+    "The ship was torn apart on the sharp reef.",
+    "Sickness kept him home the third week.",
+    "The wide road shimmered in the hot sun.",
+    "Maybe we can borrow a baby buggy from Pam.",
+    "Oh, you know, I am not really sure about that.",
+    "Amazing! Put the map back in the bag, Barbara.",
+    "Whoever owns the blue boat should move it soon.",
 )
-REAL_CLIPS = ("liveportrait_d3", "liveportrait_d18", "liveportrait_d19", "liveportrait_d20")
+"""What ``--fit`` fits the analyser on: none of ``SENTENCES``' texts, each spoken twice
+(``TRAINING_VOICES`` x ``TRAINING_RATES``, ``training_takes``)."""
+TRAINING_VOICES = ("en-us", "en-gb", "en-us+f3", "en-gb-x-rp", "en-029", "en-us+m3")
+TRAINING_RATES = (140, 160, 175, 190, 210)
+FIT_RIDGE = 1.0
+REAL_CLIPS = ("liveportrait_d3", "liveportrait_d18", "liveportrait_d19")
+EXTRA_CLIPS = ("liveportrait_d9", "liveportrait_d11", "liveportrait_d12", "liveportrait_d20")
+"""Clips beyond the issue's three whose audio tracks are not silent."""
 TARGETS = {"synthetic": "correlation >= 0.7 with |offset_ms| <= 40", "real": "correlation >= 0.5"}
 _MAX_LAG_S = 0.2
 
@@ -192,16 +251,44 @@ def real_figures(video: Path) -> dict[str, Any]:
     figures["fps"] = tracked.fps
     if peak == 0.0:
         figures.update(correlation=None, offset_ms=None)
-        figures["note"] = "the audio track is digital silence: no speech to follow"
+        figures["note"] = (
+            "the audio track is digital silence (every decoded sample is 0): no speech to follow"
+        )
     return figures
 
 
-def fit_weights(ridge: float = 10.0) -> FloatArray:
-    """Ridge regression of the phoneme-derived opening on the analyser's features."""
-    rows, targets = [], []
-    voices, rates = ("en-us", "en-gb"), (150, 175, 210)
+def training_takes() -> list[tuple[str, str, int]]:
+    """(text, voice, rate) of every training recording: each sentence in two voices at
+    two rates (128 recordings, about 6 minutes of speech)."""
+    takes = []
     for index, text in enumerate(TRAINING_SENTENCES):
-        spoken, samples = _speech(text, voices[index % 2], rates[index % 3])
+        for take in range(2):
+            voice = TRAINING_VOICES[(index + 3 * take) % len(TRAINING_VOICES)]
+            rate = TRAINING_RATES[(2 * index + take) % len(TRAINING_RATES)]
+            takes.append((text, voice, rate))
+    return takes
+
+
+def training_summary() -> dict[str, Any]:
+    """The fit's training set, against the bench's test set (what the report quotes)."""
+    takes = training_takes()
+    return {
+        "sentences": len(TRAINING_SENTENCES),
+        "recordings": len(takes),
+        "voices": sorted({voice for _, voice, _ in takes}),
+        "rates_wpm": sorted({rate for _, _, rate in takes}),
+        "ridge": FIT_RIDGE,
+        "test_sentences": len(SENTENCES),
+        "train_test_overlap": len(set(TRAINING_SENTENCES) & set(SENTENCES)),
+    }
+
+
+def fit_weights(ridge: float = FIT_RIDGE) -> FloatArray:
+    """Ridge regression of the phoneme-derived opening on the analyser's features, over
+    ``training_takes()`` (the bench's sentences are not among them)."""
+    rows, targets = [], []
+    for text, voice, rate in training_takes():
+        spoken, samples = _speech(text, voice, rate)
         frames, _ = _analyse_timed(samples, 30.0)
         rows.append(np.array([f.features for f in frames]))
         targets.append(opening(mouth_track(spoken.phones, 30.0, len(frames))))
@@ -214,9 +301,14 @@ def run(args: argparse.Namespace) -> int:
         weights = fit_weights()
         print(json.dumps({"opening_weights": [round(float(w), 4) for w in weights]}))
         return 0
-    report: dict[str, Any] = {"targets": TARGETS, "synthetic": synthetic_figures(), "real": {}}
+    report: dict[str, Any] = {
+        "targets": TARGETS,
+        "training": training_summary(),
+        "synthetic": synthetic_figures(),
+        "real": {},
+    }
     data = find_shared_data(args.data_dir)
-    for name in REAL_CLIPS:
+    for name in REAL_CLIPS + EXTRA_CLIPS:
         video = None if data is None else data / "video" / f"{name}.mp4"
         if video is not None and video.is_file():
             report["real"][name] = real_figures(video)

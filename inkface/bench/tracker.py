@@ -23,10 +23,14 @@ This file knows how to score the tracker; it knows nothing about how it tracks.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import statistics
+import sys
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from functools import partial
 from importlib import resources
 from pathlib import Path
 from typing import Any, cast
@@ -36,21 +40,14 @@ import numpy as np
 import numpy.typing as npt
 
 from inkface._options import add_data_dir
-from inkface.protocol import InkfaceError, read_input
+from inkface.protocol import NEUTRAL, InkfaceError, read_input
 from inkface.sender.capture import IMAGE_SUFFIXES
-from inkface.sender.tracker import FaceTracker, Measurement, TrackerConfig
+from inkface.sender.tracker import FEATURE_COLUMNS, FaceTracker, Measurement, TrackerConfig
 from inkface.shared_data import find_shared_data, shared_data_dir
-from inkface.tracking import track_video
+from inkface.tracking import TrackedFrame, track_video
 
 BLINK_LABELS = "data/blink_labels.json"  # package data of inkface.bench
 VIDEO_SUFFIXES = (".mp4", ".webm", ".avi", ".mkv", ".mov", ".m4v")
-# OpenSeeFace's own cost per frame on the machine the reference was made on
-# (shared/data/reference_osf/README.md, --max-threads 1, all 8094 frames).
-REFERENCE_TRACKER_MS = {
-    "median": 8.2,
-    "p95": 10.9,
-    "tracker": "OpenSeeFace model 0, 1 thread, 2-vCPU VM",
-}
 _TOLERANCE = 2  # frames of slack around a labelled closure
 
 
@@ -94,6 +91,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="WxH",
         help="scale every frame to this size before tracking (e.g. 640x480)",
     )
+    parser.add_argument(
+        "--peer-osf",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="also time OpenSeeFace (a checkout in DIR, onnxruntime installed) on the same "
+        "frames in this run, and compare (nothing is compared without it)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -114,6 +119,8 @@ class BlinkLabels:
     closures: tuple[BlinkLabel, ...]
     labelled: tuple[int, int]  # first, last labelled frame (inclusive)
     ambiguous: tuple[tuple[int, int], ...] = ()
+    rest: tuple[tuple[int, int], ...] = ()  # spans of a neutral face (brow_rest_bias)
+    kept_out: bool = False  # kept out of all tuning: scored apart in the summary
 
 
 def load_blink_labels(path: Path | None = None) -> dict[str, BlinkLabels]:
@@ -138,7 +145,14 @@ def load_blink_labels(path: Path | None = None) -> dict[str, BlinkLabels]:
         )
         span = entry.get("labelled", [0, 10**9])
         ambiguous = tuple((int(a), int(b)) for a, b in entry.get("ambiguous", []))
-        labels[stem] = BlinkLabels(closures, (int(span[0]), int(span[1])), ambiguous)
+        rest = tuple((int(a), int(b)) for a, b in entry.get("rest", []))
+        labels[stem] = BlinkLabels(
+            closures,
+            (int(span[0]), int(span[1])),
+            ambiguous,
+            rest,
+            bool(entry.get("kept_out", False)),
+        )
     return labels
 
 
@@ -269,6 +283,118 @@ def blink_scores(measurements: list[Measurement], labels: BlinkLabels) -> dict[s
     }
 
 
+# -- the strict scores (issue 16), from the measurements CSV's columns ----------------------
+
+STRICT_CLOSED_BELOW = 0.4  # a lid gap under this fraction of the eye's median gap is shut
+_STRICT_TOLERANCE = 1  # frames of slack around a labelled closure, strict scores
+MOUTH_JUMP_IPD = 0.3  # a mouth point moving farther than this in one frame is a jump
+_COLUMN = {name: i for i, name in enumerate(FEATURE_COLUMNS)}
+_MOUTH_POINTS = (
+    ("mouth_left_x", "mouth_left_y"),
+    ("mouth_right_x", "mouth_right_y"),
+    (None, "lip_upper_y"),
+    (None, "lip_lower_y"),
+)
+
+
+def feature_table(measurements: list[Measurement]) -> npt.NDArray[np.float64]:
+    """(N, len(FEATURE_COLUMNS)) the ``inkface track --measurements`` CSV as an array:
+    frame index, tracked (0/1), the feature points; NaN where not tracked."""
+    table = np.full((len(measurements), len(FEATURE_COLUMNS)), np.nan)
+    for i, m in enumerate(measurements):
+        table[i, 0], table[i, 1] = i, float(m.tracked)
+        if m.tracked and m.features is not None:
+            table[i, 2:] = m.features.row()
+    return table
+
+
+def _column(table: npt.NDArray[np.float64], name: str) -> npt.NDArray[np.float64]:
+    return np.asarray(table[:, _COLUMN[name]], dtype=np.float64)
+
+
+def strict_closed(table: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.bool_], ...]:
+    """(left, right) per frame: that eye's lid gap (``eyelid_*_bottom_y -
+    eyelid_*_top_y``) is under ``STRICT_CLOSED_BELOW`` of its median over the clip's
+    tracked frames (what a viewer sees as a shut eye)."""
+    result = []
+    for side in ("left", "right"):
+        gap = _column(table, f"eyelid_{side}_bottom_y") - _column(table, f"eyelid_{side}_top_y")
+        finite = np.isfinite(gap)
+        if not finite.any():
+            result.append(np.zeros(len(gap), bool))
+            continue
+        median = float(np.median(gap[finite]))
+        result.append(finite & (np.where(finite, gap, np.inf) < STRICT_CLOSED_BELOW * median))
+    return tuple(result)
+
+
+def strict_blink_scores(
+    table: npt.NDArray[np.float64], labels: BlinkLabels, fps: float
+) -> dict[str, Any]:
+    """The issue-16 rule, per eye: a labelled closure of an eye is recalled when that
+    eye is strictly closed (``strict_closed``) on one of its frames, +-1 frame; a false
+    closure is a run of strictly closed frames of an eye inside the labelled span that
+    touches no closure of that eye and no ambiguous span (+-1 frame). A "both" label is
+    two closures, one per eye."""
+    closed = dict(zip(("left", "right"), strict_closed(table), strict=True))
+    n, slack = len(table), _STRICT_TOLERANCE
+    first, last = labels.labelled[0], min(labels.labelled[1], n - 1)
+    hits = total = false = 0
+    for side, shut in closed.items():
+        mine = [
+            lab
+            for lab in labels.closures
+            if lab.eyes in ("both", side) and first <= lab.start <= last
+        ]
+        for lab in mine:
+            total += 1
+            hits += bool(shut[max(lab.start - slack, 0) : lab.end + slack + 1].any())
+        excused = [(lab.start, lab.end) for lab in mine] + list(labels.ambiguous)
+        for start, end in _closure_runs(shut[: last + 1]):
+            if end < first:
+                continue
+            if not any(start <= b + slack and end >= a - slack for a, b in excused):
+                false += 1
+    minutes = max(last - first + 1, 1) / max(fps, 1e-6) / 60.0
+    return {
+        "blink_strict_labels": total,
+        "blink_strict_hits": hits,
+        "blink_recall_strict": round(hits / total, 3) if total else None,
+        "blink_false_strict": false,
+        "blink_false_per_min_strict": round(false / minutes, 2),
+        "blink_minutes": round(minutes, 4),
+    }
+
+
+def mouth_jumps(table: npt.NDArray[np.float64]) -> int:
+    """Frames in which a mouth point (either corner, either lip mid point) moved more
+    than ``MOUTH_JUMP_IPD`` inter-pupil distances since the frame before (both tracked)."""
+    pupils = (
+        table[:, [_COLUMN[c] for c in ("pupil_left_x", "pupil_left_y")]]
+        - table[:, [_COLUMN[c] for c in ("pupil_right_x", "pupil_right_y")]]
+    )
+    ipd = np.hypot(pupils[:, 0], pupils[:, 1])
+    moved = np.zeros(max(len(table) - 1, 0))
+    for x_name, y_name in _MOUTH_POINTS:
+        dy = np.diff(_column(table, y_name))
+        dx = np.diff(_column(table, x_name)) if x_name is not None else np.zeros_like(dy)
+        moved = np.maximum(moved, np.hypot(dx, dy))
+    with np.errstate(invalid="ignore"):
+        jumped = moved > MOUTH_JUMP_IPD * ipd[1:]
+    return int(np.count_nonzero(jumped & np.isfinite(moved)))
+
+
+def brow_rest_bias(parameters: npt.NDArray[np.float64], labels: BlinkLabels) -> float | None:
+    """Median brow parameter (both brows) minus the protocol's neutral brow, over the
+    labelled rest frames (``labels.rest``); None without rest frames."""
+    rows = [i for a, b in labels.rest for i in range(a, b + 1) if i < len(parameters)]
+    brows = parameters[rows][:, 5:7] if rows else np.empty((0, 2))
+    brows = brows[np.isfinite(brows)]
+    if not len(brows):
+        return None
+    return round(float(np.median(brows)) - float(NEUTRAL[5]), 4)
+
+
 def _round(value: float | None, digits: int = 4) -> float | None:
     return None if value is None or not np.isfinite(value) else round(float(value), digits)
 
@@ -278,9 +404,11 @@ def score_video(
     times: list[float],
     reference: Path | None,
     labels: BlinkLabels | None,
+    fps: float = 30.0,
 ) -> tuple[dict[str, Any], dict[str, list[float]]]:
     """The per-video figures, and the raw error samples (for pooling into the summary)."""
     n = len(measurements)
+    table = feature_table(measurements)
     tracked = np.array([m.tracked for m in measurements])
     result: dict[str, Any] = {
         "frames": n,
@@ -318,8 +446,13 @@ def score_video(
         result.update(_errors(samples))
     else:
         result["tracked_fraction"] = _round(float(tracked.mean()) if n else None, 4)
+    result["mouth_jumps"] = mouth_jumps(table)
     if labels is not None:
         result.update(blink_scores(measurements, labels))
+        result.update(strict_blink_scores(table, labels, fps))
+        parameters = np.array([m.parameters for m in measurements]).reshape(-1, len(NEUTRAL))
+        result["brow_rest_bias"] = brow_rest_bias(parameters, labels)
+        result["kept_out"] = labels.kept_out
     return result, samples
 
 
@@ -502,6 +635,98 @@ def _default_videos(data: Path) -> list[Path]:
     )
 
 
+class _PeerOsf:
+    """OpenSeeFace (model 0, one thread) from a checkout with onnxruntime installed, timed
+    on the same decoded frames as inkface, only its ``Tracker.predict`` call."""
+
+    def __init__(self, folder: Path) -> None:
+        if not (folder / "tracker.py").is_file() or not (folder / "models").is_dir():
+            raise BenchError(
+                f"--peer-osf {folder}: not an OpenSeeFace checkout (tracker.py, models/)"
+            )
+        if str(folder) not in sys.path:
+            sys.path.insert(0, str(folder))
+        try:
+            self._module: Any = importlib.import_module("tracker")
+        except ImportError as error:
+            raise BenchError(f"--peer-osf {folder}: cannot import OpenSeeFace ({error})") from None
+        self._folder = folder
+        self._tracker: Any = None
+        self._size: tuple[int, int] = (0, 0)
+        self.times: dict[str, list[float]] = {}
+
+    def time(self, video: str, frame: npt.NDArray[np.uint8]) -> None:
+        height, width = frame.shape[:2]
+        if self._tracker is None or self._size != (width, height):
+            self._tracker = self._module.Tracker(
+                width,
+                height,
+                model_type=0,
+                max_threads=1,
+                max_faces=1,
+                silent=True,
+                model_dir=str(self._folder / "models"),
+            )
+            self._size = (width, height)
+        start = time.perf_counter()
+        self._tracker.predict(frame)
+        self.times.setdefault(video, []).append((time.perf_counter() - start) * 1000.0)
+
+    def report(self, ours: dict[str, list[float]]) -> dict[str, Any]:
+        """Both trackers' medians over the same frames, and how many times faster
+        inkface is."""
+        peer = [t for times in self.times.values() for t in times]
+        mine = [t for times in ours.values() for t in times]
+        result: dict[str, Any] = {
+            "tracker": "OpenSeeFace model 0, 1 thread, same frames, same run",
+            "folder": str(self._folder),
+            "frames": len(peer),
+            "ms_per_frame_median": _round(float(np.median(peer)), 3) if peer else None,
+            "ms_per_frame_p95": _round(float(np.percentile(peer, 95)), 3) if peer else None,
+            "inkface_ms_per_frame_median": _round(float(np.median(mine)), 3) if mine else None,
+        }
+        if peer and mine:
+            result["inkface_speedup"] = _round(float(np.median(peer) / np.median(mine)), 2)
+        return result
+
+
+def _group_summary(per_video: dict[str, Any], stems: list[str]) -> dict[str, Any]:
+    """The strict scores and the worst per-clip figures over some clips (the ones kept
+    out of tuning): a clip-level view, so one bad clip shows."""
+    rows = [per_video[s] for s in stems if s in per_video]
+
+    def total(key: str) -> int:
+        return int(sum(r.get(key) or 0 for r in rows))
+
+    def worst(key: str, pick: Any) -> Any:
+        values = [r[key] for r in rows if r.get(key) is not None]
+        return pick(values) if values else None
+
+    labels, minutes = total("blink_strict_labels"), sum(r.get("blink_minutes") or 0 for r in rows)
+    return {
+        "videos": [s for s in stems if s in per_video],
+        "frames": total("frames"),
+        "blink_strict_labels": labels,
+        "blink_recall_strict": _round(total("blink_strict_hits") / labels, 3) if labels else None,
+        "blink_false_per_min_strict": _round(total("blink_false_strict") / minutes, 2)
+        if minutes
+        else None,
+        "worst_blink_recall_strict": worst("blink_recall_strict", min),
+        "worst_blink_false_per_min_strict": worst("blink_false_per_min_strict", max),
+        "worst_tracked_fraction": worst("tracked_fraction", min),
+        "mouth_jumps": total("mouth_jumps"),
+        "worst_abs_brow_rest_bias": worst(
+            "brow_rest_bias", lambda v: round(max(abs(x) for x in v), 4)
+        ),
+        "worst_ms_per_frame_median": worst("ms_per_frame_median", max),
+    }
+
+
+def _time_peer(peer: _PeerOsf, video: str, frame: TrackedFrame) -> None:
+    assert frame.image is not None
+    peer.time(video, frame.image)
+
+
 def run(args: argparse.Namespace) -> int:
     cv2.setNumThreads(1)
     inputs = _check_args(args)
@@ -519,11 +744,21 @@ def run(args: argparse.Namespace) -> int:
         "blink_false_frames": 0,
         "blink_open_frames": 0,
     }
+    peer = _PeerOsf(args.peer_osf) if args.peer_osf is not None else None
+    ours: dict[str, list[float]] = {}
     for video in inputs.videos:
-        tracked = track_video(video, max_frames=args.max_frames, resize=resize)
+        progress = None
+        if peer is not None:
+            progress = partial(_time_peer, peer, video.stem)
+        tracked = track_video(video, max_frames=args.max_frames, resize=resize, progress=progress)
+        ours[video.stem] = tracked.update_ms
         reference = _reference(inputs.reference_dir, video, resized=resize is not None)
         result, samples = score_video(
-            tracked.measurements, tracked.update_ms, reference, labels.get(video.stem)
+            tracked.measurements,
+            tracked.update_ms,
+            reference,
+            labels.get(video.stem),
+            tracked.fps,
         )
         result["size"] = list(tracked.size)
         per_video[video.stem] = result
@@ -565,12 +800,14 @@ def run(args: argparse.Namespace) -> int:
         if totals["blink_open_frames"]
         else None,
     }
-    report: dict[str, Any] = {
-        "videos": per_video,
-        "summary": summary,
-        "reference_tracker_ms": REFERENCE_TRACKER_MS,
-        "threads": 1,
-    }
+    kept_out = [stem for stem in per_video if per_video[stem].get("kept_out")]
+    summary["mouth_jumps"] = sum(int(r.get("mouth_jumps") or 0) for r in per_video.values())
+    summary["all_clips"] = _group_summary(per_video, list(per_video))
+    summary["kept_out"] = _group_summary(per_video, kept_out)
+    summary["tuned"] = _group_summary(per_video, [s for s in per_video if s not in kept_out])
+    report: dict[str, Any] = {"videos": per_video, "summary": summary, "threads": 1}
+    if peer is not None:
+        report["peer_osf"] = peer.report(ours)
     if inputs.landmarks_dir is not None and inputs.landmarks_dir.is_dir():
         report["landmarks"] = bench_landmarks(inputs.landmarks_dir)
     if args.json:
@@ -581,7 +818,12 @@ def run(args: argparse.Namespace) -> int:
                 f"{stem}: {r['frames']} frames, tracked {r.get('tracked_fraction')}, "
                 f"{r['ms_per_frame_median']} ms median, pupil {r.get('pupil_err_median')}, "
                 f"corners {r.get('mouth_corner_err_median')}, lips {r.get('lip_mid_err_median')}, "
-                f"blink recall {r.get('blink_recall')} ({r.get('blink_false_alarms')} false alarms)"
+                f"blink recall {r.get('blink_recall')} "
+                f"({r.get('blink_false_alarms')} false alarms), "
+                f"strict {r.get('blink_recall_strict')} "
+                f"({r.get('blink_false_per_min_strict')} false/min), "
+                f"brow rest bias {r.get('brow_rest_bias')}, mouth jumps {r.get('mouth_jumps')}"
+                + (" [kept out]" if r.get("kept_out") else "")
             )
         s = summary
         print(
@@ -590,6 +832,14 @@ def run(args: argparse.Namespace) -> int:
             f"corners {s['mouth_corner_err_median']}, "
             f"lips {s['lip_mid_err_median']}, blink recall {s['blink_recall']}"
         )
+        print(f"kept out of tuning: {json.dumps(summary['kept_out'])}")
+        if "peer_osf" in report:
+            p = report["peer_osf"]
+            print(
+                f"peer OpenSeeFace (same frames, this run): {p['ms_per_frame_median']} ms "
+                f"median against inkface {p['inkface_ms_per_frame_median']} ms "
+                f"({p.get('inkface_speedup')}x)"
+            )
         if "landmarks" in report:
             print(f"stills: {json.dumps(report['landmarks']['summary'])}")
     return 0

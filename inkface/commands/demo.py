@@ -11,6 +11,11 @@ cartoon, labelled, with a stats caption) into ``--out`` (H.264 mp4, atomically).
 video lasts exactly as long as the source and stays in sync with it, however few frames
 the receiver managed to render; the cartoon's own delay shows in the stats, not as drift.
 
+``--background COLOUR|transparent`` is what the cartoon is drawn over; with
+``transparent`` the cartoon panel keeps the face's alpha (the source panel and the
+labels are opaque), so ``--out`` must keep alpha: a .webm (VP9 with alpha), a .mov
+(ProRes 4444) or a folder of RGBA PNGs (checked before the run).
+
 It fails (one line, exit 2, no video) when no frame reached the receiver, and warns when
 more than 10 % of the frames sent never arrived. The summary is text; ``--json`` prints
 the stats as one JSON object instead.
@@ -31,7 +36,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from inkface._options import add_artset, add_training
+from inkface._options import add_artset, add_background, add_training, parse_background
 from inkface.protocol import InkfaceError
 
 __all__ = ["DemoError", "configure", "run", "run_demo"]
@@ -57,6 +62,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fps", type=int, choices=(30, 15, 10), default=30, help="stream rate (default 30)"
     )
+    add_background(parser, images=False)
     parser.add_argument("--json", action="store_true", help="print the stats as one JSON object")
 
 
@@ -104,8 +110,17 @@ class _SideBySide:
     temporary file; the side-by-side video is encoded after the run.
     """
 
-    def __init__(self, out: Path, source: str) -> None:
+    def __init__(
+        self, out: Path, source: str, background: tuple[int, ...] = (255, 255, 255, 255)
+    ) -> None:
+        from inkface.receiver.sinks import see_through
+
         self.out, self.source = out, source
+        self.alpha = see_through(background)
+        self.channels = 4 if self.alpha else 3
+        colour = (*background[:3], background[3] if len(background) == 4 else 255)
+        self.neutral = np.empty((SIZE[1], SIZE[0], self.channels), np.uint8)
+        self.neutral[:] = colour[: self.channels]  # what shows before the first frame
         self.source_fps = 30.0  # the sender's source rate, told once the sender is made
         self._raw = tempfile.TemporaryFile(prefix="inkface-demo-", suffix=".rgb")  # noqa: SIM115
         self.times: list[float] = []
@@ -116,19 +131,20 @@ class _SideBySide:
         if self.times and expression.media_time < self.times[-1]:
             return  # a restarted timeline; the demo's sender never restarts
         self.times.append(float(expression.media_time))
-        self._raw.write(np.ascontiguousarray(frame[..., :3]).tobytes())
+        self._raw.write(np.ascontiguousarray(frame[..., : self.channels]).tobytes())
 
     def close(self, caption: tuple[str, str]) -> int:
         """Write the video; the number of frames (= the source's)."""
         from inkface.receiver.sinks import open_sink
         from inkface.sender.capture import open_source
 
-        frame_bytes = SIZE[0] * SIZE[1] * 3
-        neutral = np.full((SIZE[1], SIZE[0], 3), 255, np.uint8)
-        written, shown, cartoon = 0, -1, neutral
+        channels = self.channels
+        frame_bytes = SIZE[0] * SIZE[1] * channels
+        written, shown, cartoon = 0, -1, self.neutral
+        size = (2 * SIZE[0], SIZE[1])
         with (
             open_source(self.source) as source,
-            open_sink(self.out, (2 * SIZE[0], SIZE[1]), self.source_fps) as sink,
+            open_sink(self.out, size, self.source_fps, alpha=self.alpha) as sink,
         ):
             for index, frame in enumerate(source):
                 # the newest cartoon frame that shows this moment or an earlier one
@@ -137,9 +153,9 @@ class _SideBySide:
                 if newest > shown:
                     self._raw.seek(newest * frame_bytes)
                     data = self._raw.read(frame_bytes)
-                    cartoon = np.frombuffer(data, np.uint8).reshape(SIZE[1], SIZE[0], 3)
+                    cartoon = np.frombuffer(data, np.uint8).reshape(SIZE[1], SIZE[0], channels)
                     shown = newest
-                left = _fit(frame[..., ::-1], SIZE)
+                left = _opaque(_fit(frame[..., ::-1], SIZE), channels)
                 sink.write(_labelled(left, cartoon, caption))
                 written += 1
         self._raw.close()
@@ -149,10 +165,18 @@ class _SideBySide:
         self._raw.close()
 
 
+def _opaque(rgb: npt.NDArray[np.uint8], channels: int) -> npt.NDArray[np.uint8]:
+    """``rgb`` with an alpha of 255 when the video has ``channels`` 4."""
+    if channels == 3:
+        return rgb
+    return np.concatenate([rgb, np.full((*rgb.shape[:2], 1), 255, np.uint8)], axis=2)
+
+
 def _labelled(
     left: npt.NDArray[np.uint8], right: npt.NDArray[np.uint8], caption: tuple[str, str]
 ) -> npt.NDArray[np.uint8]:
-    """source | cartoon with the panel names on top and a caption under each."""
+    """source | cartoon with the panel names on top and a caption under each (RGB, or
+    RGBA with opaque text)."""
     import cv2
 
     frame = np.concatenate([left, right], axis=1)
@@ -166,6 +190,14 @@ def _text(
     cv2: Any, frame: npt.NDArray[np.uint8], text: str, at: tuple[int, int], scale: float
 ) -> None:
     font = cv2.FONT_HERSHEY_SIMPLEX
+    if frame.shape[2] == 4:  # OpenCV's anti-aliasing mangles a 4th channel: text on RGB,
+        rgb = np.ascontiguousarray(frame[..., :3])  # its outline made opaque
+        _text(cv2, rgb, text, at, scale)
+        mask = np.zeros(frame.shape[:2], np.uint8)
+        cv2.putText(mask, text, at, font, scale, 255, 3, cv2.LINE_AA)
+        frame[..., :3] = rgb
+        np.maximum(frame[..., 3], mask, out=frame[..., 3])
+        return
     cv2.putText(frame, text, at, font, scale, (0, 0, 0), 3, cv2.LINE_AA)
     cv2.putText(frame, text, at, font, scale, (255, 255, 255), 1, cv2.LINE_AA)
 
@@ -210,14 +242,17 @@ def run_demo(
     training: Path | None = None,
     fps: int = 30,
     progress: Any = None,
+    background: tuple[int, ...] = (255, 255, 255, 255),
 ) -> dict[str, Any]:
     """Run sender and receiver on loopback; write the side-by-side video; return the stats.
 
     ``progress(done, total)`` is told how the first-use rendering of the sample goes.
+    ``background``: the cartoon's (a colour; ``(0, 0, 0, 0)`` for transparent, then
+    ``out`` must keep alpha: .webm, .mov or a folder).
     """
     from inkface.protocol import check_output
     from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon, make_renderer
-    from inkface.receiver.sinks import NullSink
+    from inkface.receiver.sinks import NullSink, check_alpha, see_through
     from inkface.sample_video import resolve_source
     from inkface.sender.daemon import SenderConfig, SenderDaemon
 
@@ -226,13 +261,20 @@ def run_demo(
     if out.parent == Path("out"):
         out.parent.mkdir(exist_ok=True)  # the default place; any other folder must exist
     check_output(out, "demo video")  # before minutes of work, not after
+    if see_through(background):
+        check_alpha(out)
     spec = resolve_source(source or "sample", progress=progress)
     artset_name = artset or _default_artset()
-    renderer = make_renderer(artset_name, SIZE, training)
-    side = _SideBySide(out, spec)
+    renderer = make_renderer(artset_name, SIZE, training, background)
+    side = _SideBySide(out, spec, background)
     receiver = ReceiverDaemon(
         ReceiverConfig(
-            artset=artset_name, sink="null", listen=("127.0.0.1", 0), fps=30.0, size=SIZE
+            artset=artset_name,
+            sink="null",
+            listen=("127.0.0.1", 0),
+            fps=30.0,
+            size=SIZE,
+            background=background,
         ),
         renderer=renderer,
         sink=NullSink(SIZE, 30.0),
@@ -338,7 +380,11 @@ def run(args: argparse.Namespace) -> int:
     from inkface.sample_video import ProgressLine
 
     progress = ProgressLine("inkface demo: rendering the built-in sample video (first use)")
-    stats = run_demo(args.out, args.artset, args.source, args.training, args.fps, progress)
+    background = parse_background(args.background, images=False)
+    assert isinstance(background, tuple)  # images=False: a colour
+    stats = run_demo(
+        args.out, args.artset, args.source, args.training, args.fps, progress, background
+    )
     if args.json:
         print(json.dumps(stats))
         return 0

@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -42,6 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     where.add_argument(
         "--stdout", action="store_true", help="write an .ifp stream to standard output"
     )
+    where.add_argument("--room", metavar="NAME", help="publish into this room (NATS)")
     parser.add_argument(
         "--speed",
         type=float,
@@ -50,6 +51,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--format", choices=("ours", "fap"), default="ours", help="UDP payload")
     add_key_file(parser, help="pre-shared key (UDP)")
+    from inkface.rooms import add_room_options
+
+    add_room_options(parser, artset=True, room=False)
 
 
 def _read(path: Path) -> Recording:
@@ -78,14 +82,18 @@ def play_udp(
     fmt: str = "ours",
     key: bytes | None = None,
     stop: threading.Event | None = None,
+    transport: Any = None,
 ) -> int:
-    """Send every frame of ``recording`` to ``to``; the number of datagrams sent."""
+    """Send every frame of ``recording`` to ``to``; the number of datagrams sent.
+
+    ``transport``: something with ``sendto`` and ``close`` in the socket's place (a room's
+    ``sender.room.RoomPublisher``); ``to`` is then not used."""
     from inkface.sender.wire import make_encoder
 
     stop = stop or threading.Event()
     encoder = make_encoder(recording.fps, fmt, key, clock=time.time)
     family = socket.AF_INET6 if ":" in to[0] else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_DGRAM)
+    sock = transport if transport is not None else socket.socket(family, socket.SOCK_DGRAM)
     params = recording.parameters()
     sent = 0
     start = time.monotonic()
@@ -156,12 +164,26 @@ def run(args: argparse.Namespace) -> int:
             "refusing to write a binary stream to a terminal; "
             "pipe it into 'inkface receive --stdin'"
         )
-    to = None if args.stdout else resolve(args.to, "--to")[1]
+    to = None if args.stdout or args.room else resolve(args.to, "--to")[1]
     key = None if args.stdout else read_key(args.key_file)
     stop = threading.Event()
     with stop_on_signals(stop.set):
-        if to is None:  # a reader that leaves (| head) ends it as for every command: 141
+        if args.room is not None:
+            _play_room(args, recording, key, stop)
+        elif to is None:  # a reader that leaves (| head) ends it as for every command: 141
             play_stream(recording, sys.stdout.buffer, args.speed, stop)
         else:
             play_udp(recording, to, args.speed, args.format, key, stop)
     return 0
+
+
+def _play_room(
+    args: argparse.Namespace, recording: Recording, key: bytes | None, stop: threading.Event
+) -> None:
+    """``--room``: the datagrams go to the room's publisher."""
+    from inkface.rooms import room_publisher
+
+    with room_publisher(
+        args, "inkface play", artset=args.artset, fps=recording.fps, key=key
+    ) as publisher:
+        play_udp(recording, ("127.0.0.1", 0), args.speed, args.format, key, stop, publisher)

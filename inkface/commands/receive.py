@@ -14,9 +14,19 @@ import math
 import socket
 import sys
 from pathlib import Path
+from typing import Any
 
 from inkface._addr import host_port, peer, read_key, resolve, show
-from inkface._options import add_artset, add_frames, add_key_file, add_training
+from inkface._options import (
+    BackgroundError,
+    add_artset,
+    add_background,
+    add_frames,
+    add_key_file,
+    add_pixel_format,
+    add_training,
+    parse_background,
+)
 from inkface._signals import stop_on_signals
 from inkface.protocol import InkfaceError
 from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
@@ -72,13 +82,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="ours",
         help="UDP payload: our stream (default), OpenSeeFace packets, or VMC blendshapes",
     )
-    add_artset(parser, required=True, help="art set name or folder")
+    add_artset(parser, help="art set name or folder (needed but with --room: there it overrides)")
     parser.add_argument(
         "--sink",
         required=True,
         metavar="SINK",
-        help="window, null, - (raw RGB), OUT.mp4, OUT.webm or FOLDER/",
+        help="window, null, - (raw frames), OUT.mp4, OUT.webm, OUT.mov, FOLDER/ or "
+        "virtualcam[:DEVICE] (the [virtualcam] extra)",
     )
+    add_background(parser)
+    add_pixel_format(parser)
     add_frames(parser, what="rendered frames")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
     parser.add_argument(
@@ -117,6 +130,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="when the CPU is short, render fewer frames, then smaller ones, and step back"
         " up when it can (default: on; UDP input)",
     )
+    from inkface.rooms import add_room_options
+
+    add_room_options(parser, name=False)
 
 
 def _sources(args: argparse.Namespace) -> int:
@@ -177,7 +193,24 @@ def listen_warning(listen: tuple[str, int], key: bytes | None, input_format: str
     )
 
 
+def _background(args: argparse.Namespace) -> tuple[int, ...] | Any:
+    """``--background``, parsed; with alpha, the sink checked to keep it (before binding)."""
+    try:
+        background = parse_background(args.background)
+    except BackgroundError as error:
+        raise ReceiveError(str(error)) from None
+    from inkface.receiver.sinks import check_alpha, see_through
+
+    if see_through(background):
+        check_alpha(args.sink, args.pixel_format)
+    return background
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.room is not None:
+        return _run_room(args)
+    if args.artset is None:
+        raise ReceiveError("--artset NAME is needed (but with --room)")
     if _sources(args) != 1:
         raise ReceiveError(
             "give exactly one input: --listen HOST:PORT, --stdin or a recording PATH"
@@ -188,14 +221,16 @@ def run(args: argparse.Namespace) -> int:
             "(inkface play REC.ifp --stdout | inkface receive --stdin ...)"
         )
     from inkface.protocol import check_not_input, check_output
-    from inkface.receiver.sinks import parse_size
+    from inkface.receiver.sinks import is_virtualcam, parse_size
 
     if args.stats_json is not None:
         check_output(args.stats_json, "stats file")
         check_not_input(args.stats_json, (args.input, args.training, args.key_file), "stats file")
-    if args.sink not in ("window", "null", "-"):
-        check_not_input(args.sink, (args.input, args.training, args.key_file), "sink")
+    if args.sink not in ("window", "null", "-") and not is_virtualcam(args.sink):
+        inputs = (args.input, args.training, args.key_file, args.background)
+        check_not_input(args.sink, inputs, "sink")
     _check_numbers(args)
+    background = _background(args)
     listen = None if args.listen is None else _listen_address(args.listen)
     family = socket.AF_INET6 if listen is not None and ":" in listen[0] else socket.AF_INET
     peers = tuple(_peer(host, port, family) for host, port in args.peer or ())
@@ -217,6 +252,8 @@ def run(args: argparse.Namespace) -> int:
         training=args.training,
         status=sys.stderr.isatty() if args.status is None else args.status,
         degrade=args.degrade,
+        background=background,
+        pixel_format=args.pixel_format,
     )
     daemon = ReceiverDaemon(config)
     if daemon.address is not None:
@@ -229,3 +266,57 @@ def run(args: argparse.Namespace) -> int:
     if args.sink != "-":
         print(json.dumps({k: stats.get(k) for k in STATS_KEYS}), file=sys.stderr)
     return 0
+
+
+def _run_room(args: argparse.Namespace) -> int:
+    """``--room NAME``: every participant of the room in a grid (``receiver.room``)."""
+    if _sources(args) != 0:
+        raise ReceiveError("--room is the input: no --listen, --stdin or recording PATH with it")
+    from inkface.protocol import check_output
+    from inkface.receiver.room import RoomDaemon, RoomReceiverConfig
+    from inkface.receiver.sinks import parse_size
+    from inkface.rooms import nats_options, participant_name, room_servers
+
+    participant_name(argparse.Namespace(room=args.room, name="receiver"))  # checks --room
+    if args.stats_json is not None:
+        check_output(args.stats_json, "stats file")
+    _check_numbers(args)
+    with room_servers(args.server, "inkface receive") as urls:
+        config = RoomReceiverConfig(
+            room=args.room,
+            servers=tuple(urls),
+            sink=args.sink,
+            artset=args.artset or "ink",
+            override=args.artset is not None,
+            size=parse_size(args.size),
+            fps=args.fps,
+            frames=args.frames,
+            duration_s=args.duration,
+            idle_exit_s=args.idle_exit,
+            stats_json=args.stats_json,
+            key=read_key(args.key_file),
+            options=nats_options(args.creds),
+        )
+        daemon = RoomDaemon(config)
+        with stop_on_signals(daemon.stop):
+            stats = daemon.run()
+    if args.sink != "-":
+        keys = (*ROOM_STATS_KEYS, "participants")
+        print(json.dumps({k: stats.get(k) for k in keys}), file=sys.stderr)
+    return 0
+
+
+ROOM_STATS_KEYS = (
+    "room",
+    "datagrams",
+    "frames_decoded",
+    "lost",
+    "rendered",
+    "render_fps",
+    "render_ms_p50",
+    "render_ms_p95",
+    "latency_ms_p95",
+    "faces_max",
+    "joins",
+    "leaves",
+)

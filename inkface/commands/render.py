@@ -22,6 +22,12 @@ it. A render ends with one line on standard error: frames, seconds, size and whe
 
 Per-user training (issue 9): ``--training PROFILE`` applies the profile to the art set
 (``receiver.training.apply_training``) before rendering, as ``inkface receive`` does.
+
+Transparency (issue 17): ``--background transparent`` (or a colour with alpha under 255)
+renders straight RGBA whose alpha is the face's feathered mask, into an output that keeps
+it: FOLDER/ (RGBA PNGs), .webm (VP9 with alpha), .mov (ProRes 4444), ``-`` with
+``--pixel-format rgba``; an .mp4 (or raw RGB, or the virtual camera) is refused before
+anything is rendered (docs/output.md).
 """
 
 from __future__ import annotations
@@ -41,15 +47,18 @@ from typing import IO, Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from inkface._options import add_artset, add_frames, add_training
+from inkface import _options
+from inkface._options import add_artset, add_background, add_frames, add_pixel_format, add_training
 from inkface._signals import interrupt_on_signals
 from inkface.protocol import MAX_FPS, MIN_FPS, InkfaceError, Recording, check_not_input
 from inkface.receiver.artset import ArtSet
 from inkface.receiver.sinks import (
     Sink,
     SinkClosed,
+    is_virtualcam,
     open_sink,
     parse_size,
+    see_through,
 )
 
 logger = logging.getLogger(__name__)
@@ -77,8 +86,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--output",
         required=True,
         metavar="OUT",
-        help="FILE.mp4 (H.264), FILE.webm (VP9), FOLDER/ (PNG frames), "
-        "- (raw RGB on stdout), window, null",
+        help="FILE.mp4 (H.264), FILE.webm (VP9), FILE.mov (ProRes 4444), FOLDER/ (PNG "
+        "frames), - (raw frames on stdout), window, virtualcam[:DEVICE], null",
     )
     parser.add_argument(
         "--size", default="640x480", metavar="WxH", help="output size (default 640x480)"
@@ -91,13 +100,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="output frame rate (default: the recording's)",
     )
     add_frames(parser, what="output frames")
-    parser.add_argument(
-        "--background",
-        default="#ffffff",
-        metavar="COLOUR|IMAGE",
-        help="background: #rrggbb, #rrggbbaa, R,G,B[,A], or a PNG image stretched to the "
-        "output (default white)",
-    )
+    add_background(parser)
+    add_pixel_format(parser)
     add_training(
         parser,
         help="a user's training profile (inkface train) replacing the art set's default "
@@ -106,32 +110,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def parse_background(text: str) -> tuple[int, ...] | npt.NDArray[np.uint8]:
-    """``#rrggbb[aa]``, ``r,g,b[,a]`` or a PNG path -> a colour tuple or an RGBA image."""
-    value = text.strip()
-    if value.startswith("#"):
-        digits = value[1:]
-        if len(digits) in (6, 8) and all(c in "0123456789abcdefABCDEF" for c in digits):
-            return tuple(int(digits[i : i + 2], 16) for i in range(0, len(digits), 2))
-        raise RenderError(f"background {text!r} is not #rrggbb or #rrggbbaa")
-    if "," in value:
-        try:
-            parts = tuple(int(p) for p in value.split(","))
-        except ValueError:
-            parts = ()
-        if len(parts) in (3, 4) and all(0 <= p <= 255 for p in parts):
-            return parts
-        raise RenderError(f"background {text!r} is not R,G,B or R,G,B,A with values 0..255")
-    path = Path(value)
-    if not path.is_file():
-        raise RenderError(
-            f"background {text!r} is neither a colour (#rrggbb, R,G,B) nor an image file"
-        )
-    from inkface.receiver.images import ImageError, read_png
-
+    """``#rrggbb[aa]``, ``r,g,b[,a]``, ``transparent`` or a PNG path -> a colour tuple or
+    an RGBA image (``inkface._options.parse_background``); RenderError otherwise."""
     try:
-        return read_png(path)
-    except ImageError as error:
-        raise RenderError(f"background image: {error}") from None
+        return _options.parse_background(text)
+    except _options.BackgroundError as error:
+        raise RenderError(str(error)) from None
 
 
 def read_any_recording(path: str | os.PathLike[str]) -> Recording:
@@ -252,13 +236,13 @@ class _ProgressBar:
         self.stream.flush()
 
 
-_NOT_FILES = ("-", "window", "null")  # sinks that are not a path
+_NOT_FILES = ("-", "window", "null")  # sinks that are not a path (and virtualcam[:DEVICE])
 
 
 def _check_flags(args: argparse.Namespace) -> None:
     if args.fps is not None and not (math.isfinite(args.fps) and MIN_FPS <= args.fps <= MAX_FPS):
         raise RenderError(f"--fps {args.fps:g} must be in {MIN_FPS:g}..{MAX_FPS:g}")
-    if args.output not in _NOT_FILES:
+    if args.output not in _NOT_FILES and not is_virtualcam(args.output):
         inputs = (args.recording, args.training, args.background, args.artset)
         check_not_input(args.output, inputs, "render output")
 
@@ -291,8 +275,9 @@ def _run(args: argparse.Namespace) -> int:
     from inkface.receiver import gl
 
     ctx = gl.create_context()  # before the sink: no GL is a clean error, nothing written
+    alpha = see_through(background)
     try:
-        with open_sink(args.output, size, fps) as sink:
+        with open_sink(args.output, size, fps, alpha=alpha, pixel_format=args.pixel_format) as sink:
             bar = _ProgressBar(sys.stderr, "rendering") if sys.stderr.isatty() else None
             try:
                 written = render_recording(
@@ -314,6 +299,8 @@ def _run(args: argparse.Namespace) -> int:
 def _wrote(output: str, frames: int, fps: float, size: tuple[int, int]) -> str:
     """The one line a render ends with: where, how many frames, how long."""
     where = {"-": "standard output", "window": "a window", "null": "the null sink"}
+    if is_virtualcam(output):
+        where[output] = "the virtual camera"
     return (
         f"inkface render: wrote {frames} frames ({frames / fps:.2f} s at {fps:g} fps, "
         f"{size[0]}x{size[1]}) to {where.get(output, output)}"

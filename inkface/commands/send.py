@@ -14,6 +14,7 @@ import dataclasses
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from inkface._addr import peer, read_key, resolve
 from inkface._options import add_frames, add_key_file, add_vmc_options, vmc_shapes
@@ -28,15 +29,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "source",
         metavar="SOURCE",
-        help="video file, image folder, webcam (index 0, 1... or /dev/videoN), or 'sample' "
-        "(the built-in sample video)",
+        nargs="?",
+        help="video file, image folder, webcam (index 0, 1..., /dev/videoN, or video=NAME on "
+        "Windows), or 'sample' (the built-in sample video)",
     )
+    _add_camera_options(parser)
+    _add_voice_options(parser)
     parser.add_argument(
         "--to",
-        required=True,
         type=peer,
         metavar="HOST:PORT",
-        help=f"the receiver's UDP address (--output vmc: HOST alone means port {VMC_PORT})",
+        help=f"the receiver's UDP address (--output vmc: HOST alone means port {VMC_PORT}); "
+        "or --room",
     )
     parser.add_argument(
         "--output",
@@ -83,6 +87,78 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     add_frames(parser, what="source frames")
     add_vmc_options(parser, context="--output vmc: ")
+    from inkface.rooms import add_room_options
+
+    add_room_options(parser, artset=True)
+
+
+def _add_camera_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("camera")
+    group.add_argument(
+        "--list-cameras",
+        action="store_true",
+        help="list the cameras (INDEX, PATH, NAME, WxH@FPS modes; tab-separated) or 'none', "
+        "and exit",
+    )
+    group.add_argument(
+        "--camera-size", metavar="WxH", help="ask the camera for this capture size, e.g. 1280x720"
+    )
+    group.add_argument(
+        "--camera-fps", type=float, metavar="N", help="ask the camera for N frames per second"
+    )
+    group.add_argument(
+        "--preview",
+        action="store_true",
+        help="show the camera with the tracked features, fps and tracking state in a window",
+    )
+
+
+def _add_voice_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("voice (docs/voice.md)")
+    group.add_argument(
+        "--audio",
+        metavar="FILE|DEVICE",
+        help="a sound file (or a video's sound), or an input device ('default', an index, "
+        "part of a name; the voice extra): the voice drives the mouth; SOURCE may be left "
+        "out, then the eyes blink by themselves",
+    )
+    group.add_argument(
+        "--mouth",
+        choices=("audio", "camera", "mix"),
+        help="with --audio and a camera: the voice drives the mouth (audio, the default), "
+        "the camera does (camera), or the voice moves the camera's lips while it is heard "
+        "(mix)",
+    )
+
+
+def _camera_settings(args: argparse.Namespace) -> Any:
+    """``--camera-size``/``--camera-fps`` as ``sender.capture.CameraSettings`` (or None)."""
+    if args.camera_size is None and args.camera_fps is None:
+        return None
+    from inkface.sender.capture import CameraSettings, parse_camera_size
+
+    size = None if args.camera_size is None else parse_camera_size(args.camera_size)
+    return CameraSettings(size=size, fps=args.camera_fps)
+
+
+def _list_cameras() -> int:
+    from inkface.sender.capture import camera_lines, list_cameras
+
+    for line in camera_lines(list_cameras()):
+        print(line)
+    return 0
+
+
+def _open_daemon(config: SenderConfig, args: argparse.Namespace, **options: Any) -> SenderDaemon:
+    """The daemon, with the camera options; says what a camera gave for what was asked."""
+    from inkface.sender.capture import capture_report
+
+    camera = _camera_settings(args)
+    daemon = SenderDaemon(config, camera=camera, preview=args.preview, **options)
+    report = capture_report(daemon.source, camera)
+    if report is not None:
+        print(f"inkface send: {report}", file=sys.stderr)
+    return daemon
 
 
 def _destination(address: tuple[str, int | None], output: str) -> tuple[str, int]:
@@ -110,16 +186,26 @@ def _progress() -> Callable[[int, int], None] | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.list_cameras:
+        return _list_cameras()
+    if args.source is None and args.audio is None:
+        raise SendError(
+            "give a SOURCE (a file, a folder, a camera, or 'sample'), --audio FILE|DEVICE, or both"
+        )
+    if args.source is None and args.preview:
+        raise SendError("--preview shows a camera: give a SOURCE beside --audio")
+    if (args.to is None) == (args.room is None):
+        raise SendError("give --to HOST:PORT or --room NAME (one of them)")
     from inkface.sample_video import resolve_source
 
     if args.record is not None:
         from inkface.protocol import check_not_input
 
-        inputs = (args.source, args.profile, args.key_file)
+        inputs = (args.source, args.profile, args.key_file, args.audio)
         check_not_input(args.record, inputs, "recording")  # it is replaced at start
     config = SenderConfig(
         source=args.source,
-        to=_destination(args.to, args.output),
+        to=_destination(args.to, args.output) if args.room is None else ("127.0.0.1", 0),
         fps=args.fps,
         record=args.record,
         profile=args.profile,
@@ -134,11 +220,18 @@ def run(args: argparse.Namespace) -> int:
         vmc_shapes=vmc_shapes(args.vmc_shapes),
         vmc_emotions=args.vmc_emotions,
         vmc_head=args.vmc_head,
+        audio=args.audio,
+        mouth=args.mouth,
     )
-    config = dataclasses.replace(config, source=resolve_source(args.source, progress=_progress()))
-    daemon = SenderDaemon(config)
-    with stop_on_signals(daemon.stop):
-        stats = daemon.run()
+    if args.source is not None:
+        source = resolve_source(args.source, progress=_progress())
+        config = dataclasses.replace(config, source=source)
+    if args.room is not None:
+        stats = _run_room(args, config)
+    else:
+        daemon = _open_daemon(config, args)
+        with stop_on_signals(daemon.stop):
+            stats = daemon.run()
     if not config.status:
         s = stats.as_dict()
         what = "VMC frames" if config.output == "vmc" else "frames"
@@ -149,3 +242,17 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+def _run_room(args: argparse.Namespace, config: SenderConfig) -> Any:
+    """``--room``: the stream's datagrams go to the room's publisher, not a socket."""
+    from inkface.rooms import room_publisher
+
+    if config.output != "ours":
+        raise SendError("--room carries our stream: --output vmc goes with --to only")
+    with room_publisher(
+        args, "inkface send", artset=args.artset, fps=float(config.fps), key=config.key
+    ) as publisher:
+        daemon = _open_daemon(config, args, transport=publisher)
+        with stop_on_signals(daemon.stop):
+            return daemon.run()

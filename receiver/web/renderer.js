@@ -75,14 +75,14 @@ export function stripIndices(rows, cols) {
 
 /** receiver.reference.canvas_to_output: the (2, 3) affine canvas -> output matrix. */
 export function canvasToOutput(manifest, values, width, height) {
-  const [cw, ch] = manifest.canvas;
-  const scale = manifest.fit * Math.min(width / cw, height / ch);
+  const [x0, y0, x1, y1] = manifest.head_box; // the head centred, FIT of the output
+  const scale = manifest.fit * Math.min(width / (x1 - x0), height / (y1 - y0));
   const cos = Math.cos(values[2]), sin = Math.sin(values[2]);
   const r = [[scale * cos, scale * sin], [-scale * sin, scale * cos]];
   const [nx, ny] = manifest.neutral_pupil;
-  const cx = width / 2 + (values[0] - nx) * width;
-  const cy = height / 2 + (values[1] - ny) * height;
   const [mx, my] = manifest.pupil_midpoint;
+  const cx = width / 2 + scale * (mx - (x0 + x1) / 2) + (values[0] - nx) * width;
+  const cy = height / 2 + scale * (my - (y0 + y1) / 2) + (values[1] - ny) * height;
   return [
     [r[0][0], r[0][1], cx - (r[0][0] * mx + r[0][1] * my)],
     [r[1][0], r[1][1], cy - (r[1][0] * mx + r[1][1] * my)],

@@ -179,3 +179,32 @@ def test_check_not_input_refuses_an_output_that_is_an_input(tmp_path: Path) -> N
     check_not_input(tmp_path / "new.ifp", [source], "recording")  # a new file: fine
     check_not_input(tmp_path / "other", [source], "recording")
     assert source.read_bytes() == b"keep"
+
+
+def test_write_atomic_goes_through_a_partial_output_and_cleans_up_after_a_kill(
+    tmp_path: Path,
+) -> None:
+    """A killed run's partial file (a PID that no longer runs) is removed by the next
+    write of the same output; another output's partial files are left alone."""
+    from inkface.protocol import PARTIAL_TAG, write_atomic
+
+    target = tmp_path / "stats.json"
+    dead = tmp_path / f".stats.json.{PARTIAL_TAG}-999999999-abcd1234.tmp"
+    other = tmp_path / f".other.json.{PARTIAL_TAG}-999999999-abcd1234.tmp"
+    dead.write_bytes(b"half")
+    other.write_bytes(b"half")
+    write_atomic(target, b"{}", "stats file")
+    assert target.read_bytes() == b"{}"
+    assert not dead.exists() and other.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([target.name, other.name])
+    assert oct(target.stat().st_mode & 0o777) == oct(0o644)
+
+
+def test_write_atomic_failing_leaves_no_partial_file(tmp_path: Path) -> None:
+    from inkface.protocol import FileError, write_atomic
+
+    target = tmp_path / "out.json"
+    target.mkdir()  # a folder in the way: the rename fails
+    with pytest.raises(FileError, match=r"cannot write stats file .*out\.json"):
+        write_atomic(target, b"{}", "stats file")
+    assert [p.name for p in tmp_path.iterdir()] == ["out.json"]

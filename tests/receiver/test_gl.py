@@ -286,11 +286,12 @@ def test_canvas_outline_follows_the_reference_rule(
     opaque[..., 3] = 255
     artset = dataclasses.replace(tiny_artset, heads=(Head("opaque", opaque),))
     width, height = 640, 480
+    # an opaque head's box is the canvas: the canvas is centred, FIT of the output
     scale = FIT * min(width / artset.meta.canvas[0], height / artset.meta.canvas[1])
-    mid_x = artset.layout.pupil_midpoint[0]
     edge = 100.5 - offset  # where the canvas's left edge lands on the output, pixels
     params = NEUTRAL.copy()
-    params[0] = artset.layout.neutral_pupil[0] + (edge + scale * mid_x - width / 2) / width
+    centred = width / 2 - scale * artset.meta.canvas[0] / 2  # the left edge at neutral
+    params[0] = artset.layout.neutral_pupil[0] + (edge - centred) / width
     with gl.Renderer(gl_context, artset) as r:
         frame = r.render(params, 0)
     reference = render_reference(artset, params)

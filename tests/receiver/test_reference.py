@@ -16,6 +16,7 @@ from inkface.receiver.reference import (
     FIT,
     canvas_to_output,
     compose_canvas,
+    head_box,
     part_blend,
     premultiply,
     render_part,
@@ -126,22 +127,44 @@ def test_frame_shape_background_and_alpha(tiny_artset: ArtSet) -> None:
     assert face[3] == 255 and (face[:3] == frame[60, 100, :3]).all()
 
 
-def test_neutral_pose_puts_the_pupil_midpoint_at_the_centre(tiny_artset: ArtSet) -> None:
+def test_neutral_pose_centres_the_head_box(tiny_artset: ArtSet) -> None:
+    x0, y0, x1, y1 = head_box(tiny_artset)
+    alpha = np.logical_or.reduce([head.image[..., 3] > 0 for head in tiny_artset.heads])
+    rows, cols = np.nonzero(alpha)
+    assert (x0, y0, x1, y1) == (cols.min(), rows.min(), cols.max() + 1, rows.max() + 1)
     matrix = canvas_to_output(tiny_artset, NEUTRAL, (640, 480))
-    midpoint = np.array([*tiny_artset.layout.pupil_midpoint, 1.0])
-    np.testing.assert_allclose(matrix @ midpoint, [320, 240], atol=1e-9)
-    scale = FIT * min(640 / 256, 480 / 256)
+    np.testing.assert_allclose(matrix @ [(x0 + x1) / 2, (y0 + y1) / 2, 1.0], [320, 240], atol=1e-9)
+    scale = FIT * min(640 / (x1 - x0), 480 / (y1 - y0))
     np.testing.assert_allclose(np.linalg.det(matrix[:, :2]), scale**2)
 
 
-def test_angle_turns_counter_clockwise_on_screen(tiny_artset: ArtSet) -> None:
+@pytest.mark.parametrize("name", ["ink", "blue", "wavy", "monster"])
+@pytest.mark.parametrize("size", [(640, 480), (480, 640), (320, 240)])
+def test_whole_head_of_every_bundled_set_is_in_the_output(name: str, size: tuple[int, int]) -> None:
+    """Was: the canvas fitted about the pupil midpoint, and the chin left a 640x480 frame."""
+    artset = load_artset(name)
+    x0, y0, x1, y1 = head_box(artset)
+    corners = np.array([[x0, y0, 1], [x1, y0, 1], [x0, y1, 1], [x1, y1, 1]], dtype=float)
+    points = corners @ canvas_to_output(artset, NEUTRAL, size).T
+    assert (points >= 0).all() and (points[:, 0] <= size[0]).all()
+    assert (points[:, 1] <= size[1]).all()
+    if size != (320, 240):
+        return  # one rendering per set is enough (the reference renderer is slow)
+    frame = render_reference(artset, NEUTRAL, size, background=(0, 0, 0, 0))
+    alpha = frame[..., 3]
+    assert alpha.any() and not alpha[[0, -1]].any() and not alpha[:, [0, -1]].any()
+
+
+def test_angle_turns_counter_clockwise_about_the_pupil_midpoint(tiny_artset: ArtSet) -> None:
     matrix = canvas_to_output(tiny_artset, _params(angle=0.3), (640, 480))
-    right = np.array(
-        [tiny_artset.layout.pupil_midpoint[0] + 50, tiny_artset.layout.pupil_midpoint[1], 1.0]
+    mx, my = tiny_artset.layout.pupil_midpoint
+    cx, cy = matrix @ [mx, my, 1.0]
+    np.testing.assert_allclose(
+        [cx, cy], canvas_to_output(tiny_artset, NEUTRAL, (640, 480)) @ [mx, my, 1.0], atol=1e-9
     )
-    x, y = matrix @ right
-    assert x > 320 and y < 240  # the viewer's right goes up
-    assert np.degrees(np.arctan2(240 - y, x - 320)) == pytest.approx(np.degrees(0.3))
+    x, y = matrix @ [mx + 50, my, 1.0]
+    assert x > cx and y < cy  # the viewer's right goes up
+    assert np.degrees(np.arctan2(cy - y, x - cx)) == pytest.approx(np.degrees(0.3))
 
 
 def test_pupil_translates_the_face_by_the_output_size(tiny_artset: ArtSet) -> None:

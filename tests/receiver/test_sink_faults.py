@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from inkface.receiver import _partial
+from inkface.protocol import _partial
 from inkface.receiver.clocked_sink import ClockedSink
 from inkface.receiver.sinks import SinkError, SinkFull, VideoSink, open_sink
 

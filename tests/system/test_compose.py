@@ -31,12 +31,12 @@ def _parse(command: list[str]) -> object:
 
 def test_two_services_on_one_network(compose: dict[str, object]) -> None:
     services = compose["services"]
-    assert isinstance(services, dict) and set(services) == {"sender", "receiver"}
+    assert isinstance(services, dict) and {"sender", "receiver"} <= set(services)
     networks = [set(s["networks"]) for s in services.values()]
     assert networks[0] == networks[1] and networks[0] <= set(compose["networks"])
     assert services["sender"]["depends_on"] == ["receiver"]
     for service in services.values():
-        assert service["build"] == "."
+        assert service.get("build", ".") == "." or "image" in service
     assert (REPO / "Dockerfile").is_file()
 
 

@@ -17,8 +17,7 @@ import numpy as np
 import pytest
 
 from inkface import cli
-from inkface.protocol import Recording, read_recording, write_recording
-from inkface.receiver._partial import PARTIAL_TAG
+from inkface.protocol import PARTIAL_TAG, Recording, read_recording, write_recording
 from inkface.receiver.sinks import open_sink
 
 INKFACE = [sys.executable, "-m", "inkface.cli"]

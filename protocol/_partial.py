@@ -1,9 +1,12 @@
-"""Partial outputs: how a file sink names, locks and finally cleans up its temporary output.
+"""Partial outputs: how every output of ours is named, locked and cleaned up while written.
 
 This file knows paths, advisory locks, process ids and free space (the room kept back
-to finish a video on a full disk); it knows nothing about video or images (sinks.py).
+to finish a video on a full disk); it knows nothing about video or images. The
+receiver's file sinks, the tracker's overlay video and ``write_atomic`` (every JSON,
+profile, recording and PNG we write) use it, so a killed run of any command leaves only
+names of this one pattern, which the next run on the same output removes.
 
-A sink writes ``OUT`` into a sibling named ``.OUT.inkface-partial-PID-XXXXXXXX.tmp`` (PID
+A writer puts ``OUT`` into a sibling named ``.OUT.inkface-partial-PID-XXXXXXXX.tmp`` (PID
 is the writing process, ``XXXXXXXX`` random), holding an exclusive ``flock`` on it while it
 writes, and renames it onto ``OUT`` when done. A video sink also keeps room back in
 ``.OUT.inkface-partial-PID-XXXXXXXX.reserve.tmp`` (``Reserve``: freed to finish the file

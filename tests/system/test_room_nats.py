@@ -1,0 +1,153 @@
+"""Rooms through real nats-server processes: three participants in one grid; a 3-node
+cluster that loses a node mid-stream (its clients reconnect, the streams resume)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("nats")
+
+from inkface.protocol import read_recording  # noqa: E402
+from inkface.receiver.room import RoomDaemon, RoomReceiverConfig  # noqa: E402
+from inkface.rooms import EmbeddedServer, ServerConfig, find_server_binary, free_port  # noqa: E402
+
+try:
+    find_server_binary()
+except Exception:  # noqa: BLE001
+    pytest.skip("no nats-server binary", allow_module_level=True)
+
+REC = Path(__file__).parents[1] / "data" / "protocol" / "rec_small.ifp"
+
+
+class Frames:
+    """A sink that keeps the last frame and counts them."""
+
+    def __init__(self) -> None:
+        self.count, self.last = 0, None
+
+    def write(self, frame: object) -> None:
+        self.count += 1
+        self.last = frame
+
+
+def _long_recording(tmp_path: Path, seconds: float) -> Path:
+    from inkface.protocol import Recording, write_recording
+
+    rec = read_recording(REC)
+    repeat = max(1, int(seconds * rec.fps / len(rec)) + 1)
+    import numpy as np
+
+    long = Recording(rec.fps, np.tile(rec.codes, (repeat, 1)), np.tile(rec.tracked, repeat))
+    path = tmp_path / "long.ifp"
+    write_recording(path, long)
+    return path
+
+
+def _play(path: Path, url: str, name: str, *extra: str) -> subprocess.Popen[bytes]:
+    command = [sys.executable, "-m", "inkface", "play", str(path), "--room", "r1"]
+    return subprocess.Popen([*command, "--server", url, "--name", name, *extra])
+
+
+def _receiver(urls: list[str], seconds: float) -> tuple[RoomDaemon, Frames, threading.Thread]:
+    sink = Frames()
+    config = RoomReceiverConfig(
+        room="r1", servers=tuple(urls), sink="null", size=(320, 240), duration_s=seconds
+    )
+    daemon = RoomDaemon(config, sink=sink)
+    thread = threading.Thread(target=daemon.run, daemon=True)
+    thread.start()
+    return daemon, sink, thread
+
+
+def test_three_participants_in_one_grid(tmp_path: Path) -> None:
+    """Two ``play`` and one ``send`` on a video, through the embedded server."""
+    rec = _long_recording(tmp_path, 6.0)
+    with EmbeddedServer(ServerConfig(listen=("127.0.0.1", 0))) as server:
+        daemon, sink, thread = _receiver([server.url], 12.0)
+        time.sleep(1.0)
+        players = [
+            _play(rec, server.url, "alice"),
+            _play(rec, server.url, "bob", "--artset", "blue"),
+        ]
+        sender = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "inkface",
+                "send",
+                "sample",
+                "--room",
+                "r1",
+                "--server",
+                server.url,
+                "--name",
+                "carol",
+                "--frames",
+                "150",
+            ]
+        )
+        deadline = time.monotonic() + 11.0
+        seen = 0
+        while time.monotonic() < deadline and seen < 3:
+            seen = max(seen, len(daemon.input.roster.shown))
+            time.sleep(0.1)
+        for proc in (*players, sender):
+            proc.wait(timeout=30)
+        daemon.stop()
+        thread.join(10)
+    figures = daemon.snapshot()["participants"]
+    assert seen == 3, figures
+    assert set(figures) == {"alice", "bob", "carol"}
+    assert all(f["frames_decoded"] > 0 for f in figures.values())
+    assert figures["bob"]["artset"] == "blue"
+    assert sink.count > 0
+
+
+@pytest.mark.slow
+def test_cluster_loses_a_node_and_streams_resume(tmp_path: Path) -> None:
+    ports = [free_port() for _ in range(3)]
+    routes = tuple(f"nats-route://127.0.0.1:{p}" for p in ports)
+    nodes = [
+        EmbeddedServer(
+            ServerConfig(
+                listen=("127.0.0.1", 0),
+                cluster="c",
+                cluster_listen=("127.0.0.1", port),
+                routes=tuple(r for r in routes if not r.endswith(str(port))),
+                server_name=f"n{i}",
+            )
+        )
+        for i, port in enumerate(ports)
+    ]
+    try:
+        time.sleep(1.5)  # routes up
+        rec = _long_recording(tmp_path, 10.0)
+        daemon, sink, thread = _receiver([nodes[0].url], 14.0)
+        players = [_play(rec, nodes[1].url, "alice"), _play(rec, nodes[2].url, "bob")]
+        time.sleep(4.0)
+        before = {n: f["frames_decoded"] for n, f in daemon.input.figures().items()}
+        nodes[1].kill()  # alice's node
+        killed = time.monotonic()
+        resumed = None
+        while time.monotonic() - killed < 5.0:
+            alice = daemon.input.figures().get("alice", {}).get("frames_decoded", 0)
+            if alice > before.get("alice", 0) + 3:
+                resumed = time.monotonic() - killed
+                break
+            time.sleep(0.05)
+        for proc in players:
+            proc.wait(timeout=30)
+        daemon.stop()
+        thread.join(10)
+    finally:
+        for node in nodes:
+            node.stop()
+    assert before.get("alice", 0) > 0 and before.get("bob", 0) > 0
+    assert resumed is not None and resumed <= 2.0, resumed
+    assert sink.count > 0  # the grid kept rendering through the gap (a hold, no crash)

@@ -44,6 +44,10 @@ def box_around(axes: FaceAxes) -> FaceBox:
     return FaceBox(centre[0] - width / 2, centre[1] - width / 2, width, width)
 
 
+_RECHECK_FACE_PX = 64.0  # the re-check scales the expected face box to this width
+_RECHECK_SIZES = (0.7, 1.45)  # face sizes it looks for, fractions of the expected box
+_RECHECK_STEP = 1.15  # scale step between them
+
 class Detector:
     """Haar face and eye cascades (each tracker owns one: cascades are not shared between
     threads). ``detect_width`` and ``min_face`` as in ``TrackerConfig``; a pair of eyes
@@ -92,16 +96,19 @@ class Detector:
         if x1 - x0 < 24 or y1 - y0 < 24:
             return []
         region = grey[y0:y1, x0:x1]
-        scale = min(1.0, 96.0 / box.w)
+        # Small and few scales: a re-check must cost about one frame's tracking
+        # (a 96 px face and 0.6-1.6x sizes took 20-30 ms, a stall every 30 frames).
+        scale = min(1.0, _RECHECK_FACE_PX / box.w)
         small = (
             cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
             if scale < 1
             else region
         )
         small = cv2.equalizeHist(small)
-        size = int(0.6 * box.w * scale)
+        size = int(_RECHECK_SIZES[0] * box.w * scale)
+        largest = int(_RECHECK_SIZES[1] * box.w * scale)
         boxes = self._face.detectMultiScale(
-            small, 1.1, 3, minSize=(size, size), maxSize=(int(1.6 * size / 0.6),) * 2
+            small, _RECHECK_STEP, 3, minSize=(size, size), maxSize=(largest, largest)
         )
         return [
             FaceBox(x0 + b[0] / scale, y0 + b[1] / scale, b[2] / scale, b[3] / scale) for b in boxes

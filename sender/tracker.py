@@ -202,6 +202,16 @@ class TrackerConfig:
     """Narrowest mouth (corner to corner), IPD."""
     max_mouth_width: float = 1.8
     """Widest mouth (corner to corner), IPD."""
+    min_lip_drop: float = 0.5
+    """Highest the upper lip and the mouth corners may sit, IPD below the pupils' midpoint
+    (the nostrils are about 0.6 below): a mouth above it is no mouth."""
+    max_mouth_side: float = 1.0
+    """Farthest a mouth corner may sit from the face's vertical through the pupils'
+    midpoint, IPD (outside the lower face)."""
+    mouth_max_jump: float = 0.3
+    """A mouth point (corner or lip mid point) that moves farther than this from the last
+    good mouth, IPD in the face's frame, rejects the frame's mouth: the last good one is
+    held (``mouth_hold`` frames), then the new place is taken (re-acquired)."""
     mouth_hold: int = 5
     """Frames for which a lost mouth is held where it last was on the face (while the
     lips are searched for again) before frames count as untracked."""
@@ -657,8 +667,19 @@ class FaceTracker:
         if mouth is not None and not (
             cfg.min_mouth_drop <= mouth.centre[1] <= cfg.max_mouth_drop
             and cfg.min_mouth_width <= mouth.width <= cfg.max_mouth_width
+            and self._on_lower_face(_to_local(mouth, axes))
         ):
             mouth = None
+        if (
+            mouth is not None
+            and face.mouth_missing < cfg.mouth_hold
+            and self._mouth_jumped(face, _to_local(mouth, axes))
+        ):
+            # a jump: hold the last good mouth; held long enough, the new place is
+            # taken (the mouth really is there now: re-acquired)
+            face.mouth_missing += 1
+            assert face.mouth_local is not None
+            return _from_local(face.mouth_local, axes)
         if mouth is not None:
             face.mouth_missing = 0
             face.mouth_local = _to_local(mouth, axes)
@@ -666,6 +687,29 @@ class FaceTracker:
             face.mouth_missing += 1
             mouth = _from_local(face.mouth_local, axes)
         return mouth
+
+    def _on_lower_face(self, local: MouthResult) -> bool:
+        """The mouth's points lie below the nostrils and inside the lower face."""
+        cfg = self.config
+        points = np.array([local.corner_left, local.corner_right, local.lip_upper])
+        return bool(
+            (points[:, 1] >= cfg.min_lip_drop).all()
+            and (np.abs(points[:2, 0]) <= cfg.max_mouth_side).all()
+        )
+
+    def _mouth_jumped(self, face: _Face, local: MouthResult) -> bool:
+        """A mouth point moved more than ``mouth_max_jump`` from the last good mouth."""
+        last = face.mouth_local
+        if last is None:
+            return False
+        pairs = (
+            (local.corner_left, last.corner_left),
+            (local.corner_right, last.corner_right),
+            (local.lip_upper, last.lip_upper),
+            (local.lip_lower, last.lip_lower),
+        )
+        moved = max(float(np.hypot(*(a - b))) for a, b in pairs)
+        return moved > self.config.mouth_max_jump
 
     def _colour_rate(self, face: _Face) -> float:
         """How far the colour models follow this frame: ``colour_every`` frames' worth on

@@ -6,6 +6,8 @@ import json
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+import numpy.typing as npt
 import pytest
 import trackhelpers
 
@@ -142,3 +144,80 @@ def test_named_videos_need_no_shared_data(
     assert cli.main(["bench", "tracker", str(path), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["videos"]["noise"]["frames"] == 3 and "landmarks" not in report
+
+
+def _table(gaps_left: list[float], gaps_right: list[float]) -> npt.NDArray[np.float64]:
+
+    from inkface.sender.tracker import FEATURE_COLUMNS
+
+    n = len(gaps_left)
+    table = np.zeros((n, len(FEATURE_COLUMNS)))
+    col = {c: i for i, c in enumerate(FEATURE_COLUMNS)}
+    table[:, col["frame"]], table[:, col["tracked"]] = np.arange(n), 1
+    table[:, col["pupil_left_x"]], table[:, col["pupil_right_x"]] = 140, 100  # IPD 40 px
+    table[:, col["eyelid_left_top_y"]] = 50
+    table[:, col["eyelid_left_bottom_y"]] = 50 + np.array(gaps_left)
+    table[:, col["eyelid_right_top_y"]] = 50
+    table[:, col["eyelid_right_bottom_y"]] = 50 + np.array(gaps_right)
+    return table
+
+
+def test_strict_blink_scores_count_each_eye_with_the_40_percent_rule() -> None:
+    gaps = [10.0] * 60
+    left, right = list(gaps), list(gaps)
+    for i in (10, 11):  # a blink both eyes shut: 2 closures
+        left[i] = right[i] = 2.0
+    left[20] = 6.0  # 60 % of open: not shut by the strict rule (the right eye missed too)
+    left[40] = 1.0  # a false closure of the left eye
+    labels = bench_tracker.BlinkLabels(
+        (bench_tracker.BlinkLabel(9, 12, "both"), bench_tracker.BlinkLabel(19, 21, "both")), (0, 59)
+    )
+    scores = bench_tracker.strict_blink_scores(_table(left, right), labels, fps=30.0)
+    assert scores["blink_strict_labels"] == 4 and scores["blink_strict_hits"] == 2
+    assert scores["blink_recall_strict"] == 0.5
+    assert scores["blink_false_strict"] == 1
+    assert scores["blink_false_per_min_strict"] == 30.0  # one in 2 s
+
+
+def test_mouth_jumps_count_moves_beyond_a_third_of_an_ipd() -> None:
+    from inkface.sender.tracker import FEATURE_COLUMNS
+
+    table = _table([10.0] * 5, [10.0] * 5)
+    y = FEATURE_COLUMNS.index("lip_upper_y")
+    table[:, y] = [100, 102, 120, 121, 121]  # 18 px = 0.45 IPD at frame 2
+    assert bench_tracker.mouth_jumps(table) == 1
+
+
+def test_brow_rest_bias_is_median_brow_minus_neutral_over_rest_frames() -> None:
+    import numpy as np
+
+    from inkface.protocol import NEUTRAL
+
+    params = np.tile(NEUTRAL, (10, 1))
+    params[2:5, 5:7] = NEUTRAL[5] + 0.1
+    labels = bench_tracker.BlinkLabels((), (0, 9), rest=((2, 4),))
+    assert bench_tracker.brow_rest_bias(params, labels) == pytest.approx(0.1)
+    assert bench_tracker.brow_rest_bias(params, bench_tracker.BlinkLabels((), (0, 9))) is None
+
+
+def test_two_clips_are_kept_out_of_tuning() -> None:
+    kept = [s for s, lab in bench_tracker.load_blink_labels().items() if lab.kept_out]
+    assert sorted(kept) == ["liveportrait_d20", "liveportrait_d9"]
+
+
+def test_no_peer_no_comparison_and_a_bad_peer_is_named(
+    shared_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    clip = trackhelpers.clip_path(shared_data)
+    argv = ["bench", "tracker", str(clip), "--max-frames", "5", "--landmarks-dir", ""]
+    assert cli.main([*argv, "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert "peer_osf" not in report and "reference_tracker_ms" not in report
+    video = report["videos"][clip.stem]
+    for key in ("blink_recall_strict", "blink_false_per_min_strict", "mouth_jumps"):
+        assert key in video, key
+    assert "kept_out" in report["summary"]
+    assert cli.main(argv) == 0
+    assert "OpenSeeFace" not in capsys.readouterr().out
+    assert cli.main([*argv, "--peer-osf", str(tmp_path)]) == 2
+    assert "--peer-osf" in capsys.readouterr().err

@@ -4,6 +4,8 @@ causal voice analyser (real espeak-ng, real PyAV)."""
 from __future__ import annotations
 
 import time
+import wave
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -76,3 +78,28 @@ def test_audio_from_a_missing_file_or_device_is_one_line() -> None:
         open_audio("missing.wav")
     with pytest.raises(AudioError, match="audio device|voice extra"):
         open_audio("no-such-device-here")
+
+
+def test_voice_feed_plays_a_file_in_real_time_and_keeps_the_newest_frame(
+    tmp_path: Path,
+) -> None:
+    from inkface.sender._send_voice import STALE_S, VoiceFeed
+
+    speech = synthesise("Hello there, my friend.")
+    wav = tmp_path / "hello.wav"
+    with wave.open(str(wav), "wb") as out:
+        out.setnchannels(1)
+        out.setsampwidth(2)
+        out.setframerate(speech.sample_rate)
+        out.writeframes((speech.samples * 32767).astype("<i2").tobytes())
+    feed = VoiceFeed(str(wav), 30.0)
+    assert feed.paced and not feed.live and feed.latest(time.time()) is None
+    began = time.monotonic()
+    feed.start()
+    time.sleep(0.5)
+    newest = feed.latest(time.time())
+    assert newest is not None and 6 <= newest.index <= 20  # about 15 frames in 0.5 s
+    assert 0.0 <= newest.level <= 1.0
+    time.sleep(speech.duration_s + STALE_S + 0.2 - (time.monotonic() - began))
+    assert feed.latest(time.time()) is None  # the file ended: no voice, not a frozen one
+    feed.close()

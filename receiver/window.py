@@ -105,6 +105,12 @@ class WindowSink(Sink):
         with self._lock:
             return self._status_visible
 
+    @property
+    def status_text(self) -> str:
+        """The status line the overlay shows (the last ``show_status``)."""
+        with self._lock:
+            return self._status_text
+
     def show_status(self, text: str) -> None:
         """The status line to show (shown while the overlay is on; the ``s`` key)."""
         with self._lock:

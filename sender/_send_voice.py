@@ -53,6 +53,7 @@ __all__ = [
     "VoiceSource",
     "VoiceTracker",
     "mouth_of",
+    "voice_tracker",
 ]
 
 logger = logging.getLogger(__name__)

@@ -48,6 +48,7 @@ _RECHECK_FACE_PX = 64.0  # the re-check scales the expected face box to this wid
 _RECHECK_SIZES = (0.7, 1.45)  # face sizes it looks for, fractions of the expected box
 _RECHECK_STEP = 1.15  # scale step between them
 
+
 class Detector:
     """Haar face and eye cascades (each tracker owns one: cascades are not shared between
     threads). ``detect_width`` and ``min_face`` as in ``TrackerConfig``; a pair of eyes

@@ -180,7 +180,10 @@ class MicrophoneAudio(AudioSource):
             )
             self._stream.start()
         except Exception as error:  # noqa: BLE001 - PortAudioError, ValueError: no such device
-            raise AudioError(f"cannot open audio device {device!r}: {_one_line(error)}") from None
+            raise AudioError(
+                f"cannot open audio device {device!r}: {_one_line(error)} "
+                "('python -m sounddevice' lists the devices)"
+            ) from None
 
     def _on_block(self, data: Any, frames: int, time_info: Any, status: Any) -> None:
         if status:

@@ -7,7 +7,8 @@ network loop on the calling thread, which decimates, encodes and sends. A file s
 paced in real time, as a camera would be; a frame the tracker had no time for is
 ``dropped``, never "no face", and its slot in the stream is filled from its neighbours so
 the stream clock keeps source time. SIGINT/SIGTERM (or ``stop()``) end it cleanly; the
-end of a file source flushes and ends it.
+end of a file source flushes and ends it. ``--audio`` (``sender._send_voice``): a voice
+thread keeps the newest voice frame for the mouth, or, with no camera, is the source.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ The sender has no GL renderer, so this is its own small pyglet window (the recei
 tracker: ``offer(frame, measurement)`` only stores references in a one-slot mailbox (a
 newer frame replaces one not shown yet) and returns; the window thread draws the
 Figure-4 overlay (``overlay.draw_measurement``) with the fps and the tracking state,
-uploads it and swaps, at its own pace. Frames it had no time for are never drawn.
+uploads it and swaps, at its own pace and at most ``MAX_FPS`` times a second. Frames it
+had no time for are never drawn.
 
 Opening fails at once with a ``PreviewError`` when there is no display. Closing the
 window (the close button, Escape) calls ``on_close`` (the send command stops the
@@ -37,6 +38,8 @@ Frame = npt.NDArray[np.uint8]
 
 _OPEN_TIMEOUT_S = 20.0
 _FPS_WINDOW_S = 2.0
+MAX_FPS = 30.0
+"""The preview draws at most this often (a camera's rate); newer frames replace older."""
 
 
 class PreviewError(InkfaceError):
@@ -205,10 +208,15 @@ class PreviewWindow:
             window.dispatch_events()
             if item is None:
                 continue
+            started = time.monotonic()
             self._show(window, texture, gl, self._picture(*item))
             with self._lock:
                 self._shown = number
                 self._lock.notify_all()
+                # at most MAX_FPS draws a second: the CPU it leaves is the tracker's
+                rest = started + 1 / MAX_FPS - time.monotonic()
+                if rest > 0:
+                    self._lock.wait_for(lambda: self._stop, timeout=rest)
 
     def _picture(self, frame: Frame, measurement: Any) -> Frame:
         """The RGB image shown: the overlay and the status line, fitted to the window."""

@@ -208,10 +208,11 @@ class TrackerConfig:
     max_mouth_side: float = 1.0
     """Farthest a mouth corner may sit from the face's vertical through the pupils'
     midpoint, IPD (outside the lower face)."""
-    mouth_max_jump: float = 0.3
+    mouth_max_jump: float = 0.5
     """A mouth point (corner or lip mid point) that moves farther than this from the last
     good mouth, IPD in the face's frame, rejects the frame's mouth: the last good one is
-    held (``mouth_hold`` frames), then the new place is taken (re-acquired)."""
+    held (``mouth_hold`` frames), then the new place is taken (re-acquired). (0.3 cost
+    liveportrait_d12 4 % of its tracked frames in big laughs; 0.5 keeps them: 0.962.)"""
     mouth_hold: int = 5
     """Frames for which a lost mouth is held where it last was on the face (while the
     lips are searched for again) before frames count as untracked."""

@@ -5,6 +5,8 @@
 tracked frame as VMC blendshape bundles to a VSeeFace/Warudo/VNyan VMC receiver (``--to
 HOST`` means port 39539), shaped by ``--vmc-shapes``, ``--vmc-emotions``, ``--vmc-head``.
 Options of one output given with the other are refused (``sender.daemon.SendError``).
+``--audio FILE|DEVICE`` lets a voice drive the mouth, with SOURCE left out (the eyes then
+blink by themselves) or beside it (``--mouth audio|camera|mix``; docs/voice.md).
 """
 
 from __future__ import annotations

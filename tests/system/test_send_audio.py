@@ -184,3 +184,15 @@ def test_mouth_camera_without_a_camera_is_refused(
     argv = ["send", "--audio", str(speech_wav[0]), "--mouth", "mix", "--to", "127.0.0.1:9"]
     assert cli.main(argv) == 2
     assert "needs a camera or video SOURCE" in capsys.readouterr().err
+
+
+def test_a_device_that_is_not_there_is_one_line_through_sounddevice(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    sounddevice = pytest.importorskip("sounddevice")  # the voice extra, with PortAudio
+    inputs = [d for d in sounddevice.query_devices() if d["max_input_channels"] > 0]
+    if inputs:
+        pytest.skip("this machine has an input device")
+    assert cli.main(["send", "--audio", "default", "--to", "127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot open audio device 'default'" in err

@@ -6,6 +6,7 @@ import ctypes
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -93,3 +94,23 @@ def test_the_s_key_toggles_the_overlay() -> None:
             pytest.skip("no XTest library")
         assert _until(lambda: sink.status_visible)
         assert _until(lambda: _dark_box(screenshot(sink.window_id, SIZE)).mean() > 0.6)
+
+
+def test_the_receiver_hands_its_status_line_to_the_window(tmp_path: Path) -> None:
+    """``ReceiverDaemon`` with the window sink: the overlay gets ``status_line`` text."""
+    from inkface.protocol import NEUTRAL, Recording, quantise, write_recording
+    from inkface.receiver.daemon import ReceiverConfig, ReceiverDaemon
+
+    recording = tmp_path / "still.ifp"
+    codes = np.repeat(quantise(NEUTRAL)[None, :], 60, axis=0)
+    write_recording(recording, Recording(fps=30.0, codes=codes, tracked=np.ones(60, bool)))
+    sink = WindowSink((320, 240), 30, status=True)
+    config = ReceiverConfig(artset="ink", sink="window", path=recording, size=(320, 240))
+    try:
+        ReceiverDaemon(config, sink=sink).run()
+        assert sink.status_visible
+        assert sink.flush()
+        text = sink.status_text  # what the overlay draws
+    finally:
+        sink.close()
+    assert text.startswith("frames 60 lost 0 | render ") and "degraded no" in text

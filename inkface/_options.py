@@ -22,6 +22,7 @@ __all__ = [
     "BackgroundError",
     "add_artset",
     "add_background",
+    "add_follow_head",
     "add_data_dir",
     "add_frames",
     "add_key_file",
@@ -212,4 +213,20 @@ def add_pixel_format(parser: argparse.ArgumentParser) -> None:
         default="rgb",
         help="raw frames on standard output (-): rgb24 (default) or rgba "
         "(with the alpha of --background transparent)",
+    )
+
+
+FOLLOW_HEAD = ("clamp", "on", "off")
+"""``receiver.reference.FOLLOW_HEAD_MODES`` (kept here too: --help must not load scipy)."""
+
+
+def add_follow_head(parser: argparse.ArgumentParser) -> None:
+    """``--follow-head clamp|on|off``: how the cartoon follows the head's position."""
+    parser.add_argument(
+        "--follow-head",
+        choices=FOLLOW_HEAD,
+        default="clamp",
+        help="how the cartoon follows the head's position in the camera: clamp (default: "
+        "moves, but never more than a quarter of the head leaves the frame), on (freely), "
+        "off (stays centred)",
     )

@@ -108,6 +108,8 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "window": ("pyglet",),
     "rooms": ("nats",),
     "web": ("aiohttp",),
+    "voice": ("sounddevice",),
+    "virtualcam": ("pyvirtualcam",),
 }
 
 # The extras each command needs; play, fap and bridge run on the core dependencies.

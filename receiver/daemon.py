@@ -31,7 +31,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -54,6 +54,9 @@ __all__ = [
     "make_renderer",
     "write_json_atomic",
 ]
+
+if TYPE_CHECKING:  # the reference module loads scipy: only when a renderer is made
+    from inkface.receiver.reference import FollowHead
 
 logger = logging.getLogger(__name__)
 
@@ -101,6 +104,9 @@ class ReceiverConfig:
     idle_exit_s: float | None = None
     """Network input: stop after this long without any datagram once one came."""
     degrade: bool = True
+    follow_head: str = "clamp"
+    """How the cartoon follows the head's position: "clamp" (moves, but never more than a
+    quarter of the head leaves the frame), "on" (follows freely), "off" (stays centred)."""
     """Network input: when frames cost more than the CPU allows, render fewer (30 -> 15
     -> 10 fps), then smaller (scaled up), and step back up when it can
     (``receiver.pacing``). Default on."""
@@ -196,7 +202,11 @@ class ReceiverDaemon:
     # ----------------------------------------------------------------- run
     def run(self) -> dict[str, Any]:
         renderer = self._renderer or make_renderer(
-            self.config.artset, self.config.size, self.config.training, self.config.background
+            self.config.artset,
+            self.config.size,
+            self.config.training,
+            self.config.background,
+            cast("FollowHead", self.config.follow_head),
         )
         sink = self._sink
         if sink is None:
@@ -486,9 +496,13 @@ class _ReferenceRenderer:
     """The numpy reference renderer behind the Renderer surface (when GL is unavailable)."""
 
     def __init__(
-        self, artset: Any, size: tuple[int, int], background: Background = (255, 255, 255, 255)
+        self,
+        artset: Any,
+        size: tuple[int, int],
+        background: Background = (255, 255, 255, 255),
+        follow_head: FollowHead = "on",
     ) -> None:
-        self.artset, self.size = artset, size
+        self.artset, self.size, self.follow_head = artset, size, follow_head
         if isinstance(background, np.ndarray):
             logger.warning("the reference renderer draws no background image: white instead")
             background = (255, 255, 255, 255)
@@ -500,7 +514,12 @@ class _ReferenceRenderer:
         from inkface.receiver.reference import render_reference
 
         return render_reference(
-            self.artset, params, self.size, head_index=frame_index, background=self.background
+            self.artset,
+            params,
+            self.size,
+            head_index=frame_index,
+            background=self.background,
+            follow_head=self.follow_head,
         )
 
     def release(self) -> None:
@@ -512,6 +531,7 @@ def make_renderer(
     size: tuple[int, int],
     training: Path | None = None,
     background: Background = (255, 255, 255, 255),
+    follow_head: FollowHead = "on",
 ) -> Any:
     """The GL renderer (``receiver.gl``) for an art set, with a user's training profile
     applied (``receiver.training``), drawing over ``background`` (``ReceiverConfig``);
@@ -527,10 +547,12 @@ def make_renderer(
         from inkface.receiver import gl
     except ImportError as error:
         logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
-        return _ReferenceRenderer(artset, size, background)
+        return _ReferenceRenderer(artset, size, background, follow_head)
     ctx = gl.create_context()
     try:
-        renderer = gl.Renderer(ctx, artset, size=size, background=_gl_background(background))
+        renderer = gl.Renderer(
+            ctx, artset, size=size, background=_gl_background(background), follow_head=follow_head
+        )
         return _OwnedRenderer(renderer, ctx, background)
     except BaseException:
         ctx.release()
@@ -619,6 +641,7 @@ class _OwnedRenderer:
             training=None,
             canvas_scale=scale,
             cache=True,
+            follow_head=inner.follow_head,
         )
 
     def release(self) -> None:

@@ -69,7 +69,7 @@ import numpy.typing as npt
 from inkface.protocol import NEUTRAL, PARAM_COUNT, InkfaceError
 from inkface.receiver.artset import ArtSet, Part, RenderLimits
 from inkface.receiver.mapping import PartMapping
-from inkface.receiver.reference import canvas_to_output, premultiply
+from inkface.receiver.reference import FollowHead, canvas_to_output, premultiply
 from inkface.receiver.warp import WarpTables
 
 __all__ = [
@@ -228,6 +228,8 @@ class Renderer:
     canvas_scale: the canvas (parts and head) is drawn at this fraction of the art set's
         resolution (0 < s <= 1; 1 = the reference). The live receiver's cheapest level
         uses 0.5 together with a smaller output: a quarter of the pixels in every pass.
+    follow_head: how the head follows the pupils' position ("on", "off", "clamp":
+        ``receiver.reference.FOLLOW_HEAD_MODES``).
 
     Every GL object is made here; ``render`` makes none. ``release()`` frees them
     (idempotent); the context itself belongs to the caller.
@@ -245,8 +247,10 @@ class Renderer:
         alphas: int = 17,
         cache: bool | str = True,
         canvas_scale: float = 1.0,
+        follow_head: FollowHead = "on",
     ) -> None:
         width, height = int(size[0]), int(size[1])
+        self.follow_head: FollowHead = follow_head
         if not 0.0 < canvas_scale <= 1.0:
             raise RendererError(f"canvas scale {canvas_scale!r} must be in (0, 1]")
         self.canvas_scale = float(canvas_scale)
@@ -406,7 +410,7 @@ class Renderer:
         t0 = clock()
         for part in self._parts:
             part.prepare(values)
-        matrix = canvas_to_output(self.artset, values, self.size)
+        matrix = canvas_to_output(self.artset, values, self.size, self.follow_head)
         t1 = clock()
         for part in self._parts:
             part.upload()

@@ -234,25 +234,55 @@ def _alpha_box(artset: ArtSet) -> tuple[float, float, float, float]:
     return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
 
 
+FollowHead = Literal["clamp", "on", "off"]
+FOLLOW_HEAD_MODES: tuple[FollowHead, ...] = ("clamp", "on", "off")
+"""How the cartoon follows the tracked head's position (``--follow-head``): "on" moves it
+by the pupils' offset from the art set's neutral position, "off" keeps it centred, and
+"clamp" moves it but never so far that more than ``CLAMP_OUTSIDE`` of the head box leaves
+the output (a face drifting out of the camera's view doesn't slide the cartoon away)."""
+
+CLAMP_OUTSIDE = 0.25
+"""With "clamp": the fraction of the head box (per axis) that may leave the output."""
+
+
 def canvas_to_output(
-    artset: ArtSet, params: npt.ArrayLike, size: tuple[int, int] = (640, 480)
+    artset: ArtSet,
+    params: npt.ArrayLike,
+    size: tuple[int, int] = (640, 480),
+    follow_head: FollowHead = "on",
 ) -> npt.NDArray[np.float64]:
     """(2, 3) affine matrix A: output = A @ [canvas_x, canvas_y, 1] (stage 5), pixels."""
     values = _clean(params)
     out_w, out_h = size
     x0, y0, x1, y1 = head_box(artset)
     scale = FIT * min(out_w / (x1 - x0), out_h / (y1 - y0))
+    offset = _head_offset(values, artset, size, scale * np.array([x1 - x0, y1 - y0]), follow_head)
     cos, sin = np.cos(values[2]), np.sin(values[2])
     rotation = scale * np.array([[cos, sin], [-sin, cos]])
-    neutral = np.asarray(artset.layout.neutral_pupil)
     midpoint = np.asarray(artset.layout.pupil_midpoint, dtype=np.float64)
     box_centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
-    centre = (
-        np.array([out_w / 2, out_h / 2])
-        + scale * (midpoint - box_centre)
-        + (values[0:2] - neutral) * np.array([out_w, out_h])
-    )
+    centre = np.array([out_w / 2, out_h / 2]) + scale * (midpoint - box_centre) + offset
     return np.concatenate([rotation, (centre - rotation @ midpoint)[:, None]], axis=1)
+
+
+def _head_offset(
+    values: npt.NDArray[np.float64],
+    artset: ArtSet,
+    size: tuple[int, int],
+    box: npt.NDArray[np.float64],
+    follow_head: FollowHead,
+) -> npt.NDArray[np.float64]:
+    """The head's translation in output pixels from the pupils' position (stage 5)."""
+    if follow_head not in FOLLOW_HEAD_MODES:
+        raise ValueError(f"follow_head is {follow_head!r}; use one of {FOLLOW_HEAD_MODES}")
+    out = np.array(size, dtype=np.float64)
+    offset = (values[0:2] - np.asarray(artset.layout.neutral_pupil)) * out
+    if follow_head == "off":
+        return np.zeros(2)
+    if follow_head == "clamp":
+        reach = np.maximum(out - box, 0.0) / 2 + CLAMP_OUTSIDE * box
+        return np.asarray(np.clip(offset, -reach, reach), dtype=np.float64)
+    return np.asarray(offset, dtype=np.float64)
 
 
 def render_reference(
@@ -263,6 +293,7 @@ def render_reference(
     background: tuple[int, int, int, int] = (255, 255, 255, 255),
     method: Method = "tables",
     training: Mapping[str, npt.ArrayLike] | None = None,
+    follow_head: FollowHead = "on",
 ) -> npt.NDArray[np.uint8]:
     """(H, W, 4) uint8 RGBA straight alpha: the frame for ten physical parameters.
 
@@ -270,12 +301,13 @@ def render_reference(
     method: "tables" (the paper's fast path, what the GL renderer draws) or "exact" (the
     true 3-way polymorph). training: optional per-part training points replacing the art
     set's ({"eyes": (D, 4), "mouths": (D, 3)}, e.g. from a user's training profile).
+    follow_head: how the head follows the pupils' position (``FOLLOW_HEAD_MODES``).
     """
     mappings = {
         name: PartMapping(points, log_warnings=False) for name, points in (training or {}).items()
     }
     canvas = compose_canvas(artset, params, head_index, method, mappings)
-    matrix = canvas_to_output(artset, params, size)
+    matrix = canvas_to_output(artset, params, size, follow_head)
     forward, shift = matrix[:, :2], matrix[:, 2]
     out_w, out_h = size
     centres = pixel_centres(out_w, out_h)

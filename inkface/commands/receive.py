@@ -21,6 +21,7 @@ from inkface._options import (
     BackgroundError,
     add_artset,
     add_background,
+    add_follow_head,
     add_frames,
     add_key_file,
     add_pixel_format,
@@ -91,6 +92,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "virtualcam[:DEVICE] (the [virtualcam] extra)",
     )
     add_background(parser)
+    add_follow_head(parser)
     add_pixel_format(parser)
     add_frames(parser, what="rendered frames")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
@@ -254,6 +256,7 @@ def run(args: argparse.Namespace) -> int:
         degrade=args.degrade,
         background=background,
         pixel_format=args.pixel_format,
+        follow_head=args.follow_head,
     )
     daemon = ReceiverDaemon(config)
     if daemon.address is not None:

@@ -48,7 +48,14 @@ import numpy as np
 import numpy.typing as npt
 
 from inkface import _options
-from inkface._options import add_artset, add_background, add_frames, add_pixel_format, add_training
+from inkface._options import (
+    add_artset,
+    add_background,
+    add_follow_head,
+    add_frames,
+    add_pixel_format,
+    add_training,
+)
 from inkface._signals import interrupt_on_signals
 from inkface.protocol import MAX_FPS, MIN_FPS, InkfaceError, Recording, check_not_input
 from inkface.receiver.artset import ArtSet
@@ -101,6 +108,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     add_frames(parser, what="output frames")
     add_background(parser)
+    add_follow_head(parser)
     add_pixel_format(parser)
     add_training(
         parser,
@@ -160,6 +168,7 @@ def render_recording(
     background: tuple[int, ...] | npt.NDArray[np.uint8] = (255, 255, 255, 255),
     progress: Callable[[int, int], None] | None = None,
     ctx: Any | None = None,
+    follow_head: str = "on",
 ) -> int:
     """Render ``recording`` into ``sink`` (already open, sized for the output); frames written.
 
@@ -181,6 +190,7 @@ def render_recording(
         artset,
         size=(width, height),
         background=cast(gl.Background, background),
+        follow_head=cast(Any, follow_head),
     )
     frame = np.empty((height, width, 4), dtype=np.uint8)
     written = 0
@@ -282,7 +292,7 @@ def _run(args: argparse.Namespace) -> int:
             try:
                 written = render_recording(
                     recording, artset, sink, fps=fps, frames=args.frames, background=background,
-                    progress=bar, ctx=ctx,
+                    progress=bar, ctx=ctx, follow_head=args.follow_head,
                 )  # fmt: skip
             except KeyboardInterrupt:
                 if bar is not None:

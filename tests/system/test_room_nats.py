@@ -65,44 +65,50 @@ def _receiver(urls: list[str], seconds: float) -> tuple[RoomDaemon, Frames, thre
     return daemon, sink, thread
 
 
-def test_three_participants_in_one_grid(tmp_path: Path) -> None:
-    """Two ``play`` and one ``send`` on a video, through the embedded server."""
-    rec = _long_recording(tmp_path, 6.0)
+@pytest.fixture(scope="module")
+def carol_video(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """8 s of the sample face (not the cache's sample: CI may not have rendered it yet)."""
+    from inkface import sample_video
+
+    path = tmp_path_factory.mktemp("room-video") / "carol.mp4"
+    return sample_video.write_sample_video(path, seconds=8.0)
+
+
+def test_three_participants_in_one_grid(tmp_path: Path, carol_video: Path) -> None:
+    """Two ``play`` and one ``send`` on a video, through the embedded server, all three in
+    the grid at once. Waits on what happens, not on the clock: the sender (the slowest to
+    start: OpenCV, the tracker) goes first, the players when its face is shown; a
+    generous limit only stops a run that never gets there."""
+    rec = _long_recording(tmp_path, 30.0)
     with EmbeddedServer(ServerConfig(listen=("127.0.0.1", 0))) as server:
-        daemon, sink, thread = _receiver([server.url], 12.0)
-        time.sleep(1.0)
-        players = [
-            _play(rec, server.url, "alice"),
-            _play(rec, server.url, "bob", "--artset", "blue"),
-        ]
+        daemon, sink, thread = _receiver([server.url], 120.0)
         sender = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "inkface",
-                "send",
-                "sample",
-                "--room",
-                "r1",
-                "--server",
-                server.url,
-                "--name",
-                "carol",
-                "--frames",
-                "150",
-            ]
+            [sys.executable, "-m", "inkface", "send", str(carol_video), "--room", "r1"]
+            + ["--server", server.url, "--name", "carol"]
         )
-        deadline = time.monotonic() + 11.0
-        seen = 0
-        while time.monotonic() < deadline and seen < 3:
-            seen = max(seen, len(daemon.input.roster.shown))
-            time.sleep(0.1)
-        for proc in (*players, sender):
-            proc.wait(timeout=30)
-        daemon.stop()
-        thread.join(10)
+        players: list[subprocess.Popen[bytes]] = []
+        seen: set[str] = set()
+        together = False
+        deadline = time.monotonic() + 90.0
+        try:
+            while time.monotonic() < deadline and sender.poll() is None and not together:
+                shown = set(daemon.input.roster.shown)
+                seen |= shown
+                if "carol" in shown and not players:
+                    players = [
+                        _play(rec, server.url, "alice"),
+                        _play(rec, server.url, "bob", "--artset", "blue"),
+                    ]
+                together = shown >= {"alice", "bob", "carol"}
+                time.sleep(0.05)
+        finally:
+            for proc in (*players, sender):
+                proc.terminate()
+                proc.wait(timeout=30)
+            daemon.stop()
+            thread.join(10)
     figures = daemon.snapshot()["participants"]
-    assert seen == 3, figures
+    assert together, (seen, figures)
     assert set(figures) == {"alice", "bob", "carol"}
     assert all(f["frames_decoded"] > 0 for f in figures.values())
     assert figures["bob"]["artset"] == "blue"

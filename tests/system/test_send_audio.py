@@ -189,7 +189,10 @@ def test_mouth_camera_without_a_camera_is_refused(
 def test_a_device_that_is_not_there_is_one_line_through_sounddevice(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    sounddevice = pytest.importorskip("sounddevice")  # the voice extra, with PortAudio
+    try:  # the voice extra, with PortAudio (OSError: the library itself is missing)
+        import sounddevice  # type: ignore[import-not-found, unused-ignore]
+    except (ImportError, OSError) as error:
+        pytest.skip(f"sounddevice cannot load here: {error}")
     inputs = [d for d in sounddevice.query_devices() if d["max_input_channels"] > 0]
     if inputs:
         pytest.skip("this machine has an input device")

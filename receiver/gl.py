@@ -124,6 +124,18 @@ def render_limits(ctx: moderngl.Context) -> RenderLimits:
     )
 
 
+def _check_output_size(ctx: moderngl.Context, width: int, height: int) -> None:
+    """RendererError (one line) for an output this context cannot hold in a framebuffer,
+    before a GL object is made (instead of moderngl's "framebuffer is not complete")."""
+    limits = render_limits(ctx)
+    side = min(limits.max_renderbuffer_size, limits.max_texture_size, *limits.max_viewport)
+    if width > side or height > side:
+        raise RendererError(
+            f"output size {width}x{height} is larger than this GL can draw: at most {side} "
+            f"pixels a side ({limits.source})"
+        )
+
+
 def _shader(name: str) -> str:
     return resources.files("inkface.receiver").joinpath("shaders", name).read_text(encoding="utf-8")
 
@@ -256,6 +268,7 @@ class Renderer:
         self.canvas_scale = float(canvas_scale)
         if not (1 <= width <= 16384 and 1 <= height <= 16384):
             raise RendererError(f"output size {width}x{height} is out of range (1..16384 per side)")
+        _check_output_size(ctx, width, height)
         self.ctx = ctx
         self.artset = artset
         self.size = (width, height)

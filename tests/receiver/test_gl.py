@@ -299,3 +299,19 @@ def test_canvas_outline_follows_the_reference_rule(
     assert (tuple(reference[240, 100, :3]) == (20, 120, 40)) == inside
     mean, worst = _diff(frame, reference)
     assert worst <= MAX_BOUND, (offset, worst)
+
+
+def test_an_output_larger_than_the_context_can_draw_is_one_clear_error(
+    gl_context: object, tiny_artset: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A GL whose framebuffers are smaller than the output (a small GPU; llvmpipe says
+    16384) refuses it by name before making any GL object (issue 22)."""
+    from dataclasses import replace
+
+    real = gl.render_limits(gl_context)  # type: ignore[arg-type]
+    monkeypatch.setattr(gl, "render_limits", lambda ctx: replace(real, max_renderbuffer_size=512))
+    with pytest.raises(
+        gl.RendererError, match=r"output size 640x480 is larger than .* at most 512"
+    ):
+        gl.Renderer(gl_context, tiny_artset, size=(640, 480))  # type: ignore[arg-type]
+    gl.Renderer(gl_context, tiny_artset, size=(320, 240)).release()  # type: ignore[arg-type]

@@ -102,7 +102,7 @@ async function start() {
   let playout = new Playout(neutral, defaultConfig(30));
   let period = 1 / Number(query.get("fps") || 30);
   const counters = new Counters();
-  let last = null, viewerId = null, lastDraw = -Infinity, started = false;
+  let last = null, viewerId = null, lastDraw = -Infinity, started = false, drewUpTo = null;
   const stream = new Stream(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}${withToken(location.pathname.replace(/[^/]*$/, "") + "stream")}`, {
     onHello(hello) {
       viewerId = hello.id;
@@ -133,6 +133,7 @@ async function start() {
     const expression = playout.expressionAt(now);
     renderer.render(expression.params, counters.drawn);
     if (started) counters.drew(now, expression.mediaTime, stream.serverNowMs());
+    drewUpTo = counters.lastSeq; // the newest frame received when this one was drawn
   };
   requestAnimationFrame(tick);
 
@@ -148,6 +149,7 @@ async function start() {
     renderer,
     stats: () => ({ id: viewerId, frames_received: counters.received, frames_drawn: counters.drawn,
       fps: counters.fps(), latency_ms_p95: counters.p95(), frames_dropped: counters.dropped,
+      last_received_seq: counters.lastSeq, drawn_after_seq: drewUpTo,
       playout: playout.counters }),
     report,
     capture: (codes, head = 0) => pixels(codes, head),

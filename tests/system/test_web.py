@@ -139,9 +139,10 @@ def test_two_viewers_get_every_frame_of_a_live_udp_stream(server: Any, tmp_path:
     assert server.server.hub.frames_sent == frames
     for viewer in stats:
         assert viewer["frames_received"] == frames and viewer["frames_dropped"] == 0, viewer
-        # keeps up: most frames drawn, none queued behind (the rate itself is what
-        # `inkface bench web` measures; a test on a shared box asserts counts only)
-        assert viewer["frames_drawn"] >= 0.5 * frames, viewer
+        # keeps up: it draws the newest frame, nothing queues behind it (the rate itself
+        # is what `inkface bench web` measures; a test on a shared box asserts counts)
+        assert viewer["frames_drawn"] > 0, viewer
+        assert viewer["drawn_after_seq"] == viewer["last_received_seq"], viewer
     status, body = _get(server.server.url.replace("/?", "/stats.json?"))
     reported = json.loads(body)["viewers"]
     assert status == 200 and len(reported) == 2

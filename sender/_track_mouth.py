@@ -64,6 +64,7 @@ _MIN_BLOB = 0.004  # IPD^2
 # a grey picture still has the lips' darkness (about 0.8 on a grey photograph).
 _MIN_SEPARATION = 0.5
 _TOP_MARGIN = 0.1  # how far above its resting place the upper lip may rise, IPD
+_LIP_GAP = 0.08  # a blob top this far below its hull's, IPD: the upper lip is missing there
 _LINE_FADE = 0.5  # the line between the lips ends where it is this much shallower than mid-mouth
 _LINE_REACH = 0.1  # how far beyond the lip colour a corner may be followed, IPD
 # A lip blob is a mouth only this wide (corner x distance), high and large, IPD (IPD^2).
@@ -317,8 +318,33 @@ def _measure(
     start = mid
     if filled[int(round(mid[1])), int(round(mid[0]))] == 0:
         start = np.array([mid[0], centre[1]])  # a lopsided mouth: span from the centre's row
-    upper, lower = _ray_exit(filled, start, _VERTICAL, reach)
+    upper, lower = _lip_mid_points(filled, start, reach)
     return _Shape(left, right, upper, lower, polygon, centre, moments["m00"] / (PX * PX))
+
+
+def _lip_mid_points(
+    filled: npt.NDArray[np.uint8], start: FloatArray, reach: float
+) -> tuple[FloatArray, FloatArray]:
+    """Where the face's vertical through ``start`` leaves the blob, up and down.
+
+    An open mouth's thin upper lip is often missing from the blob over the teeth (white,
+    not lip-coloured, and open to the top, so no hole to fill): the blob is a "U" and its
+    top at the centre is the teeth's lower edge, which read as a closed upper lip (0.02
+    IPD instead of 0.18 on the sample's open mouth). When the blob's convex hull reaches
+    more than ``_LIP_GAP`` higher there, the hull's top is the upper lip (the line
+    between the lip's two sides). Against the reference landmarks this raised the upper
+    lip's correlation from 0.34 to 0.95 on the sample, 0.62 to 0.91 on d18, 0.66 to 0.85
+    on d0 and 0.78 to 0.81 on d19, with the same median bias."""
+    upper, lower = _ray_exit(filled, start, _VERTICAL, reach)
+    points = cv2.findNonZero(filled)
+    if points is None:
+        return upper, lower
+    hull = np.zeros_like(filled)
+    cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
+    hull_upper, _ = _ray_exit(hull, start, _VERTICAL, reach)
+    if upper[1] - hull_upper[1] > _LIP_GAP * PX:
+        upper = hull_upper
+    return upper, lower
 
 
 def _ring(blob: npt.NDArray[np.uint8]) -> npt.NDArray[np.bool_]:

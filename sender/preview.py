@@ -230,8 +230,12 @@ class PreviewWindow:
         text = preview_label(self.fps, measurement)
         origin = (4, height - 6 * unit)
         colour = (60, 220, 60) if getattr(measurement, "tracked", False) else (40, 40, 230)
-        cv2.putText(drawn, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.4 * unit, (0, 0, 0), 3 * unit)
-        cv2.putText(drawn, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.4 * unit, colour, unit)
+        font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.4 * unit
+        for dx in (-unit, 0, unit):  # a dark outline of the same strokes (a thicker line is
+            for dy in (-unit, 0, unit):  # a wider font in OpenCV 5: it would not line up)
+                at = (origin[0] + dx, origin[1] + dy)
+                cv2.putText(drawn, text, at, font, scale, (0, 0, 0), unit)
+        cv2.putText(drawn, text, origin, font, scale, colour, unit)
         return np.ascontiguousarray(drawn[..., ::-1])
 
     def _show(self, window: Any, texture: Any, gl: Any, rgb: Frame) -> None:

@@ -186,6 +186,11 @@ def _labelled(
     return frame
 
 
+_OUTLINE = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy)
+"""Offsets of the dark outline drawn under the white text. (A thicker line is a bolder,
+wider font in OpenCV 5's text renderer: its outline ran past the white text.)"""
+
+
 def _text(
     cv2: Any, frame: npt.NDArray[np.uint8], text: str, at: tuple[int, int], scale: float
 ) -> None:
@@ -194,11 +199,13 @@ def _text(
         rgb = np.ascontiguousarray(frame[..., :3])  # its outline made opaque
         _text(cv2, rgb, text, at, scale)
         mask = np.zeros(frame.shape[:2], np.uint8)
-        cv2.putText(mask, text, at, font, scale, 255, 3, cv2.LINE_AA)
+        for dx, dy in _OUTLINE:
+            cv2.putText(mask, text, (at[0] + dx, at[1] + dy), font, scale, 255, 1, cv2.LINE_AA)
         frame[..., :3] = rgb
         np.maximum(frame[..., 3], mask, out=frame[..., 3])
         return
-    cv2.putText(frame, text, at, font, scale, (0, 0, 0), 3, cv2.LINE_AA)
+    for dx, dy in _OUTLINE:  # the outline: the same strokes around, not a bolder font
+        cv2.putText(frame, text, (at[0] + dx, at[1] + dy), font, scale, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(frame, text, at, font, scale, (255, 255, 255), 1, cv2.LINE_AA)
 
 

@@ -32,13 +32,15 @@ import numpy.typing as npt
 from inkface import __version__
 from inkface.protocol import PARAM_COUNT
 from inkface.sender.capture import Source, open_source
-from inkface.sender.profile import Profile
+from inkface.sender.profile import Profile, calibrate
 from inkface.sender.tracker import FaceTracker, Measurement, TrackerConfig
 
 __all__ = [
     "Progress",
     "TrackedFrame",
     "TrackedVideo",
+    "calibrate_neutral",
+    "neutral_profile",
     "Tracking",
     "open_tracking",
     "track_video",
@@ -243,6 +245,32 @@ def track_video(
         for _ in tracking:
             pass
         return tracking.result()
+
+
+def neutral_profile(video: TrackedVideo, seconds: float) -> Profile:
+    """A profile calibrated from the first ``seconds`` of a tracked source, where the user
+    held a neutral face (``inkface track|send --calibrate S``); ProfileError with too few
+    tracked frames there."""
+    frames = max(1, int(round(seconds * video.fps)))
+    raw, tracked = video.raw_parameters()[:frames], video.tracked[:frames]
+    return calibrate(raw, tracked, source=f"{video.description}, first {seconds:g} s")
+
+
+def calibrate_neutral(
+    source: str | int | os.PathLike[str],
+    seconds: float,
+    *,
+    fps: float | None = None,
+    resize: tuple[int, int] | None = None,
+) -> Profile:
+    """Track the first ``seconds`` of ``source`` (the user holding a neutral face) and
+    calibrate a profile from them (``neutral_profile``)."""
+    opened = open_source(source, fps=fps)
+    frames = max(1, int(round(seconds * opened.fps)))
+    with Tracking(opened, FaceTracker(), max_frames=frames, resize=resize) as tracking:
+        for _ in tracking:
+            pass
+        return neutral_profile(tracking.result(), seconds)
 
 
 def tracker_fingerprint() -> str:

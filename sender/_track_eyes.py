@@ -116,6 +116,7 @@ class EyeResult:
     opening: float  # lid distance, IPD
     brow: FloatArray
     brow_score: float
+    texture: float = 0.0  # horizontal gradient energy across the eye (``eye_texture``)
 
 
 def eye_patch(frame: Image, centre: FloatArray, axes: FaceAxes) -> Patch:
@@ -288,6 +289,21 @@ def measure_lids(
     return crossing(-1, skin_up) + r0, crossing(1, skin_down) + r0, depth
 
 
+_TEXTURE_HALF = (int(round(0.2 * PX)), int(round(0.12 * PX)))  # eye window, patch px
+
+
+def eye_texture(channel: F32, pupil: FloatArray) -> float:
+    """Mean absolute horizontal brightness step in a window across the eye at ``pupil``
+    (patch px), grey levels: an open eye has the iris's and the sclera's vertical edges,
+    a shut one mostly the horizontal lash line (whose steps are vertical)."""
+    hw, hh = _TEXTURE_HALF
+    x, y = int(round(pupil[0])), int(round(pupil[1]))
+    window = channel[max(y - hh, 0) : y + hh + 1, max(x - hw, 0) : x + hw + 1]
+    if window.shape[0] < 1 or window.shape[1] < 2:
+        return 0.0
+    return float(np.abs(np.diff(window, axis=1)).mean())
+
+
 def learn_eye(
     frame: Image, centre: FloatArray, axes: FaceAxes, *, search: float, min_contrast: float
 ) -> tuple[EyeModel, FloatArray] | None:
@@ -429,6 +445,7 @@ def track_eye(
         opening,
         points[3],
         brow_score,
+        eye_texture(channel, pupil),
     )
 
 

@@ -62,6 +62,7 @@ __all__ = [
     "TYPICAL_SPAN_UP",
     "Profile",
     "ProfileError",
+    "RestLearner",
     "calibrate",
     "load_profile",
     "save_profile",
@@ -230,6 +231,91 @@ class Calibrator:
 
     def profile(self) -> Profile | None:
         return calibrate(np.array(self._rows), None, source=self.source) if self.done else None
+
+
+_LIDS, _BROWS, _MOUTH = slice(3, 5), slice(5, 7), slice(7, PARAM_COUNT)
+
+
+class RestLearner:
+    """The user's rest brow height and eyelid opening, learnt online (issue 16): the
+    median of the tracked frames so far (from ``first`` frames on) until ``warmup``
+    frames are in, then, whenever the face has been still
+    for ``window`` frames (brows, lids and mouth each moving less than ``still`` IPD), a
+    step of ``rate`` toward that still face. Frames with an eye shut (a lid under half its
+    rest) do not count. ``relative`` makes parameters relative to that rest: brows
+    ``NEUTRAL + raw - rest``, eyelids ``raw * NEUTRAL / rest`` (gain within [0.5, 2]: a
+    shut eye stays shut), so a face at rest gives the neutral cartoon."""
+
+    def __init__(
+        self,
+        warmup: int = 45,
+        window: int = 15,
+        still: float = 0.02,
+        rate: float = 0.05,
+        first: int = 5,
+    ) -> None:
+        if not 1 <= first <= warmup or window < 2:
+            raise ValueError("RestLearner needs 1 <= first <= warmup and window >= 2")
+        self.warmup, self.window, self.still, self.rate = warmup, window, still, rate
+        self.first = first
+        self._first: list[FloatArray] = []
+        self._recent: list[FloatArray] = []
+        self._rest: FloatArray | None = None
+        self._early: FloatArray | None = None  # the rest while warming up
+
+    @property
+    def rest(self) -> FloatArray | None:
+        """(10,) the rest face learnt so far (eyelids and brows meaningful); None before
+        ``first`` frames."""
+        rest = self._rest if self._rest is not None else self._warmup_rest()
+        return None if rest is None else rest.copy()
+
+    def add(self, raw: npt.ArrayLike) -> None:
+        """One tracked frame's raw parameters (10,)."""
+        values = np.asarray(raw, dtype=np.float64)
+        if values.shape != (PARAM_COUNT,) or not np.isfinite(values).all():
+            return
+        if self._rest is None:
+            self._first.append(values)
+            self._early = self._warmup_rest()
+            if len(self._first) >= self.warmup:
+                self._rest, self._first = self._early, []
+            return
+        if (values[_LIDS] < 0.5 * self._rest[_LIDS]).any():
+            self._recent = []  # a blink breaks the stillness
+            return
+        self._recent = [*self._recent[-(self.window - 1) :], values]
+        if len(self._recent) == self.window and self._is_still(np.array(self._recent)):
+            self._rest += self.rate * (np.median(self._recent, axis=0) - self._rest)
+
+    def relative(self, raw: npt.ArrayLike) -> FloatArray:
+        """Raw parameters (..., 10) relative to the rest face (unchanged before it is
+        learnt); NaN stays NaN."""
+        values = np.array(raw, dtype=np.float64)
+        rest = self._rest if self._rest is not None else self._early
+        if rest is None:
+            return values
+        values[..., _BROWS] = NEUTRAL[_BROWS] + values[..., _BROWS] - rest[_BROWS]
+        gain = np.clip(NEUTRAL[_LIDS] / np.maximum(rest[_LIDS], 1e-6), *_GAIN_LIMITS)
+        values[..., _LIDS] = values[..., _LIDS] * gain
+        return values
+
+    def _warmup_rest(self) -> FloatArray | None:
+        """The median of the warm-up frames so far, without those with an eye shut."""
+        if len(self._first) < self.first:
+            return None
+        rows = np.array(self._first)
+        lids = np.median(rows[:, _LIDS], axis=0)
+        open_rows = rows[(rows[:, _LIDS] >= 0.5 * lids).all(axis=1)]
+        return np.asarray(np.median(open_rows if len(open_rows) else rows, axis=0))
+
+    def _is_still(self, rows: FloatArray) -> bool:
+        spans = rows.max(axis=0) - rows.min(axis=0)
+        return bool(
+            (spans[_BROWS] < self.still).all()
+            and (spans[_LIDS] < self.still).all()
+            and (spans[_MOUTH] < 2.0 * self.still).all()
+        )
 
 
 def load_profile(path: str | os.PathLike[str]) -> Profile:

@@ -29,6 +29,12 @@ Blinks (``Measurement.eyes_closed``): no pupil seen (the previous pupil is kept,
 paper), or the eye looks much less open than it usually does (template score, iris
 response and lid distance against their medians over the eye's recent open frames).
 
+Eyelids (``TrackerConfig.shut_lids``, issue 16): the measured lid gap of a shut eye often
+stays near its open value, so a running calibration of each eye's open look
+(``_track_lids.py``) decides when an eye is shut and then sets its lid gap near zero, so
+the cartoon's eyes shut. Without a profile, brows and eyelids are made relative to the
+user's rest, learnt online (``TrackerConfig.rest_relative``, ``profile.RestLearner``).
+
 This file knows the state machine and the outputs; the parts live in
 ``sender/_track_*.py``.
 """
@@ -60,6 +66,7 @@ from inkface.sender._track_eyes import (
     refine_model,
     track_eye,
 )
+from inkface.sender._track_lids import LidCalibration
 from inkface.sender._track_mouth import (
     MouthModel,
     MouthResult,
@@ -69,7 +76,7 @@ from inkface.sender._track_mouth import (
     track_mouth,
 )
 from inkface.sender._track_util import FaceAxes, FloatArray, Image
-from inkface.sender.profile import Profile
+from inkface.sender.profile import Profile, RestLearner
 
 __all__ = ["FEATURE_COLUMNS", "Features", "FaceTracker", "Measurement", "TrackerConfig"]
 
@@ -152,6 +159,18 @@ class TrackerConfig:
     max_reacquire_scale_step: float = 0.15
     """Largest change of the IPD (fraction) that pupils found again may make; else the
     finds are dropped."""
+    shut_lids: bool = True
+    """Eyelids with the full range (issue 16): a running calibration of each eye's open
+    look (template match, iris response, lid gap, texture across the eye: robust z-scores
+    against their running medians; ``sender/_track_lids.py``, settings ``LidRule``) sets
+    the lid gap near zero while the eye counts as shut, and keeps it at least half the
+    usual gap while open. False: the lid gap as measured."""
+
+    rest_relative: bool = True
+    """Without a profile, the parameters are made relative to the user's rest brow height
+    and eyelid opening, learnt online in the first tracked frames and whenever the face
+    is still (``profile.RestLearner``), so a face at rest gives the neutral cartoon.
+    False: without a profile the parameters are the raw ones."""
 
     # -- the eye models follow the open eye ----------------------------------------------
 
@@ -411,6 +430,7 @@ class _Face:
     lost_left: int = 0  # consecutive frames the pupil was not seen
     lost_right: int = 0
     verify_fail: int = 0
+    lids: LidCalibration = field(default_factory=LidCalibration)
 
 
 class FaceTracker:
@@ -426,6 +446,7 @@ class FaceTracker:
         self._face: _Face | None = None
         self._since_detect = 0
         self._last_centre: FloatArray | None = None
+        self._rest = RestLearner()
 
     @property
     def state(self) -> str:
@@ -794,11 +815,20 @@ class FaceTracker:
         the current face's (a re-check may just have re-initialised it)."""
         face = self._face
         assert face is not None
+        if self.config.shut_lids:
+            axes = FaceAxes.from_pupils(pupil_right, pupil_left)
+            left, right = _calibrated_lids(left, right, face.lids, axes)
         features = _features(left, right, pupil_left, pupil_right, mouth)
         height, width = frame.shape[:2]
         raw = parameters_from_geometry(features.geometry(), (width, height))
         raw.setflags(write=False)
-        params = raw if self.profile is None else self.profile.normalise(raw)
+        if self.profile is not None:
+            params = self.profile.normalise(raw)
+        elif self.config.rest_relative:
+            self._rest.add(raw)
+            params = self._rest.relative(raw)
+        else:
+            params = raw
         if params is not raw:
             params.setflags(write=False)
         closed = (self._closed(left, face.eye_left), self._closed(right, face.eye_right))
@@ -877,6 +907,25 @@ def _place_pupils(
     if not left.found and not right.found:
         return face.pupil_left, face.pupil_right
     return tracked_left, tracked_right
+
+
+def _calibrated_lids(
+    left: EyeResult, right: EyeResult, lids: LidCalibration, axes: FaceAxes
+) -> tuple[EyeResult, EyeResult]:
+    """Both eyes with their lid gaps from the running calibration (``LidCalibration``):
+    each eye's lids moved symmetrically about their midpoint along the face's vertical."""
+    gap_left, gap_right = lids.update(_lid_cues(left), _lid_cues(right))
+    return _with_gap(left, gap_left, axes), _with_gap(right, gap_right, axes)
+
+
+def _lid_cues(result: EyeResult) -> tuple[float, float, float, float]:
+    return (result.score, result.iris, result.opening, result.texture)
+
+
+def _with_gap(result: EyeResult, opening: float, axes: FaceAxes) -> EyeResult:
+    middle = (result.lid_top + result.lid_bottom) / 2.0
+    half = 0.5 * opening * axes.scale * axes.down
+    return replace(result, lid_top=middle - half, lid_bottom=middle + half, opening=opening)
 
 
 def _features(

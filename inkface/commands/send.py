@@ -62,6 +62,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--profile", type=Path, metavar="FILE", help="tracker calibration profile")
     parser.add_argument(
+        "--calibrate",
+        type=float,
+        default=None,
+        metavar="S",
+        help="first hold a neutral face for S seconds: calibrate the --profile FILE from them "
+        "(replacing it), then send with it",
+    )
+    parser.add_argument(
         "--realtime",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -187,6 +195,20 @@ def _progress() -> Callable[[int, int], None] | None:
     return ProgressLine("inkface send: rendering the built-in sample video (first use)")
 
 
+def _calibrate(args: argparse.Namespace, config: SenderConfig) -> None:
+    """``--calibrate S``: track the first S seconds of the source (a neutral face) and
+    store the profile in ``--profile FILE`` before sending."""
+    if args.profile is None or config.source is None or not args.calibrate > 0:
+        raise SendError("--calibrate S needs S > 0 seconds, a SOURCE and --profile FILE")
+    from inkface.sender.profile import save_profile
+    from inkface.tracking import calibrate_neutral
+
+    print(f"inkface send: hold a neutral face for {args.calibrate:g} s", file=sys.stderr)
+    profile = calibrate_neutral(config.source, args.calibrate)
+    save_profile(args.profile, profile)
+    print(f"inkface send: calibrated {args.profile} from {profile.frames} frames", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.list_cameras:
         return _list_cameras()
@@ -228,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
     if args.source is not None:
         source = resolve_source(args.source, progress=_progress())
         config = dataclasses.replace(config, source=source)
+    if args.calibrate is not None:
+        _calibrate(args, config)
     if args.room is not None:
         stats = _run_room(args, config)
     else:

@@ -10,6 +10,8 @@ what was tracked so far.
 ``--profile FILE``: if FILE exists, the tracker normalises the parameters with that
 calibration profile; if not, the source is tracked raw, a profile is calibrated from it
 (``sender.profile.calibrate``), saved to FILE, and used to normalise this recording.
+``--calibrate S`` with ``--profile FILE``: the profile is calibrated from the first S
+seconds only (the user holds a neutral face there), replacing FILE.
 
 This file knows the command line and the output files; the tracking loop is
 ``inkface.tracking`` (over ``sender.tracker``).
@@ -43,7 +45,7 @@ from inkface.sender.profile import (
     save_profile,
 )
 from inkface.sender.tracker import FEATURE_COLUMNS, Measurement
-from inkface.tracking import TrackedVideo, Tracking, open_tracking
+from inkface.tracking import TrackedVideo, Tracking, neutral_profile, open_tracking
 
 if TYPE_CHECKING:
     from inkface.sender.overlay import OverlayWriter
@@ -75,6 +77,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         metavar="FILE",
         help="calibration profile: used if it exists, else calibrated from this source and saved",
+    )
+    parser.add_argument(
+        "--calibrate",
+        type=float,
+        default=None,
+        metavar="S",
+        help="hold a neutral face for the first S seconds: calibrate the --profile FILE from "
+        "them (replacing it) and normalise the recording with it",
     )
     parser.add_argument(
         "--max-frames", type=int, default=0, metavar="N", help="stop after N frames (webcams)"
@@ -118,9 +128,11 @@ def _check_outputs(args: argparse.Namespace) -> Profile | None:
         raise TrackError(f"--max-frames is {args.max_frames}, it must be 0 (all) or more")
     if args.fps is not None and not MIN_FPS <= args.fps <= MAX_FPS:
         raise TrackError(f"--fps is {args.fps:g}, it must be {MIN_FPS:g}..{MAX_FPS:g}")
+    if args.calibrate is not None and (args.profile is None or not args.calibrate > 0):
+        raise TrackError("--calibrate S needs S > 0 seconds and --profile FILE to store it in")
     if args.profile is None:
         return None
-    if args.profile.exists():
+    if args.profile.exists() and args.calibrate is None:
         return load_profile(args.profile)
     check_output(args.profile, "profile")
     return None
@@ -201,7 +213,10 @@ def _recording(args: argparse.Namespace, video: TrackedVideo, profile: Profile |
     tracked = video.tracked
     if args.profile is not None and profile is None:
         raw = video.raw_parameters()
-        profile = calibrate(raw, tracked, source=video.description)
+        if args.calibrate is not None:
+            profile = neutral_profile(video, args.calibrate)
+        else:
+            profile = calibrate(raw, tracked, source=video.description)
         save_profile(args.profile, profile)
         logger.info("calibrated %s from %d tracked frames", args.profile, profile.frames)
         params = profile.normalise(raw)

@@ -15,6 +15,7 @@ from inkface.sender.profile import (
     TYPICAL_SPAN_UP,
     Profile,
     ProfileError,
+    RestLearner,
     calibrate,
     load_profile,
     save_profile,
@@ -144,3 +145,45 @@ def test_live_calibrator() -> None:
     assert profile is not None and profile.frames == 12 and profile.source == "webcam 0"
     with pytest.raises(ValueError):
         Calibrator(frames=3)
+
+
+# -- the online rest (issue 16) ------------------------------------------------------------
+
+
+def _rest_face(brow: float = 0.36, lid: float = 0.08) -> np.ndarray:
+    face = np.array(NEUTRAL, dtype=np.float64)
+    face[3:5], face[5:7] = lid, brow
+    return face
+
+
+def test_rest_learner_makes_a_high_browed_face_at_rest_neutral() -> None:
+
+    learner = RestLearner(warmup=10, first=3)
+    face = _rest_face()
+    assert learner.rest is None
+    np.testing.assert_array_equal(learner.relative(face), face)  # nothing learnt yet
+    for _ in range(10):
+        learner.add(face)
+    out = learner.relative(face)
+    np.testing.assert_allclose(out, NEUTRAL)
+    raised = face.copy()
+    raised[5:7] += 0.05
+    np.testing.assert_allclose(learner.relative(raised)[5:7], NEUTRAL[5:7] + 0.05)
+    shut = face.copy()
+    shut[3:5] = 0.0
+    np.testing.assert_allclose(learner.relative(shut)[3:5], 0.0)  # a shut eye stays shut
+
+
+def test_rest_learner_follows_a_still_face_and_ignores_blinks() -> None:
+
+    learner = RestLearner(warmup=5, window=5, rate=0.5)
+    for _ in range(5):
+        learner.add(_rest_face(brow=0.36))
+    blink = _rest_face(brow=0.36, lid=0.0)
+    learner.add(blink)
+    rest = learner.rest
+    assert rest is not None and rest[3] == 0.08
+    for _ in range(20):
+        learner.add(_rest_face(brow=0.30))  # still at a new rest
+    rest = learner.rest
+    assert rest is not None and abs(rest[5] - 0.30) < 0.01

@@ -55,7 +55,9 @@ def test_tracks_a_real_clip_within_error_bounds(
 def test_parameters_and_features_are_sane(track_measurements: list) -> None:
     for m in track_measurements:
         assert m.parameters.shape == (10,) and np.isfinite(m.parameters).all()
-        np.testing.assert_array_equal(m.parameters, m.raw_parameters)  # no profile: raw
+        # no profile: raw, but brows and eyelids relative to the rest learnt online
+        unchanged = [0, 1, 2, 7, 8, 9]
+        np.testing.assert_array_equal(m.parameters[unchanged], m.raw_parameters[unchanged])
         assert (m.parameters >= LOW - 0.05).all() and (m.parameters <= HIGH + 0.05).all()
         f = m.features
         assert f.pupil_left[0] > f.pupil_right[0]  # the subject's left is the viewer's right

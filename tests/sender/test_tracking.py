@@ -11,9 +11,17 @@ import pytest
 import trackhelpers
 
 from inkface.sender.capture import SourceError, open_source
+from inkface.sender.profile import ProfileError
 from inkface.sender.tracker import FaceTracker
 from inkface.shared_data import SharedDataError, find_shared_data, shared_data_dir
-from inkface.tracking import TrackedFrame, open_tracking, track_video, tracker_fingerprint
+from inkface.tracking import (
+    TrackedFrame,
+    calibrate_neutral,
+    neutral_profile,
+    open_tracking,
+    track_video,
+    tracker_fingerprint,
+)
 
 
 def _noise_video(path: Path, frames: int, size: tuple[int, int] = (64, 48)) -> Path:
@@ -97,3 +105,19 @@ def test_shared_data_only_where_told(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert find_shared_data() is None
     with pytest.raises(SharedDataError, match="INKFACE_SHARED_DATA is .*gone, which is not a"):
         shared_data_dir(None, "inkface bench bandwidth")
+
+
+def test_calibrate_neutral_takes_only_the_first_seconds(shared_data: Path) -> None:
+    clip = trackhelpers.clip_path(shared_data)
+    profile = calibrate_neutral(clip, 1.0)  # 30 frames at 30 fps
+    assert 10 <= profile.frames <= 30
+    assert "first 1 s" in profile.source
+    video = track_video(clip, max_frames=30)
+    again = neutral_profile(video, 1.0)
+    np.testing.assert_allclose(again.neutral, profile.neutral)
+
+
+def test_neutral_profile_needs_tracked_frames(tmp_path: Path) -> None:
+    video = track_video(_noise_video(tmp_path / "noise.avi", 12))
+    with pytest.raises(ProfileError):
+        neutral_profile(video, 0.2)

@@ -242,11 +242,23 @@ def _capture_datagrams(recording: object, key: bytes | None) -> list[bytes]:
     return out + encoder.flush(time.time())
 
 
+def _settled(daemon: ReceiverDaemon, decoded: int, refused: int, limit_s: float = 20.0) -> None:
+    """Wait until the daemon has decoded ``decoded`` frames and refused ``refused``
+    datagrams as unauthenticated (or ``limit_s`` passed: the asserts then say what)."""
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        figures = daemon.snapshot()
+        if figures["frames_decoded"] >= decoded and figures["unauthenticated"] >= refused:
+            time.sleep(0.2)  # anything still on its way is counted too
+            return
+        time.sleep(0.05)
+
+
 def test_key_file_authenticates_and_refuses_replays(
     renderer_factory: object, tmp_path: Path
 ) -> None:
     key = b"0123456789abcdef0123456789abcdef"
-    daemon = _daemon(renderer_factory(), key=key, duration_s=2.0)  # type: ignore[operator]
+    daemon = _daemon(renderer_factory(), key=key, duration_s=30.0)  # type: ignore[operator]
     address = daemon.address
     assert address is not None
     good = _capture_datagrams(truth_recording(seconds=0.5), key)
@@ -264,6 +276,8 @@ def test_key_file_authenticates_and_refuses_replays(
                 sock.sendto(data, address)
                 time.sleep(0.002)
         sock.close()
+        _settled(daemon, 15, len(forged) + len(plain) + len(good))
+        daemon.stop()  # once all it was sent is accounted for (not after a fixed time)
 
     stats = run_receiver(daemon, during=attack)
     assert stats["frames_decoded"] == 15

@@ -80,6 +80,7 @@ __all__ = [
     "create_context",
     "render_limits",
     "strip_indices",
+    "triangle_indices",
 ]
 
 RESTART = 0xFFFFFFFF  # moderngl enables GL_PRIMITIVE_RESTART_FIXED_INDEX: -1 as u4
@@ -156,6 +157,20 @@ def strip_indices(rows: int, cols: int) -> npt.NDArray[np.uint32]:
         if r != rows - 1:
             strips.append(np.array([RESTART], dtype=np.uint32))
     return np.concatenate(strips).astype(np.uint32)
+
+
+def triangle_indices(rows: int, cols: int) -> npt.NDArray[np.uint32]:
+    """Index buffer drawing an (rows x cols)-cell mesh as a list of triangles, two per
+    cell split along its top-left -> bottom-right diagonal (the triangles of
+    ``strip_indices`` without primitive restarts, which llvmpipe pays for per strip)."""
+    r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    top_left = (r * (cols + 1) + c).ravel()
+    top_right, bottom_left = top_left + 1, top_left + cols + 1
+    bottom_right = bottom_left + 1
+    cells = np.stack(
+        [bottom_left, top_left, bottom_right, top_left, bottom_right, top_right], axis=1
+    )
+    return cells.ravel().astype(np.uint32)
 
 
 class _PartGL:
@@ -538,125 +553,267 @@ class GridFace:
     """An (h, w) coverage mask (0..255) drawn in ``label_colour`` centred under the cell."""
 
 
-class _SharedPart:
-    """One part of an art set in the grid: its drawings (one mipmapped texture array),
-    mesh positions and indices, shared by every face drawn in the set."""
+GRID_MESH_LEVELS = (8, 16, 32)
+"""Warp mesh densities (cells per side) a grid part is drawn with: the least one whose
+cells come out at most ``GRID_MESH_CELL_PX`` output pixels wide. On llvmpipe a part
+costs about its triangle count (several microseconds each), not its pixels: 8 faces at
+1280x720 show the ink eyes 143 pixels wide, an 8 x 8 mesh there (18-pixel cells) instead
+of the reference's 32 x 32 draws 16 times fewer triangles; a face alone in 1280x720
+(eyes 305 pixels wide) gets 16 x 16, one magnified more gets 32 x 32."""
+GRID_MESH_CELL_PX = 20.0
+_PART_FLOATS = 18  # position 2, uv0..2 6, layers 3, weights 3, cell 4
+_HEAD_FLOATS = 10  # position 2, source 2, cell 4, band 2
+_QUAD = np.array([[0, 0], [1, 0], [0, 1], [0, 1], [1, 0], [1, 1]], dtype=np.float64)
+HEAD_BAND_PX = 32
+"""Heads are drawn as bands of this many canvas rows, each only as wide as what any head
+drawing has there (about half the canvas is transparent: those pixels cost nothing)."""
+_MIP_MARGIN_PX = 8  # what a coarser mip level's filter reaches beyond the drawn pixels
 
-    def __init__(self, ctx: moderngl.Context, part: Part, tables: WarpTables) -> None:
-        self.part, self.tables, self.mapping = part, tables, part.mapping
-        self.slice = part.parameter_slice
-        self.size = part.size
-        layers = np.stack([premultiply(d.image) for d in part.drawings])
-        self.texture = ctx.texture_array((*part.size, len(part.drawings)), 4, layers.tobytes())
-        _mipmapped(self.texture)
-        self.grid = np.ascontiguousarray(tables.grid, dtype=np.float32)
+
+def head_bands(artset: ArtSet) -> npt.NDArray[np.float64]:
+    """(B, 4) x0, y0, x1, y1 canvas pixels: bands of ``HEAD_BAND_PX`` rows holding every
+    non-transparent pixel of every head drawing (x grown by ``_MIP_MARGIN_PX``, the outer
+    edges by one pixel more for the canvas clip rule); empty bands left out."""
+    width, height = artset.meta.canvas
+    seen = np.zeros((height, width), dtype=bool)
+    for head in artset.heads:
+        seen |= head.image[..., 3] > 0
+    bands = []
+    for y0 in range(0, height, HEAD_BAND_PX):
+        y1 = min(height, y0 + HEAD_BAND_PX)
+        columns = np.flatnonzero(seen[y0:y1].any(axis=0))
+        if len(columns) == 0:
+            continue
+        x0 = max(-1.0, float(columns[0]) - _MIP_MARGIN_PX)
+        x1 = min(width + 1.0, float(columns[-1]) + 1 + _MIP_MARGIN_PX)
+        bands.append((x0, float(y0), x1, float(y1)))
+    return np.array(bands, dtype=np.float64).reshape(-1, 4)
+
+
+class _GridMesh:
+    """A part's warp mesh at one density: its tables, vertex grid, and an index buffer
+    drawing ``slots`` faces' meshes (one after another in the vertex buffer) in one call."""
+
+    def __init__(self, ctx: moderngl.Context, tables: WarpTables, slots: int) -> None:
+        self.tables = tables
+        self.grid = np.ascontiguousarray(tables.grid, dtype=np.float64)
         rows, cols = self.grid.shape[0] - 1, self.grid.shape[1] - 1
-        self.positions = ctx.buffer(self.grid.tobytes())
-        self.indices = ctx.buffer(strip_indices(rows, cols).tobytes())
-
-    def release(self) -> None:
-        for obj in (self.positions, self.indices, self.texture):
-            obj.release()
-
-
-class _FacePart:
-    """The per-face remainder of a part: its source positions (the one per-frame upload)."""
-
-    def __init__(self, ctx: moderngl.Context, program: moderngl.Program, shared: _SharedPart):
-        self.shared = shared
-        self.sources = np.empty((*shared.grid.shape[:2], 3, 2), dtype=np.float32)
-        self.sources[:] = shared.grid[:, :, None, :]
-        self.buffer = ctx.buffer(self.sources.tobytes(), dynamic=True)
-        self.vao = ctx.vertex_array(
-            program,
-            [
-                (shared.positions, "2f", "position"),
-                (self.buffer, "2f 2f 2f", "source0", "source1", "source2"),
-            ],
-            index_buffer=shared.indices,
-            index_element_size=4,
-        )
-        self.layers, self.weights = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
-
-    def prepare(self, values: npt.NDArray[np.float64]) -> None:
-        shared = self.shared
-        blend = shared.mapping.blend(values[shared.slice])
-        indices = [int(i) for i in blend.indices]
-        weights = [float(w) for w in blend.weights]
-        for k in range(3):
-            if weights[k] > 0.0:
-                offsets = shared.tables.texcoord_offsets(indices[k], blend.others(k))
-                np.add(shared.grid, offsets, out=self.sources[:, :, k, :])
-            else:
-                self.sources[:, :, k, :] = shared.grid
-        self.layers = (float(indices[0]), float(indices[1]), float(indices[2]))
-        self.weights = (weights[0], weights[1], weights[2])
-        self.buffer.write(self.sources)
-
-    def release(self) -> None:
-        self.vao.release()
-        self.buffer.release()
+        self.vertices = (rows + 1) * (cols + 1)
+        one = triangle_indices(rows, cols)
+        every = one[None, :] + (np.arange(slots, dtype=np.uint32) * self.vertices)[:, None]
+        self.indices = ctx.buffer(every.astype(np.uint32).tobytes())
+        self.per_face = len(one)
 
 
-class _GridSet:
-    """An art set's GL objects in the grid: one texture set (parts, heads) and mesh,
-    and per face slot the part buffers that differ between faces."""
+class _GridPart:
+    """One part of an art set in the grid: its drawings (one mipmapped texture array), its
+    meshes by density, and one vertex buffer holding every face's mesh of a frame."""
 
     def __init__(
         self,
         ctx: moderngl.Context,
         program: moderngl.Program,
-        artset: ArtSet,
+        part: Part,
+        levels: Sequence[int],
         slots: int,
-        grid: tuple[int, int],
         cache: bool | str,
     ) -> None:
-        self.artset = artset
-        self.canvas = artset.meta.canvas
-        self.parts = [
-            _SharedPart(ctx, part, WarpTables.build(part, grid=grid, cache=cache))
-            for part in artset.parts
-        ]
-        self.heads = []
-        for head in artset.heads:
-            texture = ctx.texture(self.canvas, 4, premultiply(head.image).tobytes())
-            _mipmapped(texture)
-            self.heads.append(texture)
-        self.faces = [
-            [_FacePart(ctx, program, shared) for shared in self.parts] for _ in range(slots)
-        ]
+        self.part, self.mapping, self.slice = part, part.mapping, part.parameter_slice
+        self.size = part.size
+        self.origin = np.array([part.region.x, part.region.y], dtype=np.float64)
+        layers = np.stack([premultiply(d.image) for d in part.drawings])
+        self.texture = ctx.texture_array((*part.size, len(part.drawings)), 4, layers.tobytes())
+        _mipmapped(self.texture)
+        self.meshes = {
+            n: _GridMesh(ctx, WarpTables.build(part, grid=(n, n), cache=cache), slots)
+            for n in levels
+        }
+        most = max(m.vertices for m in self.meshes.values())
+        self.data = np.zeros((slots * most, _PART_FLOATS), dtype=np.float32)
+        self.buffer = ctx.buffer(reserve=self.data.nbytes, dynamic=True)
+        layout = "2f 2f 2f 2f 3f 3f 4f"
+        names = ("position", "uv0", "uv1", "uv2", "layers", "weights", "cell")
+        self.vaos = {
+            n: ctx.vertex_array(
+                program,
+                [(self.buffer, layout, *names)],
+                index_buffer=m.indices,
+                index_element_size=4,
+            )
+            for n, m in self.meshes.items()
+        }
+
+    def level(self, scale: float) -> int:
+        """The mesh density for a part shown at ``scale`` output pixels per art pixel."""
+        shown = max(self.size) * scale
+        fitting = [n for n in self.meshes if shown / n <= GRID_MESH_CELL_PX]
+        return min(fitting) if fitting else max(self.meshes)
+
+    def fill(self, row: int, mesh: _GridMesh, placed: _Placed) -> None:
+        """Face ``placed``'s vertices into ``data[row : row + mesh.vertices]``."""
+        blend = self.mapping.blend(placed.values[self.slice])
+        indices = [int(i) for i in blend.indices]
+        weights = [float(w) for w in blend.weights]
+        block = self.data[row : row + mesh.vertices]
+        grid = mesh.grid.reshape(-1, 2)
+        canvas = grid + self.origin
+        block[:, 0:2] = canvas @ placed.matrix[:, :2].T + placed.matrix[:, 2]
+        size = np.array(self.size, dtype=np.float64)
+        for k in range(3):
+            if weights[k] > 0.0:
+                offsets = mesh.tables.texcoord_offsets(indices[k], blend.others(k))
+                block[:, 2 + 2 * k : 4 + 2 * k] = (grid + offsets.reshape(-1, 2)) / size
+            else:
+                block[:, 2 + 2 * k : 4 + 2 * k] = grid / size  # weight 0: not seen
+        block[:, 8:11] = indices
+        block[:, 11:14] = weights
+        block[:, 14:18] = placed.clip
 
     def release(self) -> None:
-        for face in self.faces:
-            for part in face:
+        for vao in self.vaos.values():
+            vao.release()
+        for mesh in self.meshes.values():
+            mesh.indices.release()
+        self.buffer.release()
+        self.texture.release()
+
+
+@dataclass(frozen=True, slots=True)
+class _Placed:
+    """A face of a frame, placed: its parameters, canvas -> output matrix, clip rect."""
+
+    face: GridFace
+    values: npt.NDArray[np.float64]
+    matrix: npt.NDArray[np.float64]
+    """(2, 3) art-set canvas pixels -> output pixels (the cell's origin included)."""
+    clip: tuple[float, float, float, float]
+    """x0, y0, x1, y1: output pixels whose centre lies inside are drawn."""
+    scale: float
+
+
+class _GridSet:
+    """An art set's GL objects in the grid: one texture set (parts, heads), its meshes,
+    and the vertex buffers every face drawn in it shares."""
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        programs: tuple[moderngl.Program, moderngl.Program],
+        artset: ArtSet,
+        slots: int,
+        levels: Sequence[int],
+        cache: bool | str,
+    ) -> None:
+        part_program, head_program = programs
+        self.head_program = head_program
+        self.artset = artset
+        self.canvas = artset.meta.canvas
+        self.objects: list[Any] = []
+        self.parts: list[_GridPart] = []
+        self.heads: list[Any] = []
+        try:
+            for part in artset.parts:
+                self.parts.append(_GridPart(ctx, part_program, part, levels, slots, cache))
+            for head in artset.heads:
+                texture = ctx.texture(self.canvas, 4, premultiply(head.image).tobytes())
+                _mipmapped(texture)
+                self.heads.append(texture)
+            bands = head_bands(artset)
+            self.head_vertices = 6 * len(bands)
+            self.head_data = np.zeros((slots * self.head_vertices, _HEAD_FLOATS), np.float32)
+            self.head_buffer = ctx.buffer(reserve=max(4, self.head_data.nbytes), dynamic=True)
+            self.objects.append(self.head_buffer)
+            layout = [(self.head_buffer, "2f 2f 4f 2f", "position", "source", "cell", "band")]
+            self.head_vao = ctx.vertex_array(head_program, layout)
+            self.objects.append(self.head_vao)
+        except BaseException:
+            self.release()
+            raise
+        # Each band's quad reaches one row into its neighbours (and one pixel past the
+        # canvas); the shader keeps a pixel in the band whose rows [y0, y1) its centre
+        # maps into, and only if it maps onto the canvas (the reference's rule, as in the
+        # single-face Renderer): every pixel is drawn once, whatever the rasteriser does.
+        corners, rows = [], []
+        for x0, y0, x1, y1 in bands:
+            low, high = (y0 - 1.0, y1 + 1.0)
+            corners.append(_QUAD * (x1 - x0, high - low) + (x0, low))
+            rows.append(np.tile([y0, y1], (6, 1)))
+        self.head_corners = np.concatenate(corners) if corners else np.zeros((0, 2))
+        self.head_rows = np.concatenate(rows) if rows else np.zeros((0, 2))
+
+    def draw(self, ctx: moderngl.Context, placed: Sequence[_Placed], frame_index: int) -> None:
+        """Every face of this set: one draw per part, one for all heads."""
+        count = len(placed)
+        scale = max(p.scale for p in placed)
+        for part in self.parts:
+            level = part.level(scale)
+            mesh = part.meshes[level]
+            for slot, item in enumerate(placed):
+                part.fill(slot * mesh.vertices, mesh, item)
+            part.buffer.write(part.data[: count * mesh.vertices])
+            part.texture.use(0)
+            part.vaos[level].render(moderngl.TRIANGLES, vertices=count * mesh.per_face)
+        corners, per_face = self.head_corners, self.head_vertices
+        if per_face == 0:
+            return
+        for slot, item in enumerate(placed):
+            block = self.head_data[slot * per_face : (slot + 1) * per_face]
+            block[:, 0:2] = corners @ item.matrix[:, :2].T + item.matrix[:, 2]
+            block[:, 2:4] = corners
+            block[:, 4:8] = item.clip
+            block[:, 8:10] = self.head_rows
+        self.head_buffer.write(self.head_data[: count * per_face])
+        self.head_program["source_size"] = self.canvas
+        self.heads[frame_index % len(self.heads)].use(0)
+        self.head_vao.render(moderngl.TRIANGLES, vertices=count * per_face)
+
+    def release(self) -> None:
+        for part in self.parts:
+            with contextlib.suppress(Exception):
                 part.release()
-        for shared in self.parts:
-            shared.release()
-        for texture in self.heads:
-            texture.release()
+        for obj in (*self.heads, *reversed(self.objects)):
+            with contextlib.suppress(Exception):
+                obj.release()
+        self.parts, self.heads, self.objects = [], [], []
 
 
 def _mipmapped(texture: Any) -> None:
-    """Trilinear, CLAMP_TO_EDGE: a grid cell draws a drawing at a fraction of its size."""
+    """Mipmapped, CLAMP_TO_EDGE, for a drawing shown at a fraction of its size. The
+    shaders sample with a LOD bias of -1 and LINEAR_MIPMAP_NEAREST: one bilinear sample of
+    the full-size drawing down to 0.35 of its size, as the single-face Renderer resamples
+    its canvas (trilinear's two samples cost a third of a frame on llvmpipe, and blur),
+    and of a coarser level only below that, where bilinear alone would alias."""
     texture.build_mipmaps()
-    texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    texture.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
     texture.repeat_x = False
     texture.repeat_y = False
 
 
 class GridRenderer:
-    """Many faces in one output frame, each drawn at its cell's size, in one pass.
+    """Many faces in one output frame, each drawn at its cell's size, in a few draws.
 
     ctx: a moderngl context (the caller's). size: (width, height) of the output.
-    max_faces: the most faces in one frame (each art set keeps that many part buffers).
+    max_faces: the most faces in one frame.
+    background: an RGB colour, or an (h, w, 3|4) uint8 image stretched to the output.
+    grid: the densest warp mesh used (cells per side; the levels of ``GRID_MESH_LEVELS``
+        up to it are built, and each frame a part is drawn with the least that keeps its
+        mesh cells within ``GRID_MESH_CELL_PX`` output pixels).
+    follow_head: how the head follows the pupils ("on", "off", "clamp"), as ``Renderer``.
 
-    Every art set is uploaded once (``add_artset``: one texture set and one mesh per art
-    set, whatever number of faces use it). A frame (``render``) draws every face's canvas
-    into one shared canvas atlas (the output's size; a face's canvas lies at its cell's
-    origin, scaled to the size it will be shown at: drawings are mipmapped), then every
-    canvas into the output (the pose transform of ``reference.canvas_to_output`` fitted
-    to the cell, clipped to the cell), then reads the output back once; per face only
-    its part source positions are uploaded. Labels are composited after the readback.
+    Every art set is uploaded once (``add_artset``: one texture set, meshes and vertex
+    buffers per art set, whatever number of faces use it). A frame (``render``) clears
+    the output (or draws the background image), then per art set draws each part of every
+    face in one call (all faces' warped meshes in one vertex buffer, each vertex placed
+    straight into the output by its face's pose: ``reference.canvas_to_output`` fitted to
+    the cell) and every head in one call, each face clipped to its cell in the fragment
+    shader; drawings are mipmapped (trilinear). So a frame is 1 + 3 draws per art set in
+    use, whatever the number of faces, and one readback. Labels are composited after
+    the readback. The CPU side per face is the single-face Renderer's (blend and source
+    positions) at the fitted mesh density, plus a matrix product per vertex.
+
+    Against ``Renderer`` at a cell the size of its output, one face differs only in
+    resampling (each drawing resampled once into the output instead of twice, through
+    the canvas): ``tests/system/test_room_grid.py`` holds the bound.
     """
 
     def __init__(
@@ -665,20 +822,27 @@ class GridRenderer:
         size: tuple[int, int],
         *,
         max_faces: int = 16,
-        background: tuple[int, int, int] = (255, 255, 255),
+        background: Background = (255, 255, 255),
         label_colour: tuple[int, int, int] = (40, 40, 40),
         grid: tuple[int, int] = (32, 32),
         cache: bool | str = True,
+        follow_head: FollowHead = "on",
     ) -> None:
         width, height = int(size[0]), int(size[1])
         if not (1 <= width <= 16384 and 1 <= height <= 16384):
             raise RendererError(f"output size {width}x{height} is out of range (1..16384 per side)")
         if max_faces < 1:
             raise RendererError(f"max_faces is {max_faces}, it must be 1 or more")
+        _check_output_size(ctx, width, height)
         self.ctx, self.size, self.max_faces = ctx, (width, height), max_faces
-        self.background = tuple(v / 255.0 for v in background)
+        self.follow_head: FollowHead = follow_head
+        colour, self._bg_image = _background(background)
+        r, g, b, a = colour
+        self.background = (r * a, g * a, b * a, 1.0) if self._bg_image is None else (0, 0, 0, 1.0)
         self.label_colour = np.array(label_colour, dtype=np.float32)
-        self._grid, self._cache = grid, cache
+        densest = max(1, int(grid[0]))
+        self._levels = tuple(n for n in GRID_MESH_LEVELS if n < densest) + (densest,)
+        self._cache = cache
         self._sets: dict[str, _GridSet] = {}
         self._objects: list[Any] = []
         self._released = False
@@ -692,44 +856,57 @@ class GridRenderer:
         ctx = self.ctx
         keep = self._objects.append
         self._part_program = ctx.program(
-            vertex_shader=_shader("part.vert"), fragment_shader=_shader("part.frag")
+            vertex_shader=_shader("grid_part.vert"), fragment_shader=_shader("grid_part.frag")
         )
         keep(self._part_program)
         self._part_program["drawings"] = 0
+        self._part_program["target_size"] = self.size
         self._head_program = ctx.program(
-            vertex_shader=_shader("quad.vert"), fragment_shader=_shader("quad.frag")
+            vertex_shader=_shader("grid_head.vert"), fragment_shader=_shader("grid_head.frag")
         )
         keep(self._head_program)
         self._head_program["image"] = 0
-        self._face_program = ctx.program(
-            vertex_shader=_shader("grid_quad.vert"), fragment_shader=_shader("grid_quad.frag")
-        )
-        keep(self._face_program)
-        self._face_program["image"] = 0
-        self._atlas = ctx.texture(self.size, 4)
-        keep(self._atlas)
-        self._atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self._atlas.repeat_x = self._atlas.repeat_y = False
-        self._atlas_fbo = ctx.framebuffer(color_attachments=[self._atlas])
-        keep(self._atlas_fbo)
+        self._head_program["target_size"] = self.size
         self._output = ctx.renderbuffer(self.size, 4)
         keep(self._output)
         self._output_fbo = ctx.framebuffer(color_attachments=[self._output])
         keep(self._output_fbo)
+        self._background_quad: Any = None
+        if self._bg_image is not None:
+            self._setup_background(self._bg_image)
+
+    def _setup_background(self, image: npt.NDArray[np.uint8]) -> None:
+        ctx = self.ctx
+        texture = ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes())
+        self._objects.append(texture)
+        texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        texture.repeat_x = texture.repeat_y = False
+        program = ctx.program(
+            vertex_shader=_shader("quad.vert"), fragment_shader=_shader("quad.frag")
+        )
+        self._objects.append(program)
+        width, height = self.size
+        bw, bh = texture.size
+        program["image"] = 0
+        program["source_size"] = (bw, bh)
+        program["target_size"] = self.size
+        program["transform"] = _mat3x2(np.array([[width / bw, 0.0, 0.0], [0.0, height / bh, 0.0]]))
+        program["margin"] = 0.0
+        program["clip"] = False
         corners = ctx.buffer(np.array([0, 0, 1, 0, 0, 1, 1, 1], dtype=np.float32).tobytes())
-        keep(corners)
-        self._head_quad = ctx.vertex_array(self._head_program, [(corners, "2f", "corner")])
-        self._face_quad = ctx.vertex_array(self._face_program, [(corners, "2f", "corner")])
-        keep(self._head_quad)
-        keep(self._face_quad)
+        self._objects.append(corners)
+        self._background_quad = ctx.vertex_array(program, [(corners, "2f", "corner")])
+        self._objects.append(self._background_quad)
+        self._background_texture = texture
 
     def add_artset(self, name: str, artset: ArtSet) -> None:
         """Upload ``artset`` under ``name`` (once; a name already added is kept)."""
         if self._released:
             raise RendererError("add_artset() after release()")
         if name not in self._sets:
+            programs = (self._part_program, self._head_program)
             self._sets[name] = _GridSet(
-                self.ctx, self._part_program, artset, self.max_faces, self._grid, self._cache
+                self.ctx, programs, artset, self.max_faces, self._levels, self._cache
             )
 
     def has_artset(self, name: str) -> bool:
@@ -741,7 +918,12 @@ class GridRenderer:
         frame_index: int = 0,
         out: npt.NDArray[np.uint8] | None = None,
     ) -> npt.NDArray[np.uint8]:
-        """(H, W, 4) uint8 RGBA (opaque), rows top first: every face in its cell."""
+        """(H, W, 4) uint8 RGBA (opaque), rows top first: every face in its cell.
+
+        out: an (H, W, 4) or (H, W, 3) C-contiguous uint8 array to read the frame into; an
+        RGB one gets the frame without alpha straight from GL (a sink's RGB frame, without
+        numpy's strided copy of three channels out of four: 6 ms at 1280x720).
+        """
         if self._released:
             raise RendererError("render() after release()")
         if len(faces) > self.max_faces:
@@ -749,33 +931,37 @@ class GridRenderer:
         width, height = self.size
         if out is None:
             out = np.empty((height, width, 4), dtype=np.uint8)
-        placed = [self._place(slot, face) for slot, face in enumerate(faces)]
+        elif (
+            out.shape not in ((height, width, 4), (height, width, 3))
+            or out.dtype != np.uint8
+            or not out.flags.c_contiguous
+        ):
+            raise ValueError(f"out must be a C-contiguous ({height}, {width}, 3|4) uint8 array")
+        by_set: dict[str, list[_Placed]] = {}
+        for face in faces:
+            by_set.setdefault(face.artset, []).append(self._place(face))
         ctx = self.ctx
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-        self._atlas_fbo.use()
-        self._atlas_fbo.clear(0.0, 0.0, 0.0, 0.0)
-        for slot, item in enumerate(placed):
-            self._draw_canvas(slot, *item, frame_index)
         self._output_fbo.use()
         ctx.viewport = (0, 0, width, height)
-        r, g, b = self.background
-        self._output_fbo.clear(r, g, b, 1.0)
         ctx.scissor = None
-        for item in placed:
-            self._draw_face(*item)
-        ctx.scissor = None
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        self._output_fbo.clear(*self.background)
+        if self._background_quad is not None:
+            self._background_texture.use(0)
+            self._background_quad.render(moderngl.TRIANGLE_STRIP)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.blend_equation = (moderngl.FUNC_ADD, moderngl.FUNC_ADD)
+        for name, placed in by_set.items():
+            self._sets[name].draw(ctx, placed, frame_index)
         ctx.disable(moderngl.BLEND)
-        self._output_fbo.read_into(out, components=4, alignment=1)
+        self._output_fbo.read_into(out, components=out.shape[2], alignment=1)
         for face in faces:
             if face.label is not None:
                 self._stamp(out, face)
         return out
 
-    def _place(
-        self, slot: int, face: GridFace
-    ) -> tuple[GridFace, _GridSet, npt.NDArray[np.float64], tuple[int, int]]:
+    def _place(self, face: GridFace) -> _Placed:
         grid_set = self._sets.get(face.artset)
         if grid_set is None:
             raise RendererError(f"art set {face.artset!r} was not added to the grid renderer")
@@ -783,76 +969,13 @@ class GridRenderer:
         if values.shape != (PARAM_COUNT,):
             raise ValueError(f"parameters have shape {values.shape}, expected ({PARAM_COUNT},)")
         values = np.where(np.isfinite(values), values, NEUTRAL)
-        canvas_w, canvas_h = grid_set.canvas
-        matrix = canvas_to_output(grid_set.artset, values, (face.cell[2], face.cell[3]))
-        scale = min(1.0, float(np.hypot(matrix[0, 0], matrix[1, 0])))  # shown at this size
-        pixels = (max(1, round(canvas_w * scale)), max(1, round(canvas_h * scale)))
-        for part in grid_set.faces[slot]:
-            part.prepare(values)
-        return face, grid_set, matrix, pixels
-
-    def _draw_canvas(
-        self,
-        slot: int,
-        face: GridFace,
-        grid_set: _GridSet,
-        values: npt.NDArray[np.float64],
-        pixels: tuple[int, int],
-        frame_index: int,
-    ) -> None:
-        ctx = self.ctx
-        x0, y0 = face.cell[0], face.cell[1]
-        sx, sy = pixels[0] / grid_set.canvas[0], pixels[1] / grid_set.canvas[1]
-        program = self._part_program
-        for part in grid_set.faces[slot]:
-            region = part.shared.part.region
-            w, h = part.shared.size
-            ctx.viewport = (
-                x0 + round(region.x * sx),
-                y0 + round(region.y * sy),
-                max(1, round(w * sx)),
-                max(1, round(h * sy)),
-            )
-            program["part_size"] = part.shared.size
-            program["layers"] = part.layers
-            program["weights"] = part.weights
-            part.shared.texture.use(0)
-            part.vao.render(moderngl.TRIANGLE_STRIP)
-        ctx.viewport = (x0, y0, *pixels)
-        head = self._head_program
-        head["source_size"] = grid_set.canvas
-        head["target_size"] = grid_set.canvas
-        head["transform"] = _mat3x2(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
-        head["margin"] = 0.0
-        head["clip"] = False
-        grid_set.heads[frame_index % len(grid_set.heads)].use(0)
-        self._head_quad.render(moderngl.TRIANGLE_STRIP)
-
-    def _draw_face(
-        self,
-        face: GridFace,
-        grid_set: _GridSet,
-        matrix: npt.NDArray[np.float64],
-        pixels: tuple[int, int],
-    ) -> None:
         x0, y0, cell_w, cell_h = face.cell
-        sx, sy = pixels[0] / grid_set.canvas[0], pixels[1] / grid_set.canvas[1]
-        transform = np.array(
-            [
-                [matrix[0, 0] / sx, matrix[0, 1] / sy, matrix[0, 2] + x0],
-                [matrix[1, 0] / sx, matrix[1, 1] / sy, matrix[1, 2] + y0],
-            ]
-        )
-        self.ctx.scissor = (x0, y0, cell_w, cell_h)
-        program = self._face_program
-        program["source_size"] = pixels
-        program["source_origin"] = (float(x0), float(y0))
-        program["atlas_size"] = self.size
-        program["target_size"] = self.size
-        program["transform"] = _mat3x2(transform)
-        program["margin"] = 1.0
-        self._atlas.use(0)
-        self._face_quad.render(moderngl.TRIANGLE_STRIP)
+        matrix = canvas_to_output(grid_set.artset, values, (cell_w, cell_h), self.follow_head)
+        matrix = np.array(matrix[:2], dtype=np.float64)
+        matrix[:, 2] += (x0, y0)
+        scale = float(np.hypot(matrix[0, 0], matrix[1, 0]))
+        clip = (float(x0), float(y0), float(x0 + cell_w), float(y0 + cell_h))
+        return _Placed(face, values, matrix, clip, scale)
 
     def _stamp(self, out: npt.NDArray[np.uint8], face: GridFace) -> None:
         """The label's coverage in ``label_colour`` over the frame, under the cell."""
@@ -872,8 +995,8 @@ class GridRenderer:
         if self._released:
             return
         self._released = True
-        fbos = [getattr(self, n, None) for n in ("_atlas_fbo", "_output_fbo")]
-        if any(fbo is not None and self.ctx.fbo is fbo for fbo in fbos):
+        fbo = getattr(self, "_output_fbo", None)
+        if fbo is not None and self.ctx.fbo is fbo:
             self.ctx.detect_framebuffer(0).use()
         for grid_set in self._sets.values():
             with contextlib.suppress(Exception):

@@ -44,6 +44,7 @@ from inkface.protocol import (
     room_subscriptions,
 )
 from inkface.receiver.playout import Expression, Playout, PlayoutConfig
+from inkface.receiver.reference import FollowHead
 
 __all__ = ["RoomDaemon", "RoomInput", "RoomReceiveError", "RoomReceiverConfig", "grid_cells"]
 
@@ -101,8 +102,14 @@ class RoomReceiverConfig:
     """The most participants drawn (more are refused and counted)."""
     expire_s: float = ROOM_EXPIRE_S
     """Silence after which a participant is removed (its face eased to neutral before)."""
-    mesh: tuple[int, int] = (16, 16)
-    """Warp mesh cells per part: a grid cell draws a face at a fraction of its size."""
+    mesh: tuple[int, int] = (32, 32)
+    """The densest warp mesh (cells per side) a part is drawn with; a smaller cell gets a
+    coarser one (``receiver.gl.GRID_MESH_LEVELS``)."""
+    background: Any = (255, 255, 255)
+    """The grid's background: an RGB colour (0..255) or an (h, w, 3|4) uint8 image,
+    stretched to the output (``--background``)."""
+    follow_head: FollowHead = "on"
+    """How each head follows its pupils in its cell ("on", "off", "clamp")."""
 
 
 def grid_cells(
@@ -141,6 +148,9 @@ class _Participant:
     datagrams: int = 0
     latency_ms: deque[float] = field(default_factory=lambda: deque(maxlen=2000))
     state: str = "neutral"
+    first_decoded: float | None = None
+    """Monotonic time of the first frame decoded (a benchmark's window)."""
+    last_decoded: float | None = None
 
 
 class RoomInput:
@@ -157,6 +167,7 @@ class RoomInput:
         self._announced: dict[str, str | None] = {}  # art set of each, kept after a leave
         self.left: dict[str, dict[str, Any]] = {}
         """Final figures of participants who left (by name)."""
+        self._left_spans: dict[str, tuple[float, float]] = {}
         self.counts = {"datagrams": 0, "presence": 0, "refused": 0, "bad_presence": 0}
         self.joins = 0
         self.leaves = 0
@@ -281,6 +292,9 @@ class RoomInput:
                 media = event.clock / member.fps
                 member.playout.push(media, event.parameters(), event.tracked, mono)
                 member.latency_ms.append(max(0.0, event.latency_ms))
+                if member.first_decoded is None:
+                    member.first_decoded = mono
+                member.last_decoded = mono
                 if self.roster.frame_decoded(name, mono):
                     self.joins += 1
 
@@ -311,6 +325,8 @@ class RoomInput:
         if member is not None:
             self.leaves += 1
             self.left[name] = _figures(member, self._announced.get(name))
+            if member.first_decoded is not None and member.last_decoded is not None:
+                self._left_spans[name] = (member.first_decoded, member.last_decoded)
 
     # ------------------------------------------------------------------ the render side
     def expressions(self, now: float) -> list[tuple[str, str | None, Expression]]:
@@ -334,6 +350,17 @@ class RoomInput:
                 member.state = expression.state
                 out.append((name, self.roster.artset(name), expression))
             return out
+
+    def decode_spans(self) -> dict[str, tuple[float, float]]:
+        """Per participant (shown now, or gone): monotonic times of its first and last
+        decoded frame."""
+        with self.lock:
+            live = {
+                name: (m.first_decoded, m.last_decoded)
+                for name, m in self.participants.items()
+                if m.first_decoded is not None and m.last_decoded is not None
+            }
+            return {**self._left_spans, **live}
 
     def figures(self) -> dict[str, dict[str, Any]]:
         """Per participant: frames_decoded, lost, latency_ms_p50/p95, ... (stats JSON)."""
@@ -434,7 +461,8 @@ class RoomDaemon:
         self._stop = threading.Event()
         self.rendered = 0
         self.skipped_ticks = 0
-        self.render_ms: deque[float] = deque(maxlen=10_000)
+        self.render_ms: deque[float] = deque(maxlen=100_000)
+        """Milliseconds each frame took (render + sink), in step with ``render_times``."""
         self.render_times: deque[float] = deque(maxlen=100_000)
         """Monotonic times frames were rendered (a benchmark's rate over its window)."""
         self.faces_max = 0
@@ -451,8 +479,14 @@ class RoomDaemon:
         artsets = _ArtSets(self.config.artset)
         artsets.load_now(self.config.artset)  # a bad --artset fails before anything starts
         ctx = gl.create_context()
+        c = self.config
         grid = gl.GridRenderer(
-            ctx, self.config.size, max_faces=self.config.max_faces, grid=self.config.mesh
+            ctx,
+            c.size,
+            max_faces=c.max_faces,
+            grid=c.mesh,
+            background=c.background,
+            follow_head=c.follow_head,
         )
         sink, clocked = self._open_sink()
         ok = False
@@ -495,7 +529,7 @@ class RoomDaemon:
 
         period = 1.0 / self.config.fps
         self._started = tick = time.monotonic()
-        out = np.empty((self.config.size[1], self.config.size[0], 4), dtype=np.uint8)
+        out = np.empty((self.config.size[1], self.config.size[0], 3), dtype=np.uint8)
         while not self._done():
             now = time.monotonic()
             if now < tick:
@@ -505,7 +539,7 @@ class RoomDaemon:
             start = time.perf_counter()
             frame = grid.render(self._faces(now, artsets, grid), self.rendered, out)
             try:
-                sink.write(frame[:, :, :3])
+                sink.write(frame)
             except SinkClosed:
                 break
             self.render_ms.append((time.perf_counter() - start) * 1000.0)

@@ -1,16 +1,27 @@
-"""``inkface bench room``'s simulated publishers and their counting subscriber (a child
-process each): M participants on other rooms, 30 datagram-sized messages a second each.
+"""``inkface bench room``'s child processes: the room's players, the simulated
+publishers and their counting subscriber.
 
-Run as ``python -m inkface.bench._room_sim pub URL M SECONDS`` or ``sub URL M SECONDS``;
-prints one JSON line (sent, or received) at the end. Knows nats-py only.
+- ``play URL ROOM FOLDER N``: N participants ``p0..p{N-1}`` in one process, each the
+  recording ``FOLDER/p{i}.ifp`` played in real time through its own
+  ``sender.room.RoomPublisher`` (its own NATS connection, as ``inkface play --room``
+  does, without N Python interpreters). All connect (and announce themselves) first and
+  print ``{"ready": true}``; a line on stdin starts every stream at once; at the end one
+  JSON line: datagrams sent per participant.
+- ``pub URL M SECONDS``: M participants on other rooms, 30 datagram-sized messages a
+  second each, over M/100 connections; ``sub URL M SECONDS`` counts them. One JSON line
+  (sent, or received) at the end.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import resource
 import sys
+import threading
 import time
+from pathlib import Path
+from typing import Any
 
 RATE = 30.0
 PER_CONNECTION = 100
@@ -55,8 +66,37 @@ async def subscribe(url: str, count: int, seconds: float) -> dict[str, int]:
     return {"received": received}
 
 
+def play(url: str, room: str, folder: Path, count: int) -> dict[str, Any]:
+    from inkface.commands.play import play_udp
+    from inkface.protocol import read_any_recording
+    from inkface.sender.room import RoomPublisher
+
+    recordings = [read_any_recording(folder / f"p{i}.ifp") for i in range(count)]
+    publishers = [
+        RoomPublisher([url], room, f"p{i}", fps=rec.fps, queue_limit=256).start()
+        for i, rec in enumerate(recordings)
+    ]
+    print(json.dumps({"ready": True}), flush=True)
+    sys.stdin.readline()
+    sent = [0] * count
+
+    def one(index: int) -> None:
+        recording, publisher = recordings[index], publishers[index]
+        sent[index] = play_udp(recording, ("127.0.0.1", 0), transport=publisher)
+
+    threads = [threading.Thread(target=one, args=(i,)) for i in range(count)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return {"sent": sent, "cpu_s": usage.ru_utime + usage.ru_stime}
+
+
 def main(argv: list[str]) -> int:
-    if argv[0] == "pub":
+    if argv[0] == "play":
+        result: dict[str, Any] = play(argv[1], argv[2], Path(argv[3]), int(argv[4]))
+    elif argv[0] == "pub":
         result = asyncio.run(publish(argv[1], int(argv[2]), float(argv[3])))
     else:
         result = asyncio.run(subscribe(argv[1], int(argv[2]), float(argv[3])))

@@ -1,26 +1,36 @@
 """``inkface bench room [--faces N] [--publishers M] --json``: a room through real NATS.
 
-A real embedded nats-server (``inkface.rooms``); N participants, each a real tracked
-recording (the shared clips, DATA/video/*.mp4, tracked once and cached; else the
-built-in sample) played in real time by its own ``sender.room.RoomPublisher`` (threads
-of this process), into one receiver (``receiver.room.RoomDaemon``: NATS thread,
-sessions, playout, the GL grid at 1280x720, null sink) in this process; plus M
-simulated publishers on other rooms (a child process, 30 datagram-sized messages a
-second each, over M/100 connections) counted by a subscriber in another child.
+A real embedded nats-server (``inkface.rooms``); N participants ``p0..``, each a real
+tracked recording (the shared clips, DATA/video/*.mp4, tracked once and cached; else the
+built-in sample), played in real time by one child process (``_room_sim play``: a
+``sender.room.RoomPublisher`` and its own NATS connection per participant, as ``inkface
+play --room`` has, without N Python interpreters: those cost most of a core at 8
+faces), into one receiver (``receiver.room.RoomDaemon``: NATS thread, sessions,
+playout, the GL grid at 1280x720, null sink) in this process; plus M simulated
+publishers on other rooms (a child process, 30 datagram-sized messages a second each,
+over M/100 connections) counted by a subscriber in another child.
+
+The players connect and announce themselves before anything is measured, then all start
+at once. The render figures are taken over the window from the moment every face had
+its first frame decoded to the first moment one of them had its last (``window_s``):
+the grid holds all N faces throughout it.
 
 Prints {"faces", "render_fps", "render_ms_p50", "render_ms_p95",
 "decoded_fraction_min", "latency_ms_p95", "publishers", "server_msgs_per_s",
-"server_cpu_percent"}; with --verbose-json the per-participant figures too.
-``decoded_fraction_min``: the least, over participants, of frames decoded / frames
-sent; ``latency_ms_p95``: the worst participant's (sender capture to decode, one clock);
-``server_msgs_per_s``: the server's messages in + out per second (``/varz``) over the
-run; ``server_cpu_percent``: its CPU time over the run / wall time (100 = one core);
-``publisher_loss``: 1 - received / sent of the simulated publishers.
+"server_cpu_percent"} and "window_s", "frames_sent", "cpu_percent" ({"receiver",
+"players", "server", "publishers"}: CPU time over the run / wall time, 100 = one core;
+the receiver's includes llvmpipe's threads); with --verbose-json the per-participant
+figures too. ``decoded_fraction_min``: the least, over participants, of frames decoded
+/ frames in its recording; ``latency_ms_p95``: the worst participant's (sender capture
+to decode, one clock); ``server_msgs_per_s``: the server's messages in + out per second
+(``/varz``) over the run; ``publisher_loss``: 1 - received / sent of the simulated
+publishers.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -33,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from inkface._options import add_data_dir
+from inkface.protocol import InkfaceError
 
 __all__ = ["configure", "run", "run_room"]
 
@@ -47,6 +58,7 @@ KEYS = (
     "server_msgs_per_s",
     "server_cpu_percent",
 )
+ROOM = "bench"
 CLIPS = ("liveportrait_d3", "liveportrait_d9", "liveportrait_d11", "liveportrait_d0")
 
 
@@ -89,25 +101,58 @@ def _varz(port: int) -> dict[str, Any]:
         return data
 
 
-def _sim(kind: str, url: str, count: int, seconds: float) -> subprocess.Popen[str]:
+def _sim(kind: str, *args: object) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "inkface.bench._room_sim", kind, url, str(count), str(seconds)],
+        [sys.executable, "-m", "inkface.bench._room_sim", kind, *map(str, args)],
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
     )
 
 
-def _players(recordings: list[Any], url: str, folder: Path) -> list[subprocess.Popen[bytes]]:
-    """A real ``inkface play --room`` process per recording."""
+def _players(recordings: list[Any], url: str, folder: Path) -> subprocess.Popen[str]:
+    """One process playing every recording into the room (``_room_sim play``), each
+    participant on its own connection; returned once all are connected."""
     from inkface.protocol import write_recording
 
-    procs = []
     for index, recording in enumerate(recordings):
-        path = folder / f"p{index}.ifp"
-        write_recording(path, recording)
-        command = [sys.executable, "-m", "inkface", "play", str(path), "--room", "bench"]
-        procs.append(subprocess.Popen([*command, "--server", url, "--name", f"p{index}"]))
-    return procs
+        write_recording(folder / f"p{index}.ifp", recording)
+    proc = _sim("play", url, ROOM, folder, len(recordings))
+    assert proc.stdout is not None
+    if not proc.stdout.readline():
+        raise InkfaceError(f"the room's players did not start (exit {proc.wait()})")
+    return proc
+
+
+def _wait(condition: Any, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
+
+
+class _Cpu:
+    """CPU per cent (100 = one core) of this process (the receiver: render loop,
+    llvmpipe's threads, the NATS thread) and of the children named, from now to
+    ``percent()``."""
+
+    def __init__(self, pids: dict[str, int]) -> None:
+        self.pids = pids
+        self.start = self._now()
+        self.t0 = time.monotonic()
+
+    def _now(self) -> dict[str, float]:
+        now = {"receiver": _cpu_s(os.getpid())}
+        for name, pid in self.pids.items():
+            with contextlib.suppress(OSError):
+                now[name] = _cpu_s(pid)
+        return now
+
+    def percent(self) -> dict[str, float]:
+        end, wall = self._now(), max(1e-9, time.monotonic() - self.t0)
+        return {k: round(100 * (end[k] - self.start[k]) / wall, 1) for k in end if k in self.start}
 
 
 def run_room(
@@ -119,61 +164,97 @@ def run_room(
 
     recordings = _recordings(faces, data_dir, seconds)
     monitor = free_port()
-    with EmbeddedServer(ServerConfig(listen=("127.0.0.1", 0), monitor_port=monitor)) as server:
+    with (
+        EmbeddedServer(ServerConfig(listen=("127.0.0.1", 0), monitor_port=monitor)) as server,
+        tempfile.TemporaryDirectory(prefix="inkface-bench-room-") as folder,
+    ):
         config = RoomReceiverConfig(
-            room="bench",
+            room=ROOM,
             servers=(server.url,),
             sink="null",
             size=size,
             max_faces=max(1, faces),
-            duration_s=seconds + 3.0,
+            duration_s=seconds + 90.0,
         )
         daemon = RoomDaemon(config)
-        sub = _sim("sub", server.url, publishers, seconds + 2.0) if publishers else None
-        if sub is not None:
-            assert sub.stdout is not None
-            sub.stdout.readline()  # ready
-        pub = _sim("pub", server.url, publishers, seconds) if publishers else None
         render = threading.Thread(target=daemon.run, daemon=True)
         render.start()
-        time.sleep(1.0)
-        cpu0, varz0, t0 = _cpu_s(server.process.pid), _varz(monitor), time.monotonic()
-        with tempfile.TemporaryDirectory(prefix="inkface-bench-room-") as folder:
-            players = _players(recordings, server.url, Path(folder))
-            for proc in players:
-                proc.wait()
-        cpu1, varz1, t1 = _cpu_s(server.process.pid), _varz(monitor), time.monotonic()
-        time.sleep(0.5)
+        _wait(lambda: daemon.rendered > 0, 30.0)
+        players = _players(recordings, server.url, Path(folder)) if faces else None
+        sub = _sim("sub", server.url, publishers, seconds + 3.0) if publishers else None
+        if sub is not None:
+            assert sub.stdout is not None
+            sub.stdout.readline()  # subscribed
+        pids = {"server": server.process.pid}
+        if players is not None:
+            pids["players"] = players.pid
+        time.sleep(0.5)  # the players' joins are in
+        pub = _sim("pub", server.url, publishers, seconds) if publishers else None
+        if pub is not None:
+            pids["publishers"] = pub.pid
+        varz0, cpu, t0 = _varz(monitor), _Cpu(pids), time.monotonic()
+        if players is not None:
+            assert players.stdin is not None
+            players.stdin.write("go\n")
+            players.stdin.flush()
+            played = json.loads(players.communicate(timeout=seconds + 60)[0].splitlines()[-1])
+        else:
+            time.sleep(seconds)
+            played = {"sent": []}
+        cpu_percent, varz1, t1 = cpu.percent(), _varz(monitor), time.monotonic()
+        if "cpu_s" in played:  # the players' own count: they have exited by now
+            cpu_percent["players"] = round(100 * played["cpu_s"] / max(1e-9, t1 - t0), 1)
+        _wait(lambda: not daemon.input.participants, 3.0)  # the leaves are in
         daemon.stop()
         render.join(10)
         sim = _finish(pub, sub)
     stats = daemon.snapshot()
     figures = stats["participants"]
+    window = _window(daemon.input.decode_spans(), faces, (t0, t1))
+    inside = [
+        ms
+        for t, ms in zip(daemon.render_times, daemon.render_ms, strict=False)
+        if window[0] <= t <= window[1]
+    ]
     fractions = [
         figures.get(f"p{i}", {}).get("frames_decoded", 0) / max(1, len(r))
         for i, r in enumerate(recordings)
     ]
     msgs = (varz1["in_msgs"] + varz1["out_msgs"]) - (varz0["in_msgs"] + varz0["out_msgs"])
-    result = {
+    return {
         "faces": faces,
-        "render_fps": _render_fps(daemon, t0, t1),
-        "render_ms_p50": stats["render_ms_p50"],
-        "render_ms_p95": stats["render_ms_p95"],
+        "render_fps": round(len(inside) / max(1e-9, window[1] - window[0]), 2),
+        "render_ms_p50": _pct(inside, 50),
+        "render_ms_p95": _pct(inside, 95),
         "decoded_fraction_min": round(min(fractions), 4) if fractions else None,
         "latency_ms_p95": stats["latency_ms_p95"],
         "publishers": publishers,
         "server_msgs_per_s": round(msgs / (t1 - t0), 1),
-        "server_cpu_percent": round(100 * (cpu1 - cpu0) / (t1 - t0), 1),
+        "server_cpu_percent": cpu_percent.get("server"),
+        "window_s": round(window[1] - window[0], 3),
+        "frames_sent": sum(played["sent"]),
+        "cpu_percent": cpu_percent,
         **sim,
         "participants": figures,
     }
-    return result
 
 
-def _render_fps(daemon: Any, t0: float, t1: float) -> float:
-    times = daemon.render_times
-    inside = [t for t in times if t0 <= t <= t1]
-    return round(len(inside) / max(1e-9, t1 - t0), 2)
+def _window(
+    spans: dict[str, tuple[float, float]], faces: int, fallback: tuple[float, float]
+) -> tuple[float, float]:
+    """From the moment every face had its first frame decoded to the first moment one
+    of them had its last: the span in which the grid holds all of them."""
+    if faces == 0 or len(spans) < faces:
+        return fallback
+    start = max(first for first, _ in spans.values())
+    end = min(last for _, last in spans.values())
+    return (start, end) if end > start else fallback
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    import numpy as np
+
+    return round(float(np.percentile(values, q)), 3) if values else None
 
 
 def _finish(pub: Any, sub: Any) -> dict[str, Any]:

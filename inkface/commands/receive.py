@@ -284,6 +284,7 @@ def _run_room(args: argparse.Namespace) -> int:
     if args.stats_json is not None:
         check_output(args.stats_json, "stats file")
     _check_numbers(args)
+    background = _room_background(args)
     with room_servers(args.server, "inkface receive") as urls:
         config = RoomReceiverConfig(
             room=args.room,
@@ -299,6 +300,8 @@ def _run_room(args: argparse.Namespace) -> int:
             stats_json=args.stats_json,
             key=read_key(args.key_file),
             options=nats_options(args.creds),
+            background=background,
+            follow_head=args.follow_head,
         )
         daemon = RoomDaemon(config)
         with stop_on_signals(daemon.stop):
@@ -307,6 +310,22 @@ def _run_room(args: argparse.Namespace) -> int:
         keys = (*ROOM_STATS_KEYS, "participants")
         print(json.dumps({k: stats.get(k) for k in keys}), file=sys.stderr)
     return 0
+
+
+def _room_background(args: argparse.Namespace) -> tuple[int, ...] | Any:
+    """``--background`` for the grid: a colour or an image, opaque (the grid has no alpha)."""
+    from inkface.receiver.sinks import see_through
+
+    try:
+        background = parse_background(args.background)
+    except BackgroundError as error:
+        raise ReceiveError(str(error)) from None
+    if see_through(background):
+        raise ReceiveError(
+            f"--background {args.background}: a room's grid is opaque, give an opaque colour "
+            "or image"
+        )
+    return background
 
 
 ROOM_STATS_KEYS = (

@@ -157,3 +157,42 @@ def test_cluster_loses_a_node_and_streams_resume(tmp_path: Path) -> None:
     assert before.get("alice", 0) > 0 and before.get("bob", 0) > 0
     assert resumed is not None and resumed <= 2.0, resumed
     assert sink.count > 0  # the grid kept rendering through the gap (a hold, no crash)
+
+
+def test_the_grid_is_drawn_over_the_background_given() -> None:
+    """``receive --room --background``: the empty room is the background colour."""
+    sink = Frames()
+    with EmbeddedServer(ServerConfig(listen=("127.0.0.1", 0))) as server:
+        config = RoomReceiverConfig(
+            room="r1",
+            servers=(server.url,),
+            sink="null",
+            size=(64, 48),
+            frames=2,
+            background=(200, 10, 0),
+            follow_head="off",
+        )
+        RoomDaemon(config, sink=sink).run()
+    assert sink.count == 2
+    assert sink.last is not None
+    assert (sink.last == (200, 10, 0)).all()  # type: ignore[attr-defined]
+
+
+def test_a_participant_who_left_keeps_its_decode_span(tmp_path: Path) -> None:
+    """The benchmark's window needs each face's first and last decoded frame, also after
+    its leave removed it from the grid."""
+    with EmbeddedServer(ServerConfig(listen=("127.0.0.1", 0))) as server:
+        daemon, _, thread = _receiver([server.url], 60.0)
+        try:
+            player = _play(REC, server.url, "alice")
+            player.wait(timeout=30)
+            deadline = time.monotonic() + 10.0
+            while daemon.input.leaves == 0 and time.monotonic() < deadline:
+                time.sleep(0.05)
+        finally:
+            daemon.stop()
+            thread.join(10)
+    spans = daemon.input.decode_spans()
+    assert daemon.input.leaves == 1
+    first, last = spans["alice"]
+    assert first <= last

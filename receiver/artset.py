@@ -49,6 +49,19 @@ from sizes and headers before anything big is read or decoded; docs/artsets.md, 
   (4096 x 4096), and all the set's images together at most ``MAX_TOTAL_PIXELS``
   (64 Mi pixels, 256 MiB as RGBA8).
 
+Dense correspondence (optional; docs/artsets.md, "Dense correspondence"): a file
+``correspondence.npz`` beside ``artset.toml`` holds, per part (arrays ``eyes`` and
+``mouths``, either may be missing), a (D (D - 1) / 2, h, w, 2) float array: for every
+drawing pair i < j the forward map of drawing i onto drawing j (``receiver.warp``'s
+``flows``), 2 <= h <= the drawing's height, 2 <= w <= its width, every value finite and
+at most ``MAX_FLOW_FACTOR`` times the drawing's larger side; beside it ``eyes_source`` /
+``mouths_source``, the part's ``correspondence_digest`` (32 uint8) when it was computed:
+a part whose drawings or lines changed since gets a warning and renders without it (as
+does one without a digest). The file is at most
+``MAX_CORRESPONDENCE_BYTES`` (16 MiB) on disk and unpacked (checked from the zip
+directory before anything is decompressed); a broken one is an error. Without it a part
+renders with the Beier–Neely warp of its control lines, exactly as before.
+
 Coordinates: continuous pixel coordinates of the image they belong to, x right, y down,
 origin at the top-left *corner*; pixel (column c, row r) covers [c, c+1) x [r, r+1) and
 its centre is (c + 0.5, r + 0.5). Regions are integer pixel offsets on the canvas, so
@@ -57,9 +70,11 @@ part pixel (c, r) is canvas pixel (x + c, y + r).
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
-from dataclasses import dataclass, field
+import zipfile
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Final, Literal
 
@@ -81,6 +96,8 @@ __all__ = [
     "Region",
     "RenderLimits",
     "check_render_limits",
+    "correspondence_digest",
+    "read_correspondence",
     "installed_artsets",
     "installed_root",
     "load_artset",
@@ -91,6 +108,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 MANIFEST = "artset.toml"
+CORRESPONDENCE = "correspondence.npz"
 FORMAT = 1
 PART_K = {
     "eyes": EYES_SLICE.stop - EYES_SLICE.start,
@@ -122,6 +140,12 @@ sets need 420, from-video's largest 7936."""
 MAX_TOTAL_PIXELS: Final = 64 * 2**20
 """Pixels of all the set's images together at most (256 MiB as RGBA8: four 4096 x 4096
 canvases), counted from the PNG headers before decoding."""
+
+
+MAX_CORRESPONDENCE_BYTES: Final = 16 * 2**20
+"""Bytes of correspondence.npz at most, on disk and unpacked (the bundled ones are ~120 KiB)."""
+MAX_FLOW_FACTOR: Final = 2.0
+"""A dense-correspondence displacement is at most this many times the drawing's larger side."""
 
 
 class ArtSetError(InkfaceError):
@@ -228,6 +252,8 @@ class Part:
     region: Region
     drawings: tuple[Drawing, ...]
     mapping: PartMapping
+    flows: npt.NDArray[np.float32] | None = None
+    """(D (D - 1) / 2, h, w, 2) dense correspondence (``receiver.warp``), or None."""
 
     @property
     def size(self) -> tuple[int, int]:
@@ -258,7 +284,7 @@ class ArtSet:
     eyes: Part
     mouths: Part
     root: Path  # the folder holding artset.toml
-    content_hash: str = ""  # sha256 (hex) of the manifest and every image's bytes
+    content_hash: str = ""  # sha256 (hex) of the manifest, every image's bytes, correspondence.npz
     warnings: tuple[Problem, ...] = field(default=())
 
     @property
@@ -332,7 +358,10 @@ def validate_artset(
         return [Problem(os.fspath(path), str(error))]
     from inkface.receiver._artset_check import Loader
 
-    return Loader(manifest, limits or RenderLimits()).run()[1]
+    artset, problems = Loader(manifest, limits or RenderLimits()).run()
+    if artset is not None:
+        problems = problems + read_correspondence(artset)[1]
+    return problems
 
 
 def load_artset(name_or_path: str | os.PathLike[str], limits: RenderLimits | None = None) -> ArtSet:
@@ -345,6 +374,16 @@ def load_artset(name_or_path: str | os.PathLike[str], limits: RenderLimits | Non
     from inkface.receiver._artset_check import Loader
 
     artset, problems = Loader(manifest, limits or RenderLimits()).run()
+    if artset is not None:
+        flows, dense_problems = read_correspondence(artset)
+        problems = problems + dense_problems
+        if flows:
+            parts = {p.name: replace(p, flows=flows.get(p.name)) for p in artset.parts}
+            digest = hashlib.sha256(artset.content_hash.encode())
+            digest.update((artset.root / CORRESPONDENCE).read_bytes())
+            artset = replace(
+                artset, eyes=parts["eyes"], mouths=parts["mouths"], content_hash=digest.hexdigest()
+            )
     errors = [p for p in problems if p.severity == "error"]
     if errors or artset is None:
         more = (
@@ -373,3 +412,87 @@ def check_render_limits(artset: ArtSet, limits: RenderLimits) -> None:
                 f"{artset.root / MANIFEST}: error: {len(part.drawings)} [[{part.name}]] "
                 f"drawings, at most {limits.max_drawings} ({limits.source})"
             )
+
+
+def read_correspondence(
+    artset: ArtSet,
+) -> tuple[dict[str, npt.NDArray[np.float32]], list[Problem]]:
+    """The set's dense correspondence ({part name: flows}) and the problems with its
+    ``correspondence.npz`` ({} and [] without one); see the module docstring."""
+    path = artset.root / CORRESPONDENCE
+    if not path.is_file():
+        return {}, []
+    name = os.fspath(path)
+    try:
+        arrays = _read_npz(path)
+    except (OSError, ValueError, zipfile.BadZipFile) as error:
+        return {}, [Problem(name, f"can't read the dense correspondence: {error}")]
+    flows: dict[str, npt.NDArray[np.float32]] = {}
+    problems: list[Problem] = []
+    parts = {p.name: p for p in artset.parts}
+    digests = {f"{p}{_SOURCE}" for p in parts}
+    for key in sorted(set(arrays) - set(parts) - digests):
+        problems.append(Problem(name, f"unknown array {key!r}", severity="warning"))
+    for key in sorted(set(arrays) & set(parts)):
+        part, array = parts[key], arrays[key]
+        message = _flow_problem(array, part)
+        if message:
+            problems.append(Problem(name, message, drawing=key))
+        elif arrays.get(f"{key}{_SOURCE}", np.zeros(0)).tobytes() != correspondence_digest(part):
+            problems.append(
+                Problem(
+                    name,
+                    "stale: computed for other drawings or lines, so not used; "
+                    "recompute it: python -m inkface.authoring.correspondence "
+                    f"{artset.root}",
+                    drawing=key,
+                    severity="warning",
+                )
+            )
+        else:
+            flows[key] = np.ascontiguousarray(array, dtype=np.float32)
+            flows[key].flags.writeable = False
+    return flows, problems
+
+
+_SOURCE = "_source"
+
+
+def correspondence_digest(part: Part) -> bytes:
+    """sha256 (32 bytes) of what a part's dense correspondence is computed from: its
+    drawings' sizes, pixels and control lines, in order."""
+    digest = hashlib.sha256(b"inkface-correspondence-1")
+    for drawing in part.drawings:
+        digest.update(repr((drawing.image.shape, drawing.lines.shape)).encode())
+        digest.update(np.ascontiguousarray(drawing.image).tobytes())
+        digest.update(np.ascontiguousarray(drawing.lines, dtype=np.float32).tobytes())
+    return digest.digest()
+
+
+def _read_npz(path: Path) -> dict[str, npt.NDArray[np.float64]]:
+    if path.stat().st_size > MAX_CORRESPONDENCE_BYTES:
+        raise ValueError(f"larger than {MAX_CORRESPONDENCE_BYTES} bytes")
+    with zipfile.ZipFile(path) as archive:
+        unpacked = sum(info.file_size for info in archive.infolist())
+        if unpacked > MAX_CORRESPONDENCE_BYTES:
+            raise ValueError(f"unpacks to {unpacked} bytes, more than {MAX_CORRESPONDENCE_BYTES}")
+    with np.load(path, allow_pickle=False) as data:
+        return {key: np.asarray(data[key]) for key in data.files}
+
+
+def _flow_problem(array: npt.NDArray[np.float64], part: Part) -> str | None:
+    count = len(part.drawings)
+    width, height = part.size
+    pairs = count * (count - 1) // 2
+    if array.dtype.kind != "f":
+        return f"flows have dtype {array.dtype}, expected floats"
+    if array.ndim != 4 or array.shape[0] != pairs or array.shape[3] != 2:
+        return f"flows have shape {array.shape}, expected ({pairs}, h, w, 2) for {count} drawings"
+    if not (2 <= array.shape[1] <= height and 2 <= array.shape[2] <= width):
+        return f"flow grid {array.shape[2]}x{array.shape[1]} is not within 2x2..{width}x{height}"
+    if not np.isfinite(array).all():
+        return "flows hold a value that is not finite"
+    bound = MAX_FLOW_FACTOR * max(width, height)
+    if float(np.abs(array).max(initial=0.0)) > bound:
+        return f"a flow displacement is larger than {bound:g} pixels"
+    return None

@@ -33,6 +33,18 @@ Conventions (shared with receiver.reference and receiver.gl):
   vertex [r, c] to its bottom-right vertex [r+1, c+1]: (v[r,c], v[r,c+1], v[r+1,c+1]) and
   (v[r,c], v[r+1,c+1], v[r+1,c]) (``WarpTables.triangles()``); texcoords are interpolated
   linearly inside each triangle (``mesh_field`` does exactly that on the CPU).
+- Dense correspondence (``flows``, the art set's ``correspondence.npz``, docs/artsets.md):
+  for every unordered drawing pair i < j (lexicographic order: (0, 1), (0, 2), ...,
+  (1, 2), ...), a forward map F_ij on drawing i: the point X of drawing i is the point
+  X + F_ij(X) of drawing j. Stored as (P, h, w, 2) float32 pixels, node [r, c] at the
+  position ((c + 0.5) W / w, (r + 0.5) H / h), read between nodes bilinearly (clamped to
+  the nearest node at the border, ``flow_at``). With flows the tables carry every stroke
+  along it instead of the Beier–Neely field: at alpha the point X sits at
+  X + alpha F_ij(X), so for a destination Y the 2-way warp i -> j samples drawing i at
+  the X solving X + alpha F_ij(X) = Y (``invert_flow``, Newton's method)
+  and the warp j -> i at alpha' = 1 - alpha samples drawing j at X + F_ij(X), the same
+  point: both ends of a pair land on the same in-between position by construction.
+  Without flows (``flows=None``) the tables are exactly the Beier–Neely ones.
 """
 
 from __future__ import annotations
@@ -60,8 +72,11 @@ __all__ = [
     "approximation_errors",
     "barycentric_grid",
     "beier_neely",
+    "flow_at",
+    "invert_flow",
     "mesh_field",
     "mesh_grid",
+    "pair_index",
     "polymorph_lines",
 ]
 
@@ -69,6 +84,11 @@ logger = logging.getLogger(__name__)
 
 _MIN_LENGTH = 1e-6
 _TABLE_VERSION = "inkface-warp-tables-1"
+_DENSE_VERSION = "inkface-dense-tables-2"
+_INVERT_STEPS = 30
+"""Newton steps of ``invert_flow`` (each a bilinear read of the flow at the mesh)."""
+_MAX_STEP = 8.0
+"""Pixels one Newton step of ``invert_flow`` moves at most."""
 _MEMORY: dict[str, WarpTables] = {}
 _MEMORY_MAX = 16
 
@@ -191,8 +211,8 @@ class WarpTables:
     alphas: (A,) float64, 0 .. 1 evenly spaced.
     offsets: (D, D, A, R+1, C+1, 2) float32; offsets[i, i] is zero.
     size: (W, H) of the part's drawings; params: the Beier–Neely constants; key: the hash
-    of everything the tables depend on (the part's control lines and size, grid, alphas,
-    params, table version) that names the cache file.
+    of everything the tables depend on (the part's control lines and size, its dense
+    correspondence if any, grid, alphas, params, table version) that names the cache file.
     """
 
     grid: npt.NDArray[np.float32]
@@ -216,8 +236,9 @@ class WarpTables:
         cache: True = ``cache_dir("warp")`` (protocol's); a path = that folder; False =
         compute, store nothing.
         The cache file is written atomically; an unwritable cache is only logged.
+        A part with a dense correspondence (``part.flows``) gets the dense tables.
         """
-        return cls.from_lines(part.lines, part.size, grid, alphas, params, cache)
+        return cls.from_lines(part.lines, part.size, grid, alphas, params, cache, part.flows)
 
     @classmethod
     def from_lines(
@@ -228,18 +249,30 @@ class WarpTables:
         alphas: int = 17,
         params: WarpParams = WarpParams(),  # noqa: B008
         cache: bool | str | os.PathLike[str] = True,
+        flows: npt.ArrayLike | None = None,
     ) -> WarpTables:
-        """Tables from raw control lines (D, L, 2, 2) of drawings of size (W, H)."""
+        """Tables from raw control lines (D, L, 2, 2) of drawings of size (W, H); with
+        ``flows`` (P, h, w, 2), the dense correspondence (module docstring), from that."""
         all_lines = np.ascontiguousarray(lines, dtype=np.float32)
         if alphas < 2:
             raise ValueError(f"alphas is {alphas}; at least 2 are needed")
-        key = _table_key(all_lines, size, grid, alphas, params)
+        dense = None if flows is None else np.ascontiguousarray(flows, dtype=np.float32)
+        if dense is not None:
+            count = all_lines.shape[0]
+            if dense.ndim != 4 or dense.shape[0] != count * (count - 1) // 2 or dense.shape[3] != 2:
+                raise ValueError(f"flows have shape {dense.shape} for {count} drawings")
+        key = _table_key(all_lines, size, grid, alphas, params, dense)
         if key in _MEMORY:
             return _MEMORY[key]
         folder = None if cache is False else (cache_dir("warp") if cache is True else Path(cache))
         tables = _read_cache(folder, key, size, grid, alphas, params) if folder else None
         if tables is None:
-            tables = cls._compute(all_lines, size, grid, alphas, params, key)
+            if dense is None:
+                tables = cls._compute(all_lines, size, grid, alphas, params, key)
+            else:
+                tables = cls._compute_dense(
+                    dense, all_lines.shape[0], size, grid, alphas, params, key
+                )
             if folder:
                 _write_cache(folder, tables)
         if len(_MEMORY) >= _MEMORY_MAX:
@@ -272,6 +305,36 @@ class WarpTables:
                 )  # (A, L, 2, 2)
                 mapped = beier_neely(points, dst, src[i][None], params)  # (A, N, 2)
                 offsets[i, j] = (mapped - points[None]).reshape(alphas, grid[0] + 1, grid[1] + 1, 2)
+        offsets[:, :, 0] = 0.0  # alpha 0 is the identity, exactly
+        for array in (vertices, alpha, offsets):
+            array.flags.writeable = False
+        return cls(vertices, alpha, offsets, (int(size[0]), int(size[1])), params, key)
+
+    @classmethod
+    def _compute_dense(
+        cls,
+        flows: npt.NDArray[np.float32],
+        count: int,
+        size: tuple[int, int],
+        grid: tuple[int, int],
+        alphas: int,
+        params: WarpParams,
+        key: str,
+    ) -> WarpTables:
+        vertices = mesh_grid(size, grid)
+        points = vertices.reshape(-1, 2).astype(np.float64)
+        alpha = np.linspace(0.0, 1.0, alphas)
+        shape = (alphas, grid[0] + 1, grid[1] + 1, 2)
+        offsets = np.zeros((count, count, *shape), dtype=np.float32)
+        every = np.tile(points, (alphas, 1))  # (A N, 2): the mesh at every alpha
+        weight = np.repeat(alpha, len(points))
+        for i in range(count):
+            for j in range(i + 1, count):
+                flow = flows[pair_index(i, j, count)]
+                source = invert_flow(flow, size, every, weight)
+                target = source + flow_at(flow, size, source)
+                offsets[i, j] = (source - every).reshape(shape)
+                offsets[j, i] = (target - every).reshape(shape)[::-1]  # alpha' = 1 - alpha
         offsets[:, :, 0] = 0.0  # alpha 0 is the identity, exactly
         for array in (vertices, alpha, offsets):
             array.flags.writeable = False
@@ -322,16 +385,102 @@ class WarpTables:
         return tris.reshape(-1, 3).astype(np.int32)
 
 
+def pair_index(i: int, j: int, count: int) -> int:
+    """Index of the unordered pair i < j among ``count`` drawings' pairs (0, 1), (0, 2), ..."""
+    if not 0 <= i < j < count:
+        raise ValueError(f"pair ({i}, {j}) of {count} drawings: need 0 <= i < j < count")
+    return i * count - i * (i + 1) // 2 + (j - i - 1)
+
+
+def flow_at(flow: npt.ArrayLike, size: tuple[int, int], points: npt.ArrayLike) -> Array:
+    """The flow (h, w, 2) over a (W, H) drawing read at ``points`` (N, 2): bilinear
+    between nodes ((c + 0.5) W / w, (r + 0.5) H / h), clamped to the border nodes."""
+    field = np.asarray(flow, dtype=np.float64)
+    pts = np.asarray(points, dtype=np.float64)
+    rows, cols = field.shape[:2]
+    fx = np.clip(pts[:, 0] * cols / size[0] - 0.5, 0.0, cols - 1)
+    fy = np.clip(pts[:, 1] * rows / size[1] - 0.5, 0.0, rows - 1)
+    c0 = np.minimum(np.floor(fx).astype(np.intp), max(cols - 2, 0))
+    r0 = np.minimum(np.floor(fy).astype(np.intp), max(rows - 2, 0))
+    c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
+    tx, ty = (fx - c0)[:, None], (fy - r0)[:, None]
+    top = field[r0, c0] * (1 - tx) + field[r0, c1] * tx
+    bottom = field[r1, c0] * (1 - tx) + field[r1, c1] * tx
+    return np.asarray(top * (1 - ty) + bottom * ty, dtype=np.float64)
+
+
+def invert_flow(
+    flow: npt.ArrayLike, size: tuple[int, int], points: npt.ArrayLike, alpha: npt.ArrayLike
+) -> Array:
+    """X with X + alpha F(X) = Y for every destination Y of ``points`` (N, 2); alpha a
+    number or (N,) one per point. Newton's method from X = Y with the flow's Jacobian
+    (finite differences between nodes, read like the flow), each step at most
+    ``_MAX_STEP`` pixels; where the map folds (Jacobian determinant <= 0.05) a damped
+    fixed-point step instead. Exact for an invertible map, strong expansions included
+    (a closed eye's lid line opening into an eye); where the flow folds it settles on
+    one of the preimages."""
+    field = np.asarray(flow, dtype=np.float64)
+    targets = np.asarray(points, dtype=np.float64)
+    weight = np.asarray(alpha, dtype=np.float64)
+    weight = weight[..., None] if weight.ndim else weight
+    source = targets.copy()
+    if not np.any(weight):
+        return source
+    jacobian = _flow_jacobian(field, size)  # (h, w, 4): dFx/dx, dFx/dy, dFy/dx, dFy/dy
+    w = weight[..., 0] if np.ndim(weight) else weight
+    for _ in range(_INVERT_STEPS):
+        residual = source + weight * flow_at(field, size, source) - targets
+        jx, jy = flow_at(jacobian[..., :2], size, source), flow_at(jacobian[..., 2:], size, source)
+        a, b = 1 + w * jx[:, 0], w * jx[:, 1]
+        c, d = w * jy[:, 0], 1 + w * jy[:, 1]
+        det = a * d - b * c
+        good = det > 0.05
+        safe = np.where(good, det, 1.0)
+        newton = (
+            np.stack(
+                [
+                    (d * residual[:, 0] - b * residual[:, 1]),
+                    (a * residual[:, 1] - c * residual[:, 0]),
+                ],
+                axis=-1,
+            )
+            / safe[:, None]
+        )
+        step = np.where(good[:, None], newton, 0.5 * residual)
+        length = np.linalg.norm(step, axis=1, keepdims=True)
+        source -= step * np.minimum(1.0, _MAX_STEP / np.maximum(length, 1e-12))
+    return source
+
+
+def _flow_jacobian(field: Array, size: tuple[int, int]) -> Array:
+    """(h, w, 4) the flow's derivatives per pixel, [dFx/dx, dFx/dy, dFy/dx, dFy/dy]."""
+    rows, cols = field.shape[:2]
+    spacing_x, spacing_y = size[0] / cols, size[1] / rows
+    parts = []
+    for k in range(2):
+        if rows > 1 and cols > 1:
+            d_dy, d_dx = np.gradient(field[..., k], spacing_y, spacing_x)
+        else:
+            d_dy = d_dx = np.zeros(field.shape[:2])
+        parts += [d_dx, d_dy]
+    return np.stack(parts, axis=-1)
+
+
 def _table_key(
     lines: npt.NDArray[np.float32],
     size: tuple[int, int],
     grid: tuple[int, int],
     alphas: int,
     params: WarpParams,
+    flows: npt.NDArray[np.float32] | None = None,
 ) -> str:
     digest = hashlib.sha256(_TABLE_VERSION.encode())
     digest.update(repr((lines.shape, tuple(size), tuple(grid), alphas, params)).encode())
     digest.update(lines.tobytes())
+    if flows is not None:
+        digest.update(_DENSE_VERSION.encode())
+        digest.update(repr(flows.shape).encode())
+        digest.update(flows.tobytes())
     return digest.hexdigest()[:32]
 
 

@@ -14,17 +14,18 @@ median time of ``render_reference(method="tables")`` at the output size.
 
 ``ghost_ink``: how much of a morph is cross-dissolved rather than carried. For every
 pair of drawings (i, j) of a part, the in-between at alpha = 0.5 (weights 0.5, 0.5,
-``render_part``) and the two end drawings are turned into darkness (luminance below
-the paper's, the median luminance of the two ends, per pixel, clipped at 0; full darkness
-is the largest darkness of the two ends); "ink" is darkness of at least 10 % of full, and
-"half strength" 25 % to 75 % of full. The figure of the pair is the fraction of the
-in-between's ink at half strength minus the mean of the same fraction in the two ends;
-a part's figure is the mean over its pairs. Cross-dissolved misaligned strokes are
-exactly such half-strength ink. Reported as ``ghost_ink[path][part]`` for the paths
-``exact`` (Beier–Neely per pixel), ``tables`` (the Beier–Neely warp tables), ``dense``
-(warp tables from the dense correspondence: the set's ``correspondence.npz`` if it has
-one, else computed now by ``inkface.authoring.correspondence``) and ``default`` (what
-``WarpTables.build(part)`` gives, i.e. what the renderers draw).
+``render_part``) and the two end drawings are turned into darkness (luminance below the
+paper's, the median luminance of the two ends, per pixel, clipped at 0; full darkness is
+the largest darkness of the two ends); "ink" is darkness of at least 10 % of full, and
+"half strength" 25 % to 75 % of full (``inkface.authoring.correspondence.ghost_excess``).
+The figure of the pair is the fraction of the in-between's ink at half strength minus
+the mean of the same fraction in the two ends; a part's figure is the mean over its
+pairs. Cross-dissolved misaligned strokes are exactly such half-strength ink. Reported
+as ``ghost_ink[path][part]`` for the paths ``exact`` (Beier–Neely per pixel),
+``tables`` (the Beier–Neely warp tables), ``dense`` (warp tables from the dense
+correspondence: the set's ``correspondence.npz`` if it has one, else computed now by
+``inkface.authoring.correspondence``) and ``default`` (what ``WarpTables.build(part)``
+gives, i.e. what the renderers draw).
 """
 
 from __future__ import annotations
@@ -37,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
+from inkface.authoring.correspondence import ghost_excess, part_flows
 from inkface.bench.render import add_common_options, pick_artset
 from inkface.protocol import NEUTRAL, PARAMETERS, InkfaceError
-from inkface.authoring.correspondence import part_flows
 from inkface.receiver.artset import ArtSet, Part
 from inkface.receiver.mapping import Blend
 from inkface.receiver.reference import premultiply, render_part, render_reference
@@ -141,8 +142,6 @@ def _triples(triangles: np.ndarray, count: int) -> np.ndarray:
 
 
 GHOST_PATHS = ("exact", "tables", "dense", "default")
-_INK = 0.10  # darkness (fraction of full) from which a pixel counts as ink
-_HALF = (0.25, 0.75)  # half strength: this range of full darkness
 
 
 def ghost_figures(artset: ArtSet) -> dict[str, dict[str, float]]:
@@ -172,29 +171,5 @@ def ghost_ink(part: Part, tables: WarpTables | None) -> float:
             else:
                 middle = render_part(part, blend, "tables", tables)
             ends = [premultiply(part.drawings[k].image).astype(np.float32) / 255 for k in (i, j)]
-            figures.append(_half_strength_excess(middle, ends))
+            figures.append(ghost_excess(middle, ends))
     return float(np.mean(figures)) if figures else 0.0
-
-
-def _luminance(premultiplied: np.ndarray) -> np.ndarray:
-    """Luminance of a premultiplied RGBA image over white."""
-    over_white = premultiplied[..., :3] + (1.0 - premultiplied[..., 3:4])
-    return np.asarray(over_white @ np.array([0.299, 0.587, 0.114], dtype=np.float32))
-
-
-def _half_strength_excess(middle: np.ndarray, ends: list[np.ndarray]) -> float:
-    lums = [_luminance(e) for e in ends]
-    paper = float(np.median(np.concatenate([lum.ravel() for lum in lums])))
-    darks = [np.clip(paper - lum, 0.0, None) for lum in lums]
-    full = max(float(d.max()) for d in darks)
-    if full <= 0:
-        return 0.0
-
-    def fraction(dark: np.ndarray) -> float:
-        strength = dark / full
-        ink = strength >= _INK
-        half = ink & (strength >= _HALF[0]) & (strength <= _HALF[1])
-        return float(half.sum() / max(int(ink.sum()), 1))
-
-    middle_dark = np.clip(paper - _luminance(middle), 0.0, None)
-    return fraction(middle_dark) - (fraction(darks[0]) + fraction(darks[1])) / 2

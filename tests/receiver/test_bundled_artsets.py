@@ -125,7 +125,7 @@ def test_draw_regenerates_byte_identically(tmp_path: Path) -> None:
     written = draw.build_set(draw.STYLES[name], tmp_path / name)
     committed = installed_root() / name
     assert sorted(p.name for p in written) == sorted(
-        p.name for p in committed.iterdir() if p.is_file()
+        p.name for p in committed.iterdir() if p.is_file() and p.name != "correspondence.npz"
     )
     for path in written:
         reference = committed / path.name

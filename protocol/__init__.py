@@ -153,6 +153,9 @@ from ._recording import (
     write_recording,
 )
 from ._room import (
+    CONNECT_OPTIONS as ROOM_CONNECT_OPTIONS,
+)
+from ._room import (
     EXPIRE_S as ROOM_EXPIRE_S,
 )
 from ._room import (
@@ -353,6 +356,7 @@ __all__ = [
     "parameters_from_osf",
     # rooms: subjects, names, presence and the roster (docs/rooms.md)
     "PRESENCE_LIMIT",
+    "ROOM_CONNECT_OPTIONS",
     "ROOM_EXPIRE_S",
     "ROOM_HEARTBEAT_S",
     "ROOM_PREFIX",

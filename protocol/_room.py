@@ -26,6 +26,7 @@ from typing import Any, Literal
 from ._errors import ProtocolError
 
 __all__ = [
+    "CONNECT_OPTIONS",
     "EXPIRE_S",
     "HEARTBEAT_S",
     "PRESENCE_LIMIT",
@@ -45,6 +46,18 @@ __all__ = [
     "presence_subject",
     "room_subscriptions",
 ]
+
+CONNECT_OPTIONS: dict[str, Any] = {
+    "allow_reconnect": True,
+    "max_reconnect_attempts": -1,
+    "reconnect_time_wait": 0.1,
+    "connect_timeout": 1.0,
+    "ping_interval": 1,
+    "max_outstanding_pings": 2,
+}
+"""nats-py ``connect`` keywords of a live stream, the publisher's and the receiver's:
+reconnect at once and for ever (the cluster's other nodes, learnt from the server, in
+turn), short timeouts. The caller's own options (credentials) go on top."""
 
 ROOM_PREFIX = "inkface.room"
 PRESENCE_TOKEN = "presence"

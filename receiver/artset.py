@@ -70,6 +70,7 @@ part pixel (c, r) is canvas pixel (x + c, y + r).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -295,6 +296,22 @@ class ArtSet:
     @property
     def name(self) -> str:
         return self.meta.name
+
+    @functools.cached_property
+    def head_box(self) -> tuple[float, float, float, float]:
+        """(x0, y0, x1, y1) canvas pixels (edges): the box around every head drawing's
+        alpha > 0 (the whole canvas when no head has a visible pixel); what the output is
+        fitted to (``reference.canvas_to_output``). Computed once, on first use."""
+        canvas_w, canvas_h = self.meta.canvas
+        seen = np.zeros((canvas_h, canvas_w), dtype=bool)
+        for head in self.heads:
+            alpha = head.image[..., 3] > 0
+            h, w = min(canvas_h, alpha.shape[0]), min(canvas_w, alpha.shape[1])
+            seen[:h, :w] |= alpha[:h, :w]
+        rows, cols = np.flatnonzero(seen.any(axis=1)), np.flatnonzero(seen.any(axis=0))
+        if not rows.size:
+            return 0.0, 0.0, float(canvas_w), float(canvas_h)
+        return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
 
 
 # -- finding sets ------------------------------------------------------------------------

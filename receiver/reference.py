@@ -48,7 +48,6 @@ NaN parameters (an untracked face) are replaced by the neutral values.
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Mapping
 from typing import Literal
 
@@ -204,34 +203,10 @@ def compose_canvas(
     return _over(premultiply(head.image).astype(np.float32) / 255.0, canvas)
 
 
-_head_boxes: dict[int, tuple[weakref.ref[ArtSet], tuple[float, float, float, float]]] = {}
-
-
 def head_box(artset: ArtSet) -> tuple[float, float, float, float]:
-    """(x0, y0, x1, y1) canvas pixels (edges): the box around every head's alpha > 0.
-
-    The whole canvas when no head has a visible pixel. Computed once per art set.
-    """
-    key = id(artset)
-    cached = _head_boxes.get(key)
-    if cached is not None and cached[0]() is artset:
-        return cached[1]
-    box = _alpha_box(artset)
-    _head_boxes[key] = (weakref.ref(artset, lambda _: _head_boxes.pop(key, None)), box)
-    return box
-
-
-def _alpha_box(artset: ArtSet) -> tuple[float, float, float, float]:
-    canvas_w, canvas_h = artset.meta.canvas
-    seen = np.zeros((canvas_h, canvas_w), dtype=bool)
-    for head in artset.heads:
-        alpha = head.image[..., 3] > 0
-        h, w = min(canvas_h, alpha.shape[0]), min(canvas_w, alpha.shape[1])
-        seen[:h, :w] |= alpha[:h, :w]
-    rows, cols = np.flatnonzero(seen.any(axis=1)), np.flatnonzero(seen.any(axis=0))
-    if not rows.size:
-        return 0.0, 0.0, float(canvas_w), float(canvas_h)
-    return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
+    """(x0, y0, x1, y1) canvas pixels (edges): the box around every head's alpha > 0
+    (``ArtSet.head_box``, computed once per art set)."""
+    return artset.head_box
 
 
 FollowHead = Literal["clamp", "on", "off"]

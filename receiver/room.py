@@ -28,6 +28,7 @@ import numpy.typing as npt
 
 from inkface.protocol import (
     KIND_FAP,
+    ROOM_CONNECT_OPTIONS,
     ROOM_EXPIRE_S,
     FapBodyDecoder,
     FrameReceived,
@@ -50,16 +51,6 @@ __all__ = ["RoomDaemon", "RoomInput", "RoomReceiveError", "RoomReceiverConfig", 
 
 logger = logging.getLogger(__name__)
 
-CONNECT_DEFAULTS: dict[str, Any] = {
-    "allow_reconnect": True,
-    "max_reconnect_attempts": -1,
-    "reconnect_time_wait": 0.1,
-    "connect_timeout": 1.0,
-    "ping_interval": 1,
-    "max_outstanding_pings": 2,
-}
-"""nats-py options of a live stream: reconnect at once and for ever (a cluster's other
-nodes, learnt from the server, in turn); the caller's options (credentials) go on top."""
 LABEL_SCALE = 2
 LABEL_H = 9 * LABEL_SCALE + 4
 
@@ -220,7 +211,7 @@ class RoomInput:
                 servers=list(self.config.servers),
                 reconnected_cb=self._reconnected,
                 error_cb=self._on_error,
-                **{**CONNECT_DEFAULTS, **self.config.options},
+                **{**ROOM_CONNECT_OPTIONS, **self.config.options},
             )
             datagrams, presence = room_subscriptions(self.config.room)
             await self._nc.subscribe(datagrams, cb=self._on_datagram)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from inkface.protocol import (
+    ROOM_CONNECT_OPTIONS,
     ROOM_HEARTBEAT_S,
     InkfaceError,
     Presence,
@@ -52,19 +53,9 @@ class PublisherStats:
 
 
 def nats_connect_options(options: Mapping[str, Any]) -> dict[str, Any]:
-    """nats-py ``connect`` keywords for a live stream: reconnect at once and for ever
-    (the cluster's other nodes, learnt from the server, are tried in turn), short
-    timeouts, and ``options`` (credentials) on top."""
-    return {
-        "allow_reconnect": True,
-        "max_reconnect_attempts": -1,
-        "reconnect_time_wait": 0.1,
-        "connect_timeout": 1.0,
-        "ping_interval": 1,
-        "max_outstanding_pings": 2,
-        "pending_size": 256 * 1024,
-        **dict(options),
-    }
+    """nats-py ``connect`` keywords for a live stream (``protocol.ROOM_CONNECT_OPTIONS``),
+    a larger pending buffer for the publisher, and ``options`` (credentials) on top."""
+    return {**ROOM_CONNECT_OPTIONS, "pending_size": 256 * 1024, **dict(options)}
 
 
 class RoomPublisher:

@@ -8,33 +8,14 @@ from ``protocol.read_input`` with the reader's limit.
 from __future__ import annotations
 
 import os
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import main_within
 
 from inkface.cli import main
 from inkface.protocol import NEUTRAL, Recording, write_recording
-
-
-def _within(seconds: float, argv: list[str]) -> int:
-    """``main(argv)`` in a thread: a command that blocks fails the test instead of hanging it."""
-    result: list[int | BaseException] = []
-
-    def target() -> None:
-        try:
-            result.append(main(argv))
-        except BaseException as error:  # noqa: BLE001 - re-raised in the test's thread
-            result.append(error)
-
-    worker = threading.Thread(target=target, daemon=True)
-    worker.start()
-    worker.join(seconds)
-    assert not worker.is_alive(), f"inkface {' '.join(argv)} did not finish in {seconds} s"
-    if isinstance(result[0], BaseException):
-        raise result[0]
-    return result[0]
 
 
 @pytest.fixture()
@@ -65,7 +46,7 @@ def test_a_device_or_fifo_is_one_line_and_exit_2(
         os.mkfifo(special)
     what, limit = ("key file", "64 KiB") if "key" in case else ("recording", "64 MiB")
     described = "a character device" if kind == "device" else "a FIFO (named pipe)"
-    assert _within(30, _argv(case, rec, special)) == 2
+    assert main_within(30, _argv(case, rec, special)) == 2
     captured = capsys.readouterr()
     assert captured.err == (
         f"inkface: error: {what} {special} is {described}, not a regular file: "

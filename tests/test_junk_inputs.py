@@ -10,13 +10,12 @@ may appear when the input was junk.
 from __future__ import annotations
 
 import os
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import main_within
 
-from inkface.cli import main
 from inkface.protocol import NEUTRAL, Recording, write_recording
 
 JUNK = ("empty", "random", "text", "folder")
@@ -50,24 +49,6 @@ CASES: dict[str, tuple[list[str], frozenset[int]]] = {
     "send key": (["send", "REC", "--to", "127.0.0.1:9", "--key-file", "IN"], frozenset({2})),
     "lipsync": (["lipsync", "IN", "-o", "OUT/x.ifp"], frozenset({2})),
 }
-
-
-def _within(seconds: float, argv: list[str]) -> int:
-    result: list[int | BaseException] = []
-
-    def target() -> None:
-        try:
-            result.append(main(argv))
-        except BaseException as error:  # noqa: BLE001 - re-raised in the test's thread
-            result.append(error)
-
-    worker = threading.Thread(target=target, daemon=True)
-    worker.start()
-    worker.join(seconds)
-    assert not worker.is_alive(), f"inkface {' '.join(argv)} did not finish in {seconds} s"
-    if isinstance(result[0], BaseException):
-        raise AssertionError(f"inkface {' '.join(argv)} raised {result[0]!r}") from result[0]
-    return result[0]
 
 
 def _junk(kind: str, folder: Path) -> Path:
@@ -105,7 +86,7 @@ def test_junk_is_one_line_never_a_traceback(
     out.mkdir()
     words = {"IN": str(junk), "REC": str(recording)}
     argv = [words.get(w, w.replace("OUT", str(out))) for w in template]
-    code = _within(60, argv)
+    code = main_within(60, argv)
     captured = capsys.readouterr()
     lines = [line for line in captured.err.splitlines() if line.strip()]
     assert code in codes, (argv, code, captured.err)

@@ -107,6 +107,7 @@ from ._landmarks import (
 from ._landmarks import Scheme as LandmarkScheme
 from ._lock import LockConfig, SourceLock
 from ._osf import (
+    OSF_FEATURE_NAMES,
     OSF_PORT,
     OSF_RECORD_SIZE,
     OsfRecord,
@@ -334,6 +335,7 @@ __all__ = [
     "Signer",
     "load_key",
     # bridges: OpenSeeFace and VMC
+    "OSF_FEATURE_NAMES",
     "OSF_PORT",
     "OSF_RECORD_SIZE",
     "OsfRecord",

@@ -8,6 +8,7 @@ it knows nothing about pupils or lips.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -47,6 +48,101 @@ def box_around(axes: FaceAxes) -> FaceBox:
 _RECHECK_FACE_PX = 64.0  # the re-check scales the expected face box to this width
 _RECHECK_SIZES = (0.7, 1.45)  # face sizes it looks for, fractions of the expected box
 _RECHECK_STEP = 1.15  # scale step between them
+_RECHECK_NEIGHBOURS = 3  # raw detections a face needs (detectMultiScale's minNeighbors)
+_GROUP_EPS = 0.2  # how alike grouped detections are (OpenCV's own GROUP_EPS)
+_HAAR_WINDOW = 24  # haarcascade_frontalface_default's window, pixels
+
+
+@dataclass(frozen=True, slots=True)
+class RecheckRegion:
+    """Where one re-check looks: ``box`` and the part of the frame 1.8x its size around
+    it, scaled by ``scale`` (so that the expected face is ``_RECHECK_FACE_PX`` wide)."""
+
+    box: FaceBox
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    scale: float
+
+    @classmethod
+    def around(cls, box: FaceBox, width: int, height: int) -> RecheckRegion:
+        return cls(
+            box,
+            int(max(box.x - 0.4 * box.w, 0)),
+            int(max(box.y - 0.4 * box.h, 0)),
+            int(min(box.x + 1.4 * box.w, width)),
+            int(min(box.y + 1.4 * box.h, height)),
+            min(1.0, _RECHECK_FACE_PX / box.w),
+        )
+
+    @property
+    def usable(self) -> bool:
+        return self.x1 - self.x0 >= 24 and self.y1 - self.y0 >= 24
+
+    def windows(self) -> list[int]:
+        """The detector's window sizes (scaled pixels) that the re-check scans: every
+        level of detectMultiScale's pyramid between the smallest and largest face."""
+        size = int(_RECHECK_SIZES[0] * self.box.w * self.scale)
+        largest = int(_RECHECK_SIZES[1] * self.box.w * self.scale)
+        levels: list[int] = []
+        factor = 1.0
+        while True:
+            window = round(_HAAR_WINDOW * factor)
+            if window > largest:
+                return levels
+            if window >= size:
+                levels.append(window)
+            factor *= _RECHECK_STEP
+
+
+def split_windows(region: RecheckRegion, parts: int) -> list[tuple[int, int]]:
+    """The re-check's window sizes as up to ``parts`` (smallest, largest) ranges of
+    about as many pyramid levels each, smallest first, to be scanned on successive
+    frames: each level falls in exactly one range, so the union of the pieces is what
+    one detectMultiScale over all sizes finds. (A level costs about the same at every
+    size: most of the time goes to the windows on the face, which pass many stages.)"""
+    levels = region.windows()
+    count = min(max(parts, 1), len(levels))
+    ranges: list[tuple[int, int]] = []
+    for i in range(count):
+        piece = levels[i * len(levels) // count : (i + 1) * len(levels) // count]
+        ranges.append((piece[0], piece[-1]))
+    return ranges
+
+
+def to_box(box: FaceBox, found: FaceBox) -> tuple[float, float, float, float]:
+    """A detection relative to ``box`` (units of its width), to follow a moving face."""
+    return ((found.x - box.x) / box.w, (found.y - box.y) / box.w, found.w / box.w, found.h / box.w)
+
+
+def from_box(box: FaceBox, relative: tuple[float, float, float, float]) -> FaceBox:
+    x, y, w, h = relative
+    return FaceBox(box.x + x * box.w, box.y + y * box.w, w * box.w, h * box.w)
+
+
+def group_faces(candidates: list[FaceBox]) -> list[FaceBox]:
+    """Raw detections grouped as detectMultiScale groups them (groupRectangles with
+    ``_RECHECK_NEIGHBOURS`` and OpenCV's eps)."""
+    if not candidates:
+        return []
+    rects = [[round(b.x), round(b.y), max(round(b.w), 1), max(round(b.h), 1)] for b in candidates]
+    grouped, _ = cv2.groupRectangles(rects, _RECHECK_NEIGHBOURS, _GROUP_EPS)
+    return [FaceBox(*(float(v) for v in r)) for r in grouped]
+
+
+def recheck_image(image: Image, region: RecheckRegion) -> Image:
+    """The grey, scaled, equalised picture of ``region`` that a re-check scans (of a grey
+    or BGR frame; only the region is made grey)."""
+    part = image[region.y0 : region.y1, region.x0 : region.x1]
+    if part.ndim == 3:
+        part = cast(Image, cv2.cvtColor(part, cv2.COLOR_BGR2GRAY))
+    if region.scale < 1:
+        part = cast(
+            Image,
+            cv2.resize(part, None, fx=region.scale, fy=region.scale, interpolation=cv2.INTER_AREA),
+        )
+    return cast(Image, cv2.equalizeHist(part))
 
 
 class Detector:
@@ -88,28 +184,34 @@ class Detector:
         return found
 
     def faces_near(self, grey: Image, box: FaceBox) -> list[FaceBox]:
-        """Faces in a region 1.8x the size of ``box`` around it (a quick re-check)."""
-        height, width = grey.shape[:2]
-        x0 = int(max(box.x - 0.4 * box.w, 0))
-        y0 = int(max(box.y - 0.4 * box.h, 0))
-        x1 = int(min(box.x + 1.4 * box.w, width))
-        y1 = int(min(box.y + 1.4 * box.h, height))
-        if x1 - x0 < 24 or y1 - y0 < 24:
+        """Faces in a region 1.8x the size of ``box`` around it (a quick re-check), all
+        window sizes in one go."""
+        region = RecheckRegion.around(box, grey.shape[1], grey.shape[0])
+        windows = region.windows() if region.usable else []
+        if not windows:
             return []
-        region = grey[y0:y1, x0:x1]
-        # Small and few scales: a re-check must cost about one frame's tracking
-        # (a 96 px face and 0.6-1.6x sizes took 20-30 ms, a stall every 30 frames).
-        scale = min(1.0, _RECHECK_FACE_PX / box.w)
-        small = (
-            cv2.resize(region, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-            if scale < 1
-            else region
-        )
-        small = cv2.equalizeHist(small)
-        size = int(_RECHECK_SIZES[0] * box.w * scale)
-        largest = int(_RECHECK_SIZES[1] * box.w * scale)
+        return group_faces(self.candidates_near(grey, region, (windows[0], windows[-1])))
+
+    def candidates_near(
+        self, image: Image, region: RecheckRegion, windows: tuple[int, int]
+    ) -> list[FaceBox]:
+        """Raw (ungrouped) face detections in ``region`` of a grey or BGR frame for the
+        window sizes (scaled pixels) ``windows[0]..windows[1]``, in frame pixels: one
+        piece of a re-check (``recheck_image``, then ``scan``)."""
+        return self.scan(recheck_image(image, region), region, windows)
+
+    def scan(self, small: Image, region: RecheckRegion, windows: tuple[int, int]) -> list[FaceBox]:
+        """Raw (ungrouped) detections in a ``recheck_image`` of ``region`` for the window
+        sizes ``windows[0]..windows[1]``, in frame pixels. A re-check spread over frames
+        scans its pieces (``split_windows``) one a frame; ``group_faces`` their union.
+
+        Small and few scales: a whole re-check costs about one frame's tracking (a
+        96 px face and 0.6-1.6x sizes took 20-30 ms, a stall every 30 frames); a piece,
+        its share of the sizes."""
+        x0, y0, scale = region.x0, region.y0, region.scale
+        low, high = windows
         boxes = self._face.detectMultiScale(
-            small, _RECHECK_STEP, 3, minSize=(size, size), maxSize=(largest, largest)
+            small, _RECHECK_STEP, 0, minSize=(low, low), maxSize=(high, high)
         )
         return [
             FaceBox(x0 + b[0] / scale, y0 + b[1] / scale, b[2] / scale, b[3] / scale) for b in boxes

@@ -13,6 +13,9 @@
   skin (lash line and iris are dark, lids are skin).
 * Eyebrows: above each pupil, the stored 1-D cross-section of the brow (the brightness
   profile across it) is matched along the face's vertical; the best correlation wins.
+* Head motion (``FaceMotion``): before the eyes are searched, last frame's pupils move
+  as the upper face moved (its brow and nose bands matched within an IPD), so a fast head
+  turn does not leave the pupil searches behind on the hair or the other eye.
 
 All of it runs in a patch cut around the predicted pupil at ``PX`` pixels per IPD,
 aligned with the face, so sizes are constants (the iris radius too: ``IRIS_RADIUS``). This
@@ -492,10 +495,16 @@ def adapt_model(
         model.dark_ref += rate * (result.darkness * model.dark_ref - model.dark_ref)
         model.score_ref += rate * (result.score - model.score_ref)
         model.iris_ref += rate * (result.iris - model.iris_ref)
-    if result.found and model.openness(result) >= HISTORY_OPENNESS:
+    if looks_open(model, result):
         # A glance aside changes the eye's look for a while and becomes usual; a blink
         # is too short, and a long closure too unlike the open eye, to do that.
         model.history.append((result.score, result.iris, result.opening))
+
+
+def looks_open(model: EyeModel, result: EyeResult) -> bool:
+    """The pupil was seen and the eye looks about as open as usual (``EyeModel.openness``
+    at least ``HISTORY_OPENNESS``): a frame of the eye's open look."""
+    return result.found and model.openness(result) >= HISTORY_OPENNESS
 
 
 def refine_model(model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxes) -> None:
@@ -511,3 +520,89 @@ def refine_model(model: EyeModel, frame: Image, result: EyeResult, axes: FaceAxe
     weight = 1.0 / (model.samples + 1)
     model.template = ((1 - weight) * model.template + weight * template).astype(np.float32)
     model.samples += 1
+
+
+# -- how the face moved since the last frame -------------------------------------------------
+
+MOTION_PX = 12.0  # pixels per IPD of the upper-face pictures compared between frames
+MOTION_X = (-1.0, 1.0)  # the upper face, IPD from the pupils' midpoint: ...
+MOTION_Y = (-0.7, 0.6)
+MOTION_BAND = 0.5  # ... its top (brows, forehead) and bottom (nose, cheekbones) bands, IPD
+MOTION_REACH = 1.0  # farthest the face is looked for from where it was, IPD
+
+
+@dataclass(slots=True)
+class FaceMotion:
+    """How far the face moved since the last frame: last frame's picture of the upper
+    face is looked for (normalised correlation) within ``MOTION_REACH`` IPD in this
+    frame. Only its top band (brows, forehead, glasses' top rim) and bottom band (nose,
+    cheekbones) are compared, not the eyes between them, whose look changes in a blink
+    while the face stays. A fast head turn or a laugh's shake moves the eyes farther in
+    one frame than a pupil is searched (``eye_search``); moving the search with the face
+    keeps it on its eye. A smaller shift than ``min_shift`` IPD is left to the pupil
+    search, so a still face is tracked as without it."""
+
+    min_score: float = 0.5  # a worse best match (mean of both bands): no motion is predicted
+    min_shift: float = 0.1  # IPD
+    _last: tuple[F32, F32] | None = None  # (top band, bottom band)
+    _last_centre: FloatArray | None = None  # frame px where ``_last`` was cut
+
+    def follow(
+        self, frame: Image, pupil_right: FloatArray, pupil_left: FloatArray, axes: FaceAxes
+    ) -> FloatArray:
+        """The shift (frame px) of the face since the last call, zero when unknown or
+        small; this frame's picture, at the pupils moved by it, is kept for the next call.
+        ``axes``: the face's orientation and size (its origin is not used)."""
+        centre = (pupil_right + pupil_left) / 2.0
+        shift = np.zeros(2)
+        if self._last is not None and self._last_centre is not None:
+            moved = self._moved(frame, centre, axes, self._last)
+            if moved is not None:
+                offset = (
+                    centre
+                    - self._last_centre
+                    + axes.scale * (moved[0] * axes.across + moved[1] * axes.down)
+                )
+                if float(np.hypot(*offset)) >= self.min_shift * axes.scale:
+                    shift = offset
+        self._last_centre = centre + shift
+        picture = _grey_patch(frame, self._last_centre, axes, MOTION_X, MOTION_Y)
+        band = int(round(MOTION_BAND * MOTION_PX))
+        self._last = (picture[:band], picture[-band:])
+        return np.asarray(shift, dtype=np.float64)
+
+    def _moved(
+        self, frame: Image, centre: FloatArray, axes: FaceAxes, bands: tuple[F32, F32]
+    ) -> FloatArray | None:
+        """Where last frame's picture is in this frame, IPD in the face's frame from
+        ``centre``; None without a clear match."""
+        reach = MOTION_REACH
+        wide = _grey_patch(
+            frame,
+            centre,
+            axes,
+            (MOTION_X[0] - reach, MOTION_X[1] + reach),
+            (MOTION_Y[0] - reach, MOTION_Y[1] + reach),
+        )
+        top, bottom = bands
+        below = int(round((MOTION_Y[1] - MOTION_Y[0]) * MOTION_PX)) + 1 - len(bottom)
+        rows = wide.shape[0] - below - len(bottom) + 1  # template placements, vertically
+        scores_top = cv2.matchTemplate(wide, top, cv2.TM_CCOEFF_NORMED)
+        scores_bottom = cv2.matchTemplate(wide, bottom, cv2.TM_CCOEFF_NORMED)
+        scores = cast(F32, 0.5 * (scores_top[:rows] + scores_bottom[below : below + rows]))
+        found = peak_2d(scores)
+        if found is None or found[2] < self.min_score:
+            return None
+        return np.asarray(np.array([found[0], found[1]]) / MOTION_PX - reach, dtype=np.float64)
+
+
+def _grey_patch(
+    frame: Image,
+    centre: FloatArray,
+    axes: FaceAxes,
+    x_range: tuple[float, float],
+    y_range: tuple[float, float],
+) -> F32:
+    """The face-frame rectangle around ``centre`` in grey, ``MOTION_PX`` pixels per IPD."""
+    patch = cut_patch(frame, centre, axes, MOTION_PX, x_range, y_range)
+    return cv2.cvtColor(patch.image, cv2.COLOR_BGR2GRAY).astype(np.float32)

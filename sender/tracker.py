@@ -55,13 +55,21 @@ from inkface.sender._track_detect import (
     PUPIL_RIGHT_IN_BOX,
     Detector,
     FaceBox,
+    RecheckRegion,
     box_around,
+    from_box,
+    group_faces,
+    recheck_image,
+    split_windows,
+    to_box,
 )
 from inkface.sender._track_eyes import (
     EyeModel,
     EyeResult,
+    FaceMotion,
     adapt_model,
     learn_eye,
+    looks_open,
     reacquire_eye,
     refine_model,
     track_eye,
@@ -159,6 +167,10 @@ class TrackerConfig:
     max_reacquire_scale_step: float = 0.15
     """Largest change of the IPD (fraction) that pupils found again may make; else the
     finds are dropped."""
+    predict_motion: bool = True
+    """Before the eyes are searched, last frame's pupils are moved as the upper face moved
+    (``FaceMotion``: its picture matched within an IPD), so a fast head motion does not
+    leave the pupil searches behind the eyes. False: searched where they were."""
     shut_lids: bool = True
     """Eyelids with the full range (issue 16): a running calibration of each eye's open
     look (template match, iris response, lid gap, texture across the eye: robust z-scores
@@ -257,13 +269,18 @@ class TrackerConfig:
     verify_failures: int = 3
     """Re-checks in a row that find no face, while an eye is unmatched, after which the
     face counts as lost."""
+    verify_parts: int = 5
+    """A re-check is spread over this many tracked frames (each scans its share of the
+    detector's window sizes, smallest first, in the picture of its first frame; usually
+    5 sizes), so that no frame stalls; the detections, moved with the face, are grouped
+    and judged on the last (at least 1)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, int | float) and value < 0:
                 raise ValueError(f"TrackerConfig.{f.name} must not be negative, got {value}")
-        for name in ("detect_every", "colour_every"):
+        for name in ("detect_every", "colour_every", "verify_parts"):
             if getattr(self, name) < 1:
                 raise ValueError(f"TrackerConfig.{name} must be at least 1")
 
@@ -411,6 +428,18 @@ def _from_local(local: MouthResult, axes: FaceAxes) -> MouthResult:
 
 
 @dataclass(slots=True)
+class _Recheck:
+    """A Haar re-check spread over frames: the picture it scans (its first frame's
+    region), the window size ranges still to scan, and the raw detections so far,
+    relative to that region's face box (the face moves on meanwhile)."""
+
+    region: RecheckRegion
+    image: Image
+    windows: list[tuple[int, int]]
+    found: list[tuple[float, float, float, float]] = field(default_factory=list)
+
+
+@dataclass(slots=True)
 class _Face:
     """Everything learnt about the face being tracked."""
 
@@ -430,7 +459,9 @@ class _Face:
     lost_left: int = 0  # consecutive frames the pupil was not seen
     lost_right: int = 0
     verify_fail: int = 0
+    recheck: _Recheck | None = None  # a re-check under way (``verify_parts``)
     lids: LidCalibration = field(default_factory=LidCalibration)
+    motion: FaceMotion = field(default_factory=FaceMotion)
 
 
 class FaceTracker:
@@ -471,6 +502,8 @@ class FaceTracker:
         return self._track(image)
 
     def _untracked(self) -> Measurement:
+        if self._face is not None:  # a frame the lid calibration does not see
+            self._face.lids.frame_lost()
         return Measurement(False, _NAN10, _NAN10, None, (False, False), self.state)
 
     # -- initialisation --------------------------------------------------------------
@@ -564,7 +597,7 @@ class FaceTracker:
         if mouth is None:
             return self._untracked()
         self._commit(frame, face, axes, left, right, pupil_left, pupil_right)
-        if self._verify_due(face) and not self._verify(frame, axes):
+        if not self._recheck(frame, face, axes):
             return self._untracked()
         return self._measurement(frame, left, right, pupil_left, pupil_right, mouth)
 
@@ -590,7 +623,11 @@ class FaceTracker:
     ) -> tuple[EyeResult, EyeResult, FloatArray, FloatArray]:
         """Both eyes near last frame's pupils, and this frame's pupils: (left, right,
         pupil_left, pupil_right). A slipped eye counts as not found; pupils unseen for
-        ``reacquire_after`` frames are searched for again (``_place_pupils``)."""
+        ``reacquire_after`` frames are searched for again (``_place_pupils``). Last frame's
+        pupils are first moved with the face (``FaceMotion``, ``predict_motion``)."""
+        if self.config.predict_motion:
+            shift = face.motion.follow(frame, face.pupil_right, face.pupil_left, search_axes)
+            face.pupil_left, face.pupil_right = face.pupil_left + shift, face.pupil_right + shift
         right = self._track_eye(frame, face.pupil_right, search_axes, face.eye_right)
         left = self._track_eye(frame, face.pupil_left, search_axes, face.eye_left)
         tracked_left, tracked_right = left.pupil, right.pupil
@@ -802,6 +839,31 @@ class FaceTracker:
         every = self.config.verify_every
         return bool(every) and face.learnt % every == 0
 
+    def _recheck(self, frame: Image, face: _Face, axes: FaceAxes) -> bool:
+        """This frame's part of the Haar re-check near the face: started every
+        ``verify_every`` frames on that frame's picture of the face, whose window sizes
+        are scanned a piece a frame over ``verify_parts`` tracked frames
+        (``split_windows``); on the last piece, judge what all found, moved with the
+        face (``_verify``). False when that loses the face."""
+        if face.recheck is None:
+            if not self._verify_due(face):
+                return True
+            height, width = frame.shape[:2]
+            region = RecheckRegion.around(box_around(axes), width, height)
+            if not region.usable:
+                return self._verify(frame, axes, [])
+            windows = split_windows(region, self.config.verify_parts)
+            face.recheck = _Recheck(region, recheck_image(frame, region), windows)
+        pending = face.recheck
+        if pending.windows:
+            found = self._detector.scan(pending.image, pending.region, pending.windows.pop(0))
+            pending.found += [to_box(pending.region.box, b) for b in found]
+        if pending.windows:
+            return True
+        face.recheck = None
+        box = box_around(axes)
+        return self._verify(frame, axes, group_faces([from_box(box, b) for b in pending.found]))
+
     def _measurement(
         self,
         frame: Image,
@@ -817,7 +879,8 @@ class FaceTracker:
         assert face is not None
         if self.config.shut_lids:
             axes = FaceAxes.from_pupils(pupil_right, pupil_left)
-            left, right = _calibrated_lids(left, right, face.lids, axes)
+            looking_open = (looks_open(face.eye_left, left), looks_open(face.eye_right, right))
+            left, right = _calibrated_lids(left, right, face.lids, axes, looking_open)
         features = _features(left, right, pupil_left, pupil_right, mouth)
         height, width = frame.shape[:2]
         raw = parameters_from_geometry(features.geometry(), (width, height))
@@ -855,8 +918,9 @@ class FaceTracker:
         self._face = None
         self._since_detect = 0
 
-    def _verify(self, frame: Image, axes: FaceAxes) -> bool:
-        """Haar re-check near the tracked face; False when it loses the face. A detection
+    def _verify(self, frame: Image, axes: FaceAxes, found: list[FaceBox]) -> bool:
+        """Judge a Haar re-check near the tracked face (``found``: the faces it
+        detected); False when it loses the face. A detection
         whose expected pupils are far from the tracked ones means drift: re-initialise
         there (keeping the old face if that fails). ``verify_failures`` failed checks in
         a row while an eye does not match mean the face is gone."""
@@ -864,8 +928,6 @@ class FaceTracker:
         assert face is not None
         cfg = self.config
         box = box_around(axes)
-        grey = cast(Image, cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
-        found = self._detector.faces_near(grey, box)
         if not found:
             face.verify_fail += 1
             if face.verify_fail >= cfg.verify_failures and face.unmatched > 0:
@@ -910,11 +972,15 @@ def _place_pupils(
 
 
 def _calibrated_lids(
-    left: EyeResult, right: EyeResult, lids: LidCalibration, axes: FaceAxes
+    left: EyeResult,
+    right: EyeResult,
+    lids: LidCalibration,
+    axes: FaceAxes,
+    looks_open: tuple[bool, bool] = (True, True),
 ) -> tuple[EyeResult, EyeResult]:
     """Both eyes with their lid gaps from the running calibration (``LidCalibration``):
     each eye's lids moved symmetrically about their midpoint along the face's vertical."""
-    gap_left, gap_right = lids.update(_lid_cues(left), _lid_cues(right))
+    gap_left, gap_right = lids.update(_lid_cues(left), _lid_cues(right), looks_open)
     return _with_gap(left, gap_left, axes), _with_gap(right, gap_right, axes)
 
 

@@ -64,3 +64,96 @@ def test_an_open_eye_is_never_shown_below_the_floor() -> None:
 
 def test_shut_lids_is_on_by_default() -> None:
     assert TrackerConfig().shut_lids is True
+
+
+def test_one_unusual_eye_alone_is_not_shut_unless_it_is_a_clear_wink() -> None:
+    lids = _calibrated()
+    unusual = (0.8, 17.6, 0.088, 5.3)  # about 4 spreads below the usual look
+    a_little = (0.86, 19.1, 0.0955, 5.73)  # about 1.5
+    for _ in range(3):
+        lids.update(unusual, a_little)  # a glint, a squint: one eye only
+        assert not (lids.left.shut or lids.right.shut)
+    lids = _calibrated()
+    lids.update(unusual, unusual)  # both eyes at once: a blink
+    assert lids.left.shut and lids.right.shut
+
+
+def test_a_blink_reopens_both_eyes_together() -> None:
+    lids = _calibrated()
+    lids.update(SHUT, SHUT)
+    assert lids.left.shut and lids.right.shut
+    lingering = (0.8, 15.0, 0.095, 5.0)  # the right eye still a little unusual
+    lids.update(OPEN, lingering)
+    assert not (lids.left.shut or lids.right.shut)
+
+
+def test_frames_that_do_not_look_open_do_not_teach_the_calibration() -> None:
+    """A wink or long closure while the calibration is still learning must not become the
+    eye's usual look: with those frames marked, a later closure still shuts the eye."""
+    lids = LidCalibration()
+    rng = np.random.default_rng(1)
+    for i in range(80):
+        closing = 10 <= i < 40  # the left eye shut for a second early on
+        left = _jitter(SHUT if closing else OPEN, rng)
+        lids.update(left, _jitter(OPEN, rng), (not closing, True))
+    lids.update(SHUT, SHUT)
+    assert lids.left.shut and lids.right.shut
+
+
+def _between(a: Cues, b: Cues, t: float) -> Cues:
+    w, x, y, z = ((1.0 - t) * u + t * v for u, v in zip(a, b, strict=True))
+    return (w, x, y, z)
+
+
+def test_a_slow_narrowing_of_both_eyes_is_not_a_blink() -> None:
+    """A smile's squint or a look down narrows both eyes over many frames: no fall, no
+    closure, however unusual the eyes end up looking."""
+    lids = _calibrated()
+    for i in range(1, 16):
+        lids.update(_between(OPEN, SHUT, i / 15), _between(OPEN, SHUT, i / 15))
+        assert not (lids.left.shut or lids.right.shut)
+
+
+def test_the_eyes_of_one_blink_may_cross_a_frame_or_two_apart() -> None:
+    lids = _calibrated()
+    lids.update(SHUT, _between(OPEN, SHUT, 0.1))
+    assert not lids.left.shut
+    lids.update(SHUT, _between(OPEN, SHUT, 0.15))
+    assert not lids.left.shut
+    lids.update(SHUT, SHUT)
+    assert lids.left.shut and lids.right.shut
+
+
+def test_one_eye_unusual_with_its_lids_apart_is_no_wink() -> None:
+    """A reflection across one lens: the eye looks very unlike itself, but its measured
+    lid gap stays most of the usual one; a wink's lids meet."""
+    lids = _calibrated()
+    reflection = (0.3, 1.0, 0.08, 1.0)
+    for _ in range(5):
+        lids.update(reflection, OPEN)
+        assert not lids.left.shut
+
+
+def test_a_frame_the_tracker_lost_reopens_a_shut_eye_until_the_next_fall() -> None:
+    lids = _calibrated()
+    lids.update(SHUT, SHUT)
+    assert lids.left.shut and lids.right.shut
+    lids.frame_lost()
+    lids.update(SHUT, SHUT)  # no fall seen since the lost frame
+    assert not (lids.left.shut or lids.right.shut)
+    for _ in range(3):
+        lids.update(OPEN, OPEN)
+    lids.update(SHUT, SHUT)
+    assert lids.left.shut and lids.right.shut
+
+
+def test_a_blink_as_the_calibration_gets_its_statistics_is_seen() -> None:
+    """The frames before the statistics exist are judged with the first ones: a blink in
+    the very first calibrated frame still shows its fall."""
+    lids = LidCalibration(LidRule(min_samples=30))
+    rng = np.random.default_rng(2)
+    for _ in range(29):
+        lids.update(_jitter(OPEN, rng), _jitter(OPEN, rng))
+    lids.update(OPEN, OPEN)  # the 30th teaching frame: the statistics exist from the next
+    lids.update(SHUT, SHUT)
+    assert lids.left.shut and lids.right.shut

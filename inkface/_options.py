@@ -24,6 +24,7 @@ __all__ = [
     "add_background",
     "add_follow_head",
     "add_data_dir",
+    "add_expressive",
     "add_frames",
     "add_key_file",
     "add_pixel_format",
@@ -218,6 +219,16 @@ def add_pixel_format(parser: argparse.ArgumentParser) -> None:
 
 FOLLOW_HEAD = ("clamp", "on", "off")
 """``receiver.reference.FOLLOW_HEAD_MODES`` (kept here too: --help must not load scipy)."""
+
+
+def add_expressive(parser: argparse.ArgumentParser) -> None:
+    """``--expressive``: the paper's expressive rendering (``receiver.expressive``)."""
+    parser.add_argument(
+        "--expressive",
+        action="store_true",
+        help="at strongly raised brows the drawing jitters and shifts towards red "
+        "(the paper's expressive rendering)",
+    )
 
 
 def add_follow_head(parser: argparse.ArgumentParser) -> None:

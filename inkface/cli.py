@@ -110,6 +110,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "web": ("aiohttp",),
     "voice": ("sounddevice",),
     "virtualcam": ("pyvirtualcam",),
+    "authoring": ("psd_tools",),  # artset annotate FILE.psd
 }
 
 # The extras each command needs; play, fap and bridge run on the core dependencies.

@@ -30,9 +30,9 @@ from inkface.receiver.artset import (
     MAX_NESTING,
     MAX_TOTAL_PIXELS,
     MAX_WARP_WORK,
+    PART_INDICES,
     PART_K,
     PART_REGION,
-    PART_SLICE,
     ArtSet,
     Drawing,
     Head,
@@ -42,16 +42,22 @@ from inkface.receiver.artset import (
     Problem,
     Region,
     RenderLimits,
+    split_eyes,
+    split_lines,
 )
 from inkface.receiver.mapping import PartMapping
 
+_DRAWING_KEYS = {"name", "image", "training", "lines", "crop", "fill"}
+_EYE_SIDES = ("eye_left", "eye_right")
 _KNOWN = {
-    "": {"format", "meta", "layout", "heads", "eyes", "mouths"},
+    "": {"format", "meta", "layout", "heads", "eyes", "mouths", *_EYE_SIDES},
     "meta": {"name", "style", "author", "licence", "canvas", "description"},
-    "layout": {"pupil_midpoint", "neutral_pupil", "eyes", "mouth"},
+    "layout": {"pupil_midpoint", "neutral_pupil", "eyes", "mouth", "split_eyes", *_EYE_SIDES},
     "heads": {"name", "image", "mask"},
-    "eyes": {"name", "image", "training", "lines", "crop", "fill"},
-    "mouths": {"name", "image", "training", "lines", "crop", "fill"},
+    "eyes": _DRAWING_KEYS,
+    "eye_left": _DRAWING_KEYS,
+    "eye_right": _DRAWING_KEYS,
+    "mouths": _DRAWING_KEYS,
 }
 _UNKNOWN_SHOWN = 10  # unknown keys reported one by one; the rest in one warning
 
@@ -81,17 +87,28 @@ class Loader(ImageChecks):
                 line=self.lines.key("", 0, "format"),
             )
         meta = self._meta(doc.get("meta"))
-        layout = self._layout(doc.get("layout"), meta.canvas if meta else None)
+        eye_tables = self._eye_tables(doc)
+        layout = self._layout(doc.get("layout"), meta.canvas if meta else None, eye_tables)
         heads = self._heads(doc.get("heads"), meta.canvas if meta else None, layout)
-        parts = [self._part(name, doc.get(name), layout) for name in ("eyes", "mouths")]
+        drawn = [self._part(name, doc.get(name), layout) for name in (*eye_tables, "mouths")]
         errors = any(p.severity == "error" for p in self.problems)
-        if errors or meta is None or layout is None or heads is None or None in parts:
+        if errors or meta is None or layout is None or heads is None or None in drawn:
             return None, self.problems
-        eyes, mouths = parts
-        assert eyes is not None and mouths is not None
+        parts = [p for p in drawn if p is not None]
+        drawn_eyes = None
+        if layout.split_eyes is not None:  # a whole, valid eyes part: cut it in two
+            drawn_eyes = parts[0]
+            parts[:1] = self._split(drawn_eyes, layout.split_eyes)
         warnings = tuple(p for p in self.problems if p.severity == "warning")
         artset = ArtSet(
-            meta, layout, heads, eyes, mouths, self.root, self.digest.hexdigest(), warnings
+            meta,
+            layout,
+            heads,
+            tuple(parts),
+            self.root,
+            self.digest.hexdigest(),
+            warnings,
+            drawn_eyes,
         )
         return artset, self.problems
 
@@ -161,7 +178,7 @@ class Loader(ImageChecks):
                     if key not in _KNOWN[table]:
                         line = self.lines.key(table, 0, key)
                         unknown.append((f"[{table}].{shown(key)[1:-1]}", None, line))
-        for table in ("heads", "eyes", "mouths"):
+        for table in ("heads", "eyes", *_EYE_SIDES, "mouths"):
             entries = doc.get(table)
             if isinstance(entries, list):
                 for index, entry in enumerate(entries[: self.limits.max_drawings + 1]):
@@ -220,7 +237,40 @@ class Loader(ImageChecks):
             return None
         return Meta(name, texts["style"], texts["author"], texts["licence"], (width, height))
 
-    def _layout(self, layout: object, canvas: tuple[int, int] | None) -> Layout | None:
+    def _eye_tables(self, doc: dict[str, Any]) -> tuple[str, ...]:
+        """The eye parts' tables: ("eyes",) for both eyes in one drawing, ("eye_left",
+        "eye_right") for separate drawings ([layout] eye_left / eye_right); an error for
+        a manifest that mixes the two."""
+        layout = doc.get("layout")
+        regions = layout if isinstance(layout, dict) else {}
+        if not any(side in regions or side in doc for side in _EYE_SIDES):
+            return ("eyes",)
+        if not any(side in regions for side in _EYE_SIDES) and isinstance(layout, dict):
+            side = next(s for s in _EYE_SIDES if s in doc)
+            self.error(
+                f"[[{side}]] drawings need [layout] eye_left and eye_right regions "
+                "(and no [layout] eyes)",
+                line=self.lines.table(side, 0),
+            )
+            return ("eyes",)
+        if "eyes" in regions:
+            self.error(
+                "[layout] has eyes and eye_left/eye_right: give eyes (both eyes in one "
+                "drawing) or eye_left and eye_right (one drawing per eye), not both",
+                line=self.lines.key("layout", 0, "eyes"),
+            )
+            return ("eyes",)
+        if "eyes" in doc:
+            self.error(
+                "[[eyes]] drawings in a set with [layout] eye_left/eye_right: draw the eyes "
+                "together ([[eyes]]) or separately ([[eye_left]] and [[eye_right]]), not both",
+                line=self.lines.table("eyes", 0),
+            )
+        return _EYE_SIDES
+
+    def _layout(
+        self, layout: object, canvas: tuple[int, int] | None, eye_tables: tuple[str, ...]
+    ) -> Layout | None:
         if not isinstance(layout, dict):
             self.error("missing [layout] table", line=self.lines.table("layout"))
             return None
@@ -242,16 +292,70 @@ class Loader(ImageChecks):
                     f"[layout] pupil_midpoint {[px, py]} is off the {canvas[0]}x{canvas[1]} canvas",
                     line=where("pupil_midpoint"),
                 )
+        keys = ("eyes", "mouth") if eye_tables == ("eyes",) else (*_EYE_SIDES, "mouth")
         regions: dict[str, Region] = {}
-        for key in ("eyes", "mouth"):
+        for key in keys:
+            if key in _EYE_SIDES and key not in layout:
+                other = next(s for s in _EYE_SIDES if s != key)
+                self.error(
+                    f"[layout] has {other} but no {key}: separate eyes need both regions "
+                    "(or one eyes region for a drawing of both eyes)",
+                    line=where(other),
+                )
+                continue
             region = self._region(key, layout.get(key), canvas, where(key))
             if region:
                 regions[key] = region
-        if len(points) < 2 or len(regions) < 2:
+        if len(points) < 2 or len(regions) < len(keys):
             return None
+        eyes = regions.get("eyes") or _box(regions["eye_left"], regions["eye_right"])
+        split = self._split_at(layout, eyes, eye_tables, where("split_eyes"))
         return Layout(
-            points["pupil_midpoint"], points["neutral_pupil"], regions["eyes"], regions["mouth"]
+            points["pupil_midpoint"],
+            points["neutral_pupil"],
+            eyes,
+            regions["mouth"],
+            regions.get("eye_left"),
+            regions.get("eye_right"),
+            split,
         )
+
+    def _split_at(
+        self,
+        layout: dict[str, Any],
+        eyes: Region,
+        eye_tables: tuple[str, ...],
+        line: int | None,
+    ) -> int | None:
+        """[layout] split_eyes as an x in eyes-region pixels (true: the middle), or None."""
+        value = layout.get("split_eyes", False)
+        if value is False:
+            return None
+        if eye_tables != ("eyes",):
+            self.error(
+                "[layout] split_eyes cuts an [[eyes]] drawing of both eyes in two; this set "
+                "draws eye_left and eye_right separately (remove split_eyes)",
+                line=line,
+            )
+            return None
+        if value is True:
+            return eyes.width // 2
+        if not _is_int(value):
+            self.error(
+                "[layout] split_eyes must be true, false or an integer x in eyes-region "
+                f"pixels, got {shown(value)}",
+                line=line,
+            )
+            return None
+        assert isinstance(value, int)
+        if not 0 < value < eyes.width:
+            self.error(
+                f"[layout] split_eyes = {value} is not inside the {eyes.width}-pixel-wide eyes "
+                f"region: give 0 < x < {eyes.width} (region pixels), or true for the middle",
+                line=line,
+            )
+            return None
+        return value
 
     def _region(
         self, key: str, value: object, canvas: tuple[int, int] | None, line: int | None
@@ -396,6 +500,34 @@ class Loader(ImageChecks):
                 self.warn(f"training points: {message}", line=self.lines.table(table, 0))
         return Part(table, region, tuple(drawings), mapping)
 
+    def _split(self, eyes: Part, at: int) -> tuple[Part, Part]:
+        """(eye_left, eye_right) cut from the eyes part at x = ``at`` (``split_eyes``), with
+        a warning for a half without control lines and for lines crossing the cut."""
+        line = self.lines.key("layout", 0, "split_eyes")
+        inside = split_lines(eyes, at)
+        crossing = np.flatnonzero(~inside["eye_left"] & ~inside["eye_right"])
+        if crossing.size and eyes.lines.shape[1]:
+            more = ", ..." if crossing.size > 8 else ""
+            numbers = ", ".join(str(n) for n in crossing[:8]) + more
+            self.warn(
+                f"{crossing.size} control line(s) of the eyes drawings cross split_eyes at "
+                f"x = {at} and drive neither eye (lines {numbers})",
+                line=line,
+            )
+        halves = split_eyes(eyes, at)
+        for half in halves:
+            if eyes.lines.shape[1] and not inside[half.name].any():
+                self.warn(
+                    f"the {half.name} half of the eyes drawings (x {half.region.x - eyes.region.x}"
+                    f"..{half.region.x - eyes.region.x + half.region.width}) has no control "
+                    "lines; its in-betweens will cross-fade",
+                    line=line,
+                )
+            for message in half.mapping.warnings:
+                if len(eyes.drawings) >= 3:
+                    self.warn(f"{half.name} training points: {message}", line=line)
+        return halves
+
     def _warp_work(self, table: str, drawings: int, lines: int) -> bool:
         """False (and an error) when the part's warp tables would take too long to build."""
         work = drawings * (drawings - 1) * lines
@@ -424,7 +556,7 @@ class Loader(ImageChecks):
             return None
         assert isinstance(value, list)
         training = np.array(value, dtype=np.float64)
-        specs = PARAMETERS[PART_SLICE[table]]
+        specs = [PARAMETERS[i] for i in PART_INDICES[table]]
         for spec, number in zip(specs, training, strict=True):
             if not spec.low <= number <= spec.high:
                 self.warn(
@@ -524,7 +656,15 @@ def _off_drawing(segment: list[list[float]], size: tuple[int, int], margin: floa
 
 
 def _training_names(table: str) -> str:
-    return ", ".join(p.name for p in PARAMETERS[PART_SLICE[table]])
+    return ", ".join(PARAMETERS[i].name for i in PART_INDICES[table])
+
+
+def _box(first: Region, second: Region) -> Region:
+    """The smallest region holding both."""
+    x0, y0 = min(first.x, second.x), min(first.y, second.y)
+    x1 = max(first.x + first.width, second.x + second.width)
+    y1 = max(first.y + first.height, second.y + second.height)
+    return Region(x0, y0, x1 - x0, y1 - y0)
 
 
 def _int_pair(value: object, positive: bool = False) -> bool:

@@ -239,7 +239,7 @@ class ImageChecks:
     def _check_feathering(
         self, image: npt.NDArray[np.uint8], layout: Layout, label: str, line: int | None
     ) -> None:
-        for key, region in (("eyes", layout.eyes), ("mouth", layout.mouth)):
+        for key, region in layout.drawn_regions:
             x0, y0 = region.x + region.width // 4, region.y + region.height // 4
             core = image[
                 y0 : y0 + max(region.height // 2, 1), x0 : x0 + max(region.width // 2, 1), 3

@@ -18,10 +18,19 @@ Rules (errors unless marked warning):
   (``receiver.mapping``: 1 drawing -> that drawing, 2 -> linear interpolation); likewise
   duplicate or collinear training points are warnings with that fallback.
   Each drawing: unique ``name`` within its part, an ``image`` exactly the region's size,
-  ``training`` of k finite numbers (eyes k = 4, mouths k = 3; outside the parameter's
+  ``training`` of k finite numbers (eyes k = 4, eye_left / eye_right k = 2, mouths
+  k = 3, ``PART_INDICES``; outside the parameter's
   physical range: warning), ``lines`` a list of ``[[x0, y0], [x1, y1]]`` segments of
   finite numbers, none of zero length, the same count in every drawing of the part
   (endpoints off the drawing: warning; no lines at all: warning, the part cross-fades).
+- Left and right eyes (issue 21; docs/artsets.md, "Left and right eyes"): instead of
+  ``eyes``, ``[layout]`` may give ``eye_left`` and ``eye_right`` regions (both, and then
+  no ``eyes`` region and no ``[[eyes]]``) with ``[[eye_left]]`` / ``[[eye_right]]``
+  drawings, each ``training`` k = 2 (that eye's eyelid, brow); or a set with ``[[eyes]]``
+  may say ``[layout] split_eyes = true`` (the region's middle) or ``= x`` (an integer,
+  0 < x < the eyes region's width) to have each eyes drawing cut into those two parts at
+  load (``split_eyes``; a half without control lines, or lines crossing the cut:
+  warning). ``eye_left`` is the *screen's right* half: see ``split_eyes`` for why.
 - Image paths are relative to the folder holding ``artset.toml`` (``..`` allowed);
   ``~`` and ``${VAR}`` / ``$VAR`` are expanded first (an unset variable: error naming it).
   Unknown keys: warning.
@@ -50,8 +59,10 @@ from sizes and headers before anything big is read or decoded; docs/artsets.md, 
   (64 Mi pixels, 256 MiB as RGBA8).
 
 Dense correspondence (optional; docs/artsets.md, "Dense correspondence"): a file
-``correspondence.npz`` beside ``artset.toml`` holds, per part (arrays ``eyes`` and
-``mouths``, either may be missing), a (D (D - 1) / 2, h, w, 2) float array: for every
+``correspondence.npz`` beside ``artset.toml`` holds, per drawn part (arrays ``eyes`` and
+``mouths``, or ``eye_left``, ``eye_right``, ``mouths``; any may be missing; a split set's
+``eyes`` is for its whole drawings, checked so, then sliced onto each half at load:
+``ArtSet.drawn_parts``), a (D (D - 1) / 2, h, w, 2) float array: for every
 drawing pair i < j the forward map of drawing i onto drawing j (``receiver.warp``'s
 ``flows``), 2 <= h <= the drawing's height, 2 <= w <= its width, every value finite and
 at most ``MAX_FLOW_FACTOR`` times the drawing's larger side; beside it ``eyes_source`` /
@@ -75,6 +86,7 @@ import hashlib
 import logging
 import os
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Final, Literal
@@ -82,8 +94,9 @@ from typing import Final, Literal
 import numpy as np
 import numpy.typing as npt
 
-from inkface.protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError
+from inkface.protocol import EYES_SLICE, MOUTH_SLICE, InkfaceError, param_index
 from inkface.receiver.mapping import PartMapping
+from inkface.receiver.warp import flow_at
 
 __all__ = [
     "ArtSet",
@@ -99,6 +112,8 @@ __all__ = [
     "check_render_limits",
     "correspondence_digest",
     "read_correspondence",
+    "split_eyes",
+    "split_lines",
     "installed_artsets",
     "installed_root",
     "load_artset",
@@ -111,12 +126,22 @@ logger = logging.getLogger(__name__)
 MANIFEST = "artset.toml"
 CORRESPONDENCE = "correspondence.npz"
 FORMAT = 1
-PART_K = {
-    "eyes": EYES_SLICE.stop - EYES_SLICE.start,
-    "mouths": MOUTH_SLICE.stop - MOUTH_SLICE.start,
+EYE_SIDES: Final = ("eye_left", "eye_right")
+"""The parts of a set with separate eyes (the subject's left eye, then the right)."""
+PART_INDICES: Final[dict[str, tuple[int, ...]]] = {
+    "eyes": tuple(range(EYES_SLICE.start, EYES_SLICE.stop)),  # eyelids l, r; brows l, r
+    "eye_left": (param_index("eyelid_left"), param_index("brow_left")),
+    "eye_right": (param_index("eyelid_right"), param_index("brow_right")),
+    "mouths": tuple(range(MOUTH_SLICE.start, MOUTH_SLICE.stop)),
 }
-PART_SLICE = {"eyes": EYES_SLICE, "mouths": MOUTH_SLICE}
-PART_REGION = {"eyes": "eyes", "mouths": "mouth"}  # part table -> [layout] region key
+"""Part name -> the indices of the ten parameters driving it (its training points' axes)."""
+PART_K: Final = {name: len(indices) for name, indices in PART_INDICES.items()}
+PART_REGION: Final = {  # part table -> [layout] region key
+    "eyes": "eyes",
+    "eye_left": "eye_left",
+    "eye_right": "eye_right",
+    "mouths": "mouth",
+}
 
 MAX_MANIFEST_BYTES: Final = 2**20
 """Bytes of artset.toml at most (the bundled manifests are ~6 KB)."""
@@ -216,10 +241,25 @@ class Meta:
 
 @dataclass(frozen=True)
 class Layout:
+    """The ``[layout]`` table. ``eyes`` is the region of the ``[[eyes]]`` drawings, or for a
+    set with separate eye drawings the box around ``eye_left`` and ``eye_right`` (their
+    regions; None otherwise). ``split_eyes``: where a split set's ``[[eyes]]`` drawings are
+    cut in two (x in eyes-region pixels), None when they are not."""
+
     pupil_midpoint: tuple[float, float]  # canvas pixels
     neutral_pupil: tuple[float, float]  # frame units (pupil_x, pupil_y)
     eyes: Region
     mouth: Region
+    eye_left: Region | None = None
+    eye_right: Region | None = None
+    split_eyes: int | None = None
+
+    @property
+    def drawn_regions(self) -> tuple[tuple[str, Region], ...]:
+        """(region key, region) of every part's drawings as the manifest gives them."""
+        if self.eye_left is not None and self.eye_right is not None:
+            return ("eye_left", self.eye_left), ("eye_right", self.eye_right), ("mouth", self.mouth)
+        return ("eyes", self.eyes), ("mouth", self.mouth)
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +276,8 @@ class Drawing:
 
     image: (H, W, 4) uint8 RGBA straight alpha, the region's size.
     lines: (L, 2, 2) float32 control lines P -> Q, ``lines[l, 0]`` = P = (x, y) pixels.
-    training: (k,) float64 physical units (eyes k = 4, mouths k = 3).
+    training: (k,) float64 physical units (eyes k = 4, eye_left / eye_right k = 2,
+    mouths k = 3: the parameters ``PART_INDICES`` names).
     """
 
     name: str
@@ -247,9 +288,10 @@ class Drawing:
 
 @dataclass(frozen=True, eq=False)
 class Part:
-    """The eyes or the mouths: drawings of one region, and their expression mapping."""
+    """One part (eyes, eye_left, eye_right or mouths): drawings of one region, and their
+    expression mapping."""
 
-    name: str  # "eyes" | "mouths"
+    name: str  # "eyes" | "eye_left" | "eye_right" | "mouths"
     region: Region
     drawings: tuple[Drawing, ...]
     mapping: PartMapping
@@ -272,30 +314,88 @@ class Part:
         return np.stack([d.lines for d in self.drawings])
 
     @property
-    def parameter_slice(self) -> slice:
-        """The ten parameters' slice driving this part (protocol.EYES_SLICE / MOUTH_SLICE)."""
-        return PART_SLICE[self.name]
+    def parameter_indices(self) -> tuple[int, ...]:
+        """Indices of the ten parameters driving this part (``PART_INDICES``): eyes
+        (3, 4, 5, 6), eye_left (3, 5), eye_right (4, 6), mouths (7, 8, 9)."""
+        return PART_INDICES[self.name]
+
+    def values(self, params: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """This part's parameters (the last axis) out of the ten: ``params[..., indices]``."""
+        return np.asarray(params[..., list(PART_INDICES[self.name])], dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
 class ArtSet:
+    """A loaded art set.
+
+    ``parts`` are what is rendered, in compositing order: (eyes, mouths) for a set that
+    draws both eyes together, (eye_left, eye_right, mouths) for one with separate eye
+    drawings or with ``split_eyes`` (then ``drawn_eyes`` is its ``[[eyes]]`` part as drawn,
+    before the split: what dense correspondence and training profiles are made for).
+    """
+
     meta: Meta
     layout: Layout
     heads: tuple[Head, ...]
-    eyes: Part
-    mouths: Part
+    parts: tuple[Part, ...]
     root: Path  # the folder holding artset.toml
     content_hash: str = ""  # sha256 (hex) of the manifest, every image's bytes, correspondence.npz
     warnings: tuple[Problem, ...] = field(default=())
-
-    @property
-    def parts(self) -> tuple[Part, Part]:
-        """(eyes, mouths), in compositing order."""
-        return self.eyes, self.mouths
+    drawn_eyes: Part | None = None
 
     @property
     def name(self) -> str:
         return self.meta.name
+
+    def part(self, name: str) -> Part:
+        """The rendered part called ``name``; ArtSetError naming the set's parts otherwise."""
+        for part in self.parts:
+            if part.name == name:
+                return part
+        have = ", ".join(p.name for p in self.parts)
+        raise ArtSetError(f"art set {self.name!r} has no part {name!r} (it has {have})")
+
+    @property
+    def drawn_parts(self) -> tuple[Part, ...]:
+        """The parts as the manifest draws them: ``parts``, with a split set's two eye
+        halves replaced by its whole ``[[eyes]]`` part."""
+        if self.drawn_eyes is None:
+            return self.parts
+        return (self.drawn_eyes, *(p for p in self.parts if p.name not in EYE_SIDES))
+
+    @property
+    def eyes(self) -> Part:
+        """The ``[[eyes]]`` part as drawn (a split set's too); ArtSetError for a set with
+        separate ``[[eye_left]]`` / ``[[eye_right]]`` drawings (use ``part``)."""
+        return self.drawn_eyes if self.drawn_eyes is not None else self.part("eyes")
+
+    @property
+    def mouths(self) -> Part:
+        return self.part("mouths")
+
+    def with_drawn_parts(self, changed: Mapping[str, Part]) -> ArtSet:
+        """The set with some drawn parts replaced (by name; e.g. with flows or a user's
+        training points); a split set's halves are cut again from a new ``eyes``."""
+        drawn_eyes = self.drawn_eyes
+        if drawn_eyes is not None and "eyes" in changed:
+            drawn_eyes = changed["eyes"]
+            assert self.layout.split_eyes is not None
+            left, right = split_eyes(drawn_eyes, self.layout.split_eyes)
+            changed = {**changed, "eye_left": left, "eye_right": right}
+        parts = tuple(changed.get(p.name, p) for p in self.parts)
+        return replace(self, parts=parts, drawn_eyes=drawn_eyes)
+
+    def training_by_part(
+        self, training: Mapping[str, npt.ArrayLike]
+    ) -> dict[str, npt.NDArray[np.float64]]:
+        """Per-part training points ({part name: (D, k)}) for the rendered parts: a split
+        set's ``eyes`` (D, 4) points become its halves' (D, 2), as ``split_eyes`` does."""
+        out = {name: np.asarray(points, dtype=np.float64) for name, points in training.items()}
+        if self.drawn_eyes is not None and "eyes" in out and out["eyes"].ndim == 2:
+            points = out.pop("eyes")
+            for side in EYE_SIDES:
+                out.setdefault(side, points[:, list(_columns_of(side))])
+        return out
 
     @functools.cached_property
     def head_box(self) -> tuple[float, float, float, float]:
@@ -312,6 +412,86 @@ class ArtSet:
         if not rows.size:
             return 0.0, 0.0, float(canvas_w), float(canvas_h)
         return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
+
+
+# -- splitting eyes -----------------------------------------------------------------------
+
+
+def split_eyes(part: Part, at: int) -> tuple[Part, Part]:
+    """(eye_left, eye_right): an ``eyes`` part cut in two at x = ``at`` (region pixels).
+
+    Which half is which: the tracker measures the camera image as it is, not mirrored,
+    and names the eyes by the subject's own sides, so the subject's left eye is at the
+    image's right; the renderer places the cartoon as the camera sees the face (pupil_x
+    = 0 at the frame's left edge, nothing flipped). So **eye_left is the right half**
+    ([at, width), on the screen's right, as the subject's left eye is in the camera
+    frames the demo shows) and eye_right the left half ([0, at)).
+
+    Each half has its columns of every drawing, the control lines whose both endpoints
+    lie in it in every drawing (shifted into its own pixels), the training points' values
+    of its side (eyelid, brow), a mapping of those, and its columns of the flows (dense
+    correspondence, resampled onto the half's own node grid) when the part has them.
+    """
+    region = part.region
+    halves = {
+        "eye_right": (0, at),
+        "eye_left": (at, region.width),
+    }
+    made = {side: _eye_half(part, side, start, stop) for side, (start, stop) in halves.items()}
+    return made["eye_left"], made["eye_right"]
+
+
+def split_lines(part: Part, at: int) -> dict[str, npt.NDArray[np.bool_]]:
+    """{side: (L,) bool}: the control lines of an ``eyes`` part wholly in each half of a
+    cut at x = ``at`` in every drawing (``split_eyes``); a line in neither crosses it."""
+    xs = part.lines[..., 0]
+    left: npt.NDArray[np.bool_] = np.asarray((xs >= at).all(axis=(0, 2)))
+    right: npt.NDArray[np.bool_] = np.asarray((xs <= at).all(axis=(0, 2)))
+    return {"eye_left": left, "eye_right": right}
+
+
+def _columns_of(side: str) -> tuple[int, ...]:
+    """Where a side's parameters sit among the ``eyes`` part's four."""
+    return tuple(PART_INDICES["eyes"].index(i) for i in PART_INDICES[side])
+
+
+def _eye_half(part: Part, side: str, start: int, stop: int) -> Part:
+    region = part.region
+    keep = split_lines(part, start if side == "eye_left" else stop)[side]
+    columns = list(_columns_of(side))
+    drawings = []
+    for drawing in part.drawings:
+        image = np.ascontiguousarray(drawing.image[:, start:stop])
+        lines = np.ascontiguousarray(drawing.lines[keep], dtype=np.float32)
+        lines[..., 0] -= start
+        training = np.ascontiguousarray(drawing.training[columns])
+        for array in (image, lines, training):
+            array.flags.writeable = False
+        drawings.append(Drawing(drawing.name, image, lines, training))
+    names = tuple(d.name for d in drawings)
+    mapping = PartMapping(np.stack([d.training for d in drawings]), names, log_warnings=False)
+    flows = None if part.flows is None else _flow_columns(part.flows, part.size, start, stop)
+    half = Region(region.x + start, region.y, stop - start, region.height)
+    return Part(side, half, tuple(drawings), mapping, flows)
+
+
+def _flow_columns(
+    flows: npt.NDArray[np.float32], size: tuple[int, int], start: int, stop: int
+) -> npt.NDArray[np.float32]:
+    """The flows (P, h, w, 2) of a (W, H) drawing on its columns [start, stop): the same
+    rows, and about as many node columns per pixel, read bilinearly at the half's own
+    node positions ((c + 0.5) (stop - start) / w' + start); displacements are unchanged."""
+    width, height = size
+    rows, cols = flows.shape[1], flows.shape[2]
+    half_cols = max(2, round(cols * (stop - start) / width))
+    xs = (np.arange(half_cols) + 0.5) * (stop - start) / half_cols + start
+    ys = (np.arange(rows) + 0.5) * height / rows
+    points = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    out = np.zeros((flows.shape[0], rows, half_cols, 2), dtype=np.float32)
+    for pair, flow in enumerate(flows):
+        out[pair] = flow_at(flow, size, points).reshape(rows, half_cols, 2)
+    out.flags.writeable = False
+    return out
 
 
 # -- finding sets ------------------------------------------------------------------------
@@ -395,12 +575,10 @@ def load_artset(name_or_path: str | os.PathLike[str], limits: RenderLimits | Non
         flows, dense_problems = read_correspondence(artset)
         problems = problems + dense_problems
         if flows:
-            parts = {p.name: replace(p, flows=flows.get(p.name)) for p in artset.parts}
+            parts = {p.name: replace(p, flows=flows.get(p.name)) for p in artset.drawn_parts}
             digest = hashlib.sha256(artset.content_hash.encode())
             digest.update((artset.root / CORRESPONDENCE).read_bytes())
-            artset = replace(
-                artset, eyes=parts["eyes"], mouths=parts["mouths"], content_hash=digest.hexdigest()
-            )
+            artset = replace(artset.with_drawn_parts(parts), content_hash=digest.hexdigest())
     errors = [p for p in problems if p.severity == "error"]
     if errors or artset is None:
         more = (
@@ -446,7 +624,7 @@ def read_correspondence(
         return {}, [Problem(name, f"can't read the dense correspondence: {error}")]
     flows: dict[str, npt.NDArray[np.float32]] = {}
     problems: list[Problem] = []
-    parts = {p.name: p for p in artset.parts}
+    parts = {p.name: p for p in artset.drawn_parts}  # a split set's: its whole eyes
     digests = {f"{p}{_SOURCE}" for p in parts}
     for key in sorted(set(arrays) - set(parts) - digests):
         problems.append(Problem(name, f"unknown array {key!r}", severity="warning"))

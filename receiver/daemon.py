@@ -104,12 +104,14 @@ class ReceiverConfig:
     idle_exit_s: float | None = None
     """Network input: stop after this long without any datagram once one came."""
     degrade: bool = True
-    follow_head: str = "clamp"
-    """How the cartoon follows the head's position: "clamp" (moves, but never more than a
-    quarter of the head leaves the frame), "on" (follows freely), "off" (stays centred)."""
     """Network input: when frames cost more than the CPU allows, render fewer (30 -> 15
     -> 10 fps), then smaller (scaled up), and step back up when it can
     (``receiver.pacing``). Default on."""
+    follow_head: str = "clamp"
+    """How the cartoon follows the head's position: "clamp" (moves, but never more than a
+    quarter of the head leaves the frame), "on" (follows freely), "off" (stays centred)."""
+    expressive: bool = False
+    """Jitter and redden the face at strongly raised brows (``receiver.expressive``)."""
     status: bool = False
     """Show a one-line live status on standard error, rewritten every second."""
     input_format: str = "ours"
@@ -207,6 +209,7 @@ class ReceiverDaemon:
             self.config.training,
             self.config.background,
             cast("FollowHead", self.config.follow_head),
+            expressive=self.config.expressive,
         )
         sink = self._sink
         if sink is None:
@@ -501,8 +504,10 @@ class _ReferenceRenderer:
         size: tuple[int, int],
         background: Background = (255, 255, 255, 255),
         follow_head: FollowHead = "on",
+        expressive: bool = False,
     ) -> None:
         self.artset, self.size, self.follow_head = artset, size, follow_head
+        self.expressive = expressive
         if isinstance(background, np.ndarray):
             logger.warning("the reference renderer draws no background image: white instead")
             background = (255, 255, 255, 255)
@@ -520,6 +525,7 @@ class _ReferenceRenderer:
             head_index=frame_index,
             background=self.background,
             follow_head=self.follow_head,
+            expressive=self.expressive,
         )
 
     def release(self) -> None:
@@ -532,6 +538,8 @@ def make_renderer(
     training: Path | None = None,
     background: Background = (255, 255, 255, 255),
     follow_head: FollowHead = "on",
+    *,
+    expressive: bool = False,
 ) -> Any:
     """The GL renderer (``receiver.gl``) for an art set, with a user's training profile
     applied (``receiver.training``), drawing over ``background`` (``ReceiverConfig``);
@@ -547,11 +555,16 @@ def make_renderer(
         from inkface.receiver import gl
     except ImportError as error:
         logger.warning("GL renderer unavailable (%s): using the numpy reference renderer", error)
-        return _ReferenceRenderer(artset, size, background, follow_head)
+        return _ReferenceRenderer(artset, size, background, follow_head, expressive)
     ctx = gl.create_context()
     try:
         renderer = gl.Renderer(
-            ctx, artset, size=size, background=_gl_background(background), follow_head=follow_head
+            ctx,
+            artset,
+            size=size,
+            background=_gl_background(background),
+            follow_head=follow_head,
+            expressive=expressive,
         )
         return _OwnedRenderer(renderer, ctx, background)
     except BaseException:
@@ -642,6 +655,7 @@ class _OwnedRenderer:
             canvas_scale=scale,
             cache=True,
             follow_head=inner.follow_head,
+            expressive=inner.expressive,
         )
 
     def release(self) -> None:

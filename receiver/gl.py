@@ -68,6 +68,7 @@ import numpy.typing as npt
 
 from inkface.protocol import NEUTRAL, PARAM_COUNT, InkfaceError
 from inkface.receiver.artset import ArtSet, Part, RenderLimits
+from inkface.receiver.expressive import ExpressiveEffect, expressive_effect
 from inkface.receiver.mapping import PartMapping
 from inkface.receiver.reference import FollowHead, canvas_to_output, premultiply
 from inkface.receiver.warp import WarpTables
@@ -188,7 +189,7 @@ class _PartGL:
         self.part = part
         self.mapping = mapping
         self.tables = tables
-        self.slice = part.parameter_slice
+        self.axes = list(part.parameter_indices)
         width, height = part.size
         self.size = (width, height)
         region = part.region
@@ -221,7 +222,7 @@ class _PartGL:
 
     def prepare(self, values: npt.NDArray[np.float64]) -> None:
         """CPU side of a frame: the blend, and the three drawings' source positions."""
-        blend = self.mapping.blend(values[self.slice])
+        blend = self.mapping.blend(values[self.axes])
         indices = [int(i) for i in blend.indices]
         weights = [float(w) for w in blend.weights]
         for k in range(3):
@@ -257,6 +258,8 @@ class Renderer:
         uses 0.5 together with a smaller output: a quarter of the pixels in every pass.
     follow_head: how the head follows the pupils' position ("on", "off", "clamp":
         ``receiver.reference.FOLLOW_HEAD_MODES``).
+    expressive: jitter and redden the face at strongly raised brows
+        (``receiver.expressive``, as ``render_reference``).
 
     Every GL object is made here; ``render`` makes none. ``release()`` frees them
     (idempotent); the context itself belongs to the caller.
@@ -275,9 +278,11 @@ class Renderer:
         cache: bool | str = True,
         canvas_scale: float = 1.0,
         follow_head: FollowHead = "on",
+        expressive: bool = False,
     ) -> None:
         width, height = int(size[0]), int(size[1])
         self.follow_head: FollowHead = follow_head
+        self.expressive = expressive
         if not 0.0 < canvas_scale <= 1.0:
             raise RendererError(f"canvas scale {canvas_scale!r} must be in (0, 1]")
         self.canvas_scale = float(canvas_scale)
@@ -290,10 +295,12 @@ class Renderer:
         self._released = False
         self._objects: list[Any] = []
         self._bg_colour, self._bg_image = _background(background)
-        unknown = set(training or {}) - {p.name for p in artset.parts}
+        training = artset.training_by_part(training or {})
+        unknown = set(training) - {p.name for p in artset.parts}
         if unknown:
+            have = ", ".join(p.name for p in artset.parts)
             raise RendererError(
-                f"training points for unknown part(s) {sorted(unknown)}; the parts are eyes, mouths"
+                f"training points for unknown part(s) {sorted(unknown)}; the parts are {have}"
             )
         try:
             self._setup(grid, alphas, cache, training or {})
@@ -439,13 +446,17 @@ class Renderer:
         for part in self._parts:
             part.prepare(values)
         matrix = canvas_to_output(self.artset, values, self.size, self.follow_head)
+        effect = ExpressiveEffect(0.0)
+        if self.expressive:
+            effect = expressive_effect(values, frame_index, self.size)
+            matrix = effect.jitter(matrix, self.size)
         t1 = clock()
         for part in self._parts:
             part.upload()
         if timings is not None:
             ctx.finish()
         t2 = clock()
-        self._draw(matrix, frame_index)
+        self._draw(matrix, frame_index, effect.red_factors())
         if timings is not None:
             ctx.finish()
         t3 = clock()
@@ -463,7 +474,9 @@ class Renderer:
                 timings[key] = timings.get(key, 0.0) + value * 1000.0
         return out
 
-    def _draw(self, matrix: npt.NDArray[np.float64], frame_index: int) -> None:
+    def _draw(
+        self, matrix: npt.NDArray[np.float64], frame_index: int, red: tuple[float, float]
+    ) -> None:
         ctx = self.ctx
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.enable(moderngl.BLEND)
@@ -488,6 +501,7 @@ class Renderer:
         quad["transform"] = self._identity_canvas
         quad["margin"] = 0.0
         quad["clip"] = False
+        quad["red"] = (0.0, 0.0)
         self._heads[frame_index % len(self._heads)].use(0)
         self._quad.render(moderngl.TRIANGLE_STRIP)
 
@@ -511,6 +525,7 @@ class Renderer:
         quad["transform"] = _mat3x2(matrix)
         quad["margin"] = 1.0
         quad["clip"] = True
+        quad["red"] = red
         self._canvas.use(0)
         self._quad.render(moderngl.TRIANGLE_STRIP)
         ctx.disable(moderngl.BLEND)  # leave the shared context in its default state
@@ -618,7 +633,7 @@ class _GridPart:
         slots: int,
         cache: bool | str,
     ) -> None:
-        self.part, self.mapping, self.slice = part, part.mapping, part.parameter_slice
+        self.part, self.mapping, self.axes = part, part.mapping, list(part.parameter_indices)
         self.size = part.size
         self.origin = np.array([part.region.x, part.region.y], dtype=np.float64)
         layers = np.stack([premultiply(d.image) for d in part.drawings])
@@ -651,7 +666,7 @@ class _GridPart:
 
     def fill(self, row: int, mesh: _GridMesh, placed: _Placed) -> None:
         """Face ``placed``'s vertices into ``data[row : row + mesh.vertices]``."""
-        blend = self.mapping.blend(placed.values[self.slice])
+        blend = self.mapping.blend(placed.values[self.axes])
         indices = [int(i) for i in blend.indices]
         weights = [float(w) for w in blend.weights]
         block = self.data[row : row + mesh.vertices]

@@ -17,8 +17,11 @@ The exact conventions, stage by stage:
    of the part's region (``method="exact"``: Beier–Neely from the in-between lines
    sum_k w_k L_k to L_i; ``method="tables"``: X + ``mesh_field(tables.texcoord_offsets(i,
    blend.others(position)))``, i.e. the quad mesh drawn with linear interpolation per
-   triangle) and sampled; the part is sum_i w_i * sample_i (a weighted sum of
-   premultiplied colours, i.e. additive blending of pre-weighted drawings).
+   triangle) and sampled with ``sample_crisp`` (GL_LINEAR with the fraction between texels
+   made ``CRISP`` times steeper); the part is ``blend_samples`` of them: the "ink" blend
+   (each drawing's ink at full strength from weight ``INK_FULL_WEIGHT``, the darker
+   candidate winning per pixel; ``rule="dissolve"``: sum_i w_i * sample_i, the plain
+   weighted sum of premultiplied colours).
 4. The canvas (``compose_canvas``) starts transparent (0, 0, 0, 0); the eyes part, then
    the mouths part, go "over" it in their regions (part pixel (c, r) = canvas pixel
    (x + c, y + r)); then the head drawing ``heads[head_index % len(heads)]`` goes "over"
@@ -48,7 +51,7 @@ NaN parameters (an untracked face) are replaced by the neutral values.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Literal
 
 import numpy as np
@@ -56,6 +59,7 @@ import numpy.typing as npt
 
 from inkface.protocol import NEUTRAL, PARAM_COUNT
 from inkface.receiver.artset import ArtSet, Part
+from inkface.receiver.expressive import ExpressiveEffect, expressive_effect, redden
 from inkface.receiver.mapping import Blend, PartMapping
 from inkface.receiver.warp import (
     WarpTables,
@@ -65,7 +69,14 @@ from inkface.receiver.warp import (
 )
 
 __all__ = [
+    "BLEND_RULES",
+    "CRISP",
     "FIT",
+    "INK_CONTRAST",
+    "INK_FULL_WEIGHT",
+    "LUMA",
+    "BlendRule",
+    "blend_samples",
     "canvas_to_output",
     "compose_canvas",
     "head_box",
@@ -75,6 +86,7 @@ __all__ = [
     "render_part",
     "render_reference",
     "sample_bilinear",
+    "sample_crisp",
 ]
 
 FIT = 0.9  # the head box fills this fraction of the output's limiting dimension
@@ -118,10 +130,85 @@ def sample_bilinear(texture: npt.ArrayLike, points: npt.ArrayLike) -> Floats:
     return np.asarray(top * (1 - ty) + bottom * ty, dtype=np.float32)
 
 
-def render_part(
-    part: Part, blend: Blend, method: Method = "tables", tables: WarpTables | None = None
+CRISP = 2.5
+"""How much steeper than GL_LINEAR a part's drawings are sampled (``sample_crisp``): a
+stroke carried half a pixel off the texel grid stays nearly as sharp as drawn."""
+
+
+def sample_crisp(texture: npt.ArrayLike, points: npt.ArrayLike, crisp: float = CRISP) -> Floats:
+    """``sample_bilinear`` with each axis' fraction t between two texels made ``crisp``
+    times steeper about the midpoint: t' = clamp((t - 1/2) crisp + 1/2, 0, 1), so a
+    position nearer a texel than (1 - 1/crisp) / 2 reads that texel alone. At texel
+    centres (a drawing's own pixels) it is exactly the texture; it is continuous in the
+    position, and only mixes texels (no new colours). The shaders do the same by moving
+    the coordinate they hand GL_LINEAR."""
+    pts = np.asarray(points, dtype=np.float64)
+    cell = np.floor(pts - 0.5)
+    fraction = np.clip((pts - 0.5 - cell - 0.5) * crisp + 0.5, 0.0, 1.0)
+    return sample_bilinear(texture, cell + fraction + 0.5)
+
+
+BlendRule = Literal["ink", "dissolve"]
+BLEND_RULES: tuple[BlendRule, ...] = ("ink", "dissolve")
+"""How a part's warped drawings are combined (``blend_samples``): "ink" (the default, what
+every renderer draws) or "dissolve" (the plain weighted sum, for comparison)."""
+
+INK_FULL_WEIGHT = 0.3
+"""The "ink" blend: from this weight up a drawing's own ink is at full strength."""
+INK_CONTRAST = 60.0
+"""The "ink" blend: how sharply the darker candidate wins, per unit of darkness (a
+difference of 0.05 of full black is e^3 = 20 : 1)."""
+LUMA = (0.299, 0.587, 0.114)
+"""Rec. 601 luminance weights (darkness = alpha - luminance of the premultiplied rgb)."""
+
+
+def blend_samples(
+    samples: Sequence[Floats], weights: Sequence[float], rule: BlendRule = "ink"
 ) -> Floats:
-    """(h, w, 4) float32 premultiplied in [0, 1]: the part's polymorph for ``blend`` (stage 3)."""
+    """Combine a part's warped drawings: samples (h, w, 4) premultiplied floats with
+    weights w_k > 0 (sum 1) -> (h, w, 4).
+
+    "dissolve": sum_k w_k s_k. "ink": with that sum D, each drawing's candidate is
+    c_k = D + f_k (s_k - D), f_k = min(1, w_k / ``INK_FULL_WEIGHT``) (its own drawing,
+    at full strength from that weight, else part-way from the dissolve), and per pixel
+    the darker candidate wins: out = sum_k u_k c_k / sum_k u_k, u_k = f_k exp(
+    ``INK_CONTRAST`` (dark(c_k) - max_k dark(c_k))), dark = alpha - luminance (over white,
+    premultiplied). So ink does not go grey where the drawings disagree, a stroke both
+    carry to the same place stays single, fills keep their own colours (out is a convex
+    mix of the samples, so alpha stays valid), at w_k = 1 it is drawing k exactly, and it
+    is continuous in the weights (f_k -> 0 takes candidate k out smoothly).
+    """
+    if rule not in BLEND_RULES:
+        raise ValueError(f"blend rule is {rule!r}; use one of {BLEND_RULES}")
+    dissolve = np.zeros_like(samples[0])
+    for sample, weight in zip(samples, weights, strict=True):
+        dissolve += np.float32(weight) * sample
+    if rule == "dissolve" or len(samples) == 1:
+        return dissolve
+    strengths = [min(1.0, weight / INK_FULL_WEIGHT) for weight in weights]
+    candidates = [
+        dissolve + np.float32(f) * (sample - dissolve)
+        for sample, f in zip(samples, strengths, strict=True)
+    ]
+    luma = np.array(LUMA, dtype=np.float32)
+    darkness = np.stack([c[..., 3] - c[..., :3] @ luma for c in candidates])
+    votes = np.exp(np.float32(INK_CONTRAST) * (darkness - darkness.max(axis=0)))
+    votes *= np.array(strengths, dtype=np.float32)[:, None, None]
+    out = np.zeros_like(dissolve)
+    for vote, candidate in zip(votes, candidates, strict=True):
+        out += vote[..., None] * candidate
+    return np.asarray(out / votes.sum(axis=0)[..., None], dtype=np.float32)
+
+
+def render_part(
+    part: Part,
+    blend: Blend,
+    method: Method = "tables",
+    tables: WarpTables | None = None,
+    rule: BlendRule = "ink",
+) -> Floats:
+    """(h, w, 4) float32 premultiplied in [0, 1]: the part's polymorph for ``blend`` (stage 3;
+    ``rule``: ``BLEND_RULES``)."""
     width, height = part.size
     centres = pixel_centres(width, height)
     out = np.zeros((height, width, 4), dtype=np.float32)
@@ -131,6 +218,8 @@ def render_part(
         raise ValueError(f"method is {method!r}; use 'tables' or 'exact'")
     lines = part.lines
     in_between = polymorph_lines(lines, blend.indices, blend.weights)
+    samples: list[Floats] = []
+    used: list[float] = []
     for position, (index, weight) in enumerate(zip(blend.indices, blend.weights, strict=True)):
         if weight <= 0:
             continue
@@ -142,8 +231,9 @@ def render_part(
             offsets = tables.texcoord_offsets(i, blend.others(position))
             source = centres + mesh_field(offsets, (width, height))
         texture = premultiply(part.drawings[i].image)
-        out += np.float32(weight) * sample_bilinear(texture, source)
-    return out
+        samples.append(sample_crisp(texture, source))
+        used.append(float(weight))
+    return blend_samples(samples, used, rule) if samples else out
 
 
 _EXACT_BLOCK_VALUES = 1 << 22
@@ -180,7 +270,7 @@ def _clean(params: npt.ArrayLike) -> npt.NDArray[np.float64]:
 def part_blend(part: Part, params: npt.ArrayLike, mapping: PartMapping | None = None) -> Blend:
     """The blend for ``part`` from the ten parameters (its own slice), via its mapping."""
     values = _clean(params)
-    return (mapping or part.mapping).blend(values[part.parameter_slice])
+    return (mapping or part.mapping).blend(values[list(part.parameter_indices)])
 
 
 def compose_canvas(
@@ -269,6 +359,7 @@ def render_reference(
     method: Method = "tables",
     training: Mapping[str, npt.ArrayLike] | None = None,
     follow_head: FollowHead = "on",
+    expressive: bool = False,
 ) -> npt.NDArray[np.uint8]:
     """(H, W, 4) uint8 RGBA straight alpha: the frame for ten physical parameters.
 
@@ -277,12 +368,17 @@ def render_reference(
     true 3-way polymorph). training: optional per-part training points replacing the art
     set's ({"eyes": (D, 4), "mouths": (D, 3)}, e.g. from a user's training profile).
     follow_head: how the head follows the pupils' position (``FOLLOW_HEAD_MODES``).
+    expressive: jitter and redden at strongly raised brows (``receiver.expressive``; the
+    jitter is drawn from ``head_index``, the frame index).
     """
     mappings = {
-        name: PartMapping(points, log_warnings=False) for name, points in (training or {}).items()
+        name: PartMapping(points, log_warnings=False)
+        for name, points in artset.training_by_part(training or {}).items()
     }
     canvas = compose_canvas(artset, params, head_index, method, mappings)
     matrix = canvas_to_output(artset, params, size, follow_head)
+    effect = expressive_effect(params, head_index, size) if expressive else ExpressiveEffect(0.0)
+    matrix = effect.jitter(matrix, size)
     forward, shift = matrix[:, :2], matrix[:, 2]
     out_w, out_h = size
     centres = pixel_centres(out_w, out_h)
@@ -296,6 +392,7 @@ def render_reference(
     )
     face = np.zeros((out_h, out_w, 4), dtype=np.float32)
     face[on] = sample_bilinear(canvas, points[on])
+    face = redden(face, effect)
     bg = np.asarray(background, dtype=np.float32) / 255.0
     bg_p = np.concatenate([bg[:3] * bg[3], bg[3:]])
     result = _over(face, np.broadcast_to(bg_p, face.shape))

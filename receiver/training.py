@@ -16,7 +16,10 @@ Profile file (JSON, UTF-8, written atomically)::
      "picks": [{"part": "mouths", "drawing": "smile", "frame": 112,
                 "training": [0.97, 0.02, 0.21], "how": "auto"}, ...]}
 
-``training`` is in the physical units of docs/protocol.md (mouths k = 3, eyes k = 4);
+``training`` is in the physical units of docs/protocol.md (mouths k = 3, eyes k = 4,
+eye_left / eye_right k = 2: a set with separate eye drawings); ``part`` is a drawn part
+of the set (``ArtSet.drawn_parts``): a split set's picks are for its ``eyes`` (k = 4) and
+are split for its two halves as its drawings are (``receiver.artset.split_eyes``);
 ``how`` is "pick" (named by the user), "auto" (proposed by ``propose_frames``) or
 "shifted" (the footage never shows that expression: the default point moved to the
 user's rest face, ``shifted_default``; ``frame`` is null).
@@ -37,8 +40,8 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from inkface.protocol import EYES_SLICE, MOUTH_SLICE, NEUTRAL, InkfaceError, write_atomic
-from inkface.receiver.artset import ArtSet, Part
+from inkface.protocol import NEUTRAL, InkfaceError, write_atomic
+from inkface.receiver.artset import PART_INDICES, ArtSet, Part
 from inkface.receiver.mapping import PartMapping
 
 __all__ = [
@@ -60,13 +63,17 @@ logger = logging.getLogger(__name__)
 
 FORMAT = "inkface-training"
 VERSION = 1
-PartName = Literal["eyes", "mouths"]
+PartName = Literal["eyes", "eye_left", "eye_right", "mouths"]
 How = Literal["pick", "auto", "shifted"]
 _ALIASES: dict[str, PartName] = {
     "eye": "eyes",
     "eyes": "eyes",
     "mouth": "mouths",
     "mouths": "mouths",
+    "eye_left": "eye_left",
+    "left_eye": "eye_left",
+    "eye_right": "eye_right",
+    "right_eye": "eye_right",
 }
 
 
@@ -101,7 +108,10 @@ def part_name(word: str) -> PartName:
     try:
         return _ALIASES[word.strip().lower()]
     except KeyError:
-        raise TrainingError(f"unknown part {word!r}; use 'mouth' or 'eyes'") from None
+        raise TrainingError(
+            f"unknown part {word!r}; use 'mouth' or 'eyes' (or 'eye_left' / 'eye_right' "
+            "for a set with separate eye drawings)"
+        ) from None
 
 
 # -- file --------------------------------------------------------------------------------
@@ -190,9 +200,19 @@ def apply_training(artset: ArtSet, profile: TrainingProfile) -> ArtSet:
             profile.artset,
             artset.name,
         )
-    eyes = _trained_part(artset.eyes, profile.for_part("eyes"))
-    mouths = _trained_part(artset.mouths, profile.for_part("mouths"))
-    return replace(artset, eyes=eyes, mouths=mouths)
+    drawn = {p.name: p for p in artset.drawn_parts}
+    stray = sorted({p.part for p in profile.picks} - set(drawn))
+    if stray:
+        raise TrainingError(
+            f"training profile has picks for part(s) {', '.join(stray)} that art set "
+            f"{artset.name!r} does not draw (it draws {', '.join(drawn)})"
+        )
+    changed = {}
+    for name, part in drawn.items():
+        trained = _trained_part(part, profile.for_part(part_name(name)))
+        if trained is not part:
+            changed[name] = trained
+    return artset.with_drawn_parts(changed) if changed else artset
 
 
 def _trained_part(part: Part, picks: dict[str, TrainingPick]) -> Part:
@@ -324,7 +344,7 @@ def evaluate(points: npt.ArrayLike, names: Sequence[str]) -> list[HeldOut]:
 
 def neutral_for(part: PartName) -> npt.NDArray[np.float64]:
     """The generic neutral face's values for one part."""
-    return NEUTRAL[EYES_SLICE if part == "eyes" else MOUTH_SLICE].copy()
+    return NEUTRAL[list(PART_INDICES[part])].copy()
 
 
 def picks_from_frames(

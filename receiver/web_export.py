@@ -10,9 +10,11 @@ What the page gets (``WebArtSet.files``, names relative to the art set's URL):
 - ``manifest.json``: ``format`` ("inkface-web-1"), ``name``, ``canvas`` [w, h], ``fit``
   (``reference.FIT``), ``pupil_midpoint`` [x, y] canvas px, ``neutral_pupil`` [x, y],
   ``params`` {``low``, ``high``, ``neutral``} (10 each: dequantise is
-  low + code / 255 * (high - low)), ``heads`` [PNG names], ``parts`` (eyes, then mouths,
-  the compositing order), each {``name``, ``region`` [x, y, w, h], ``slice`` [start,
-  stop] of the ten parameters, ``textures`` [PNG names, one per drawing], ``grid``
+  low + code / 255 * (high - low)), ``heads`` [PNG names], ``parts`` (``ArtSet.parts``:
+  eyes, or eye_left and eye_right, then mouths, the compositing order), each {``name``,
+  ``region`` [x, y, w, h], ``indices`` [the indices of the ten parameters driving it,
+  ``Part.parameter_indices``; e.g. eye_left [3, 5]] (and ``slice`` [start, stop] when
+  they are consecutive, for older pages), ``textures`` [PNG names, one per drawing], ``grid``
   [rows, cols], ``alphas`` A, ``offsets`` {``byte_offset``, ``shape``} into
   ``tables.bin``, ``mapping`` (below)}.
 - ``tables.bin``: every part's ``WarpTables.offsets`` (D, D, A, R+1, C+1, 2) as
@@ -131,13 +133,21 @@ def _part_entry(
     return {
         "name": part.name,
         "region": [region.x, region.y, region.width, region.height],
-        "slice": [part.parameter_slice.start, part.parameter_slice.stop],
+        "indices": list(part.parameter_indices),
+        **_slice_of(part.parameter_indices),
         "textures": textures,
         "grid": [rows, cols],
         "alphas": len(tables.alphas),
         "offsets": {"byte_offset": byte_offset, "shape": list(tables.offsets.shape)},
         "mapping": mapping_data(part.mapping),
     }
+
+
+def _slice_of(indices: tuple[int, ...]) -> dict[str, list[int]]:
+    """{"slice": [start, stop]} when the indices are consecutive, else {}."""
+    if indices and list(indices) == list(range(indices[0], indices[-1] + 1)):
+        return {"slice": [indices[0], indices[-1] + 1]}
+    return {}
 
 
 def mapping_data(mapping: PartMapping) -> dict[str, Any]:

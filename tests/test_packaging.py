@@ -50,7 +50,7 @@ def test_the_wheel_installs_only_inkface(wheel: Path) -> None:
     assert "inkface/__main__.py" in names and "inkface/py.typed" in names
     assert not [name for name in names if "/draw" in name], "the art-set painter is a tool"
     assert not [name for name in names if name.startswith("inkface/tests")]
-    for artset in ("ink", "wavy", "blue", "monster"):
+    for artset in ("ink", "wavy", "blue", "monster", "sketch"):
         assert f"inkface/artsets/{artset}/artset.toml" in names
     assert any(name.startswith("inkface/receiver/shaders/") for name in names)
     assert "inkface/bench/data/blink_labels.json" in names
@@ -114,7 +114,8 @@ def test_python_dash_m_inkface_runs_from_the_installed_wheel(wheel: Path, tmp_pa
         text=True,
     )
     assert data.returncode == 0, data.stderr
-    assert data.stdout.split() == ["blue", "ink", "monster", "wavy", "4", "ok"], data.stdout
+    expected = ["blue", "ink", "monster", "sketch", "wavy", "4", "ok"]
+    assert data.stdout.split() == expected, data.stdout
 
 
 _READ_PACKAGE_DATA = """

@@ -319,6 +319,7 @@ class BluePainter(Painter):
 
 STYLE = Style(
     name="blue",
+    split_eyes=True,  # a clear gap between the eyes: winks (issue 21)
     description="blue pencil sketch on toned paper",
     seed=37,
     skin=(238, 233, 216),

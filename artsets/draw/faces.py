@@ -311,6 +311,8 @@ class Style:
     paper: float = 0.0  # strength of the paper mottle (multiplies every pixel)
     grain_scale: float = 1.5
     layout: Layout = field(default_factory=Layout)
+    heads: int = 2  # head drawings, cycled by the receiver frame by frame (line boil)
+    split_eyes: bool = False  # [layout] split_eyes: the eyes drawings split into L and R
 
 
 def rng_for(style: Style, *names: str) -> np.random.Generator:
@@ -674,7 +676,7 @@ def manifest_header(style: Style, layout: Layout) -> list[str]:
         "neutral_pupil = [0.5, 0.45]",
         f"eyes = [{', '.join(str(v) for v in layout.eyes)}]",
         f"mouth = [{', '.join(str(v) for v in layout.mouth)}]",
-    ]
+    ] + (["split_eyes = true"] if style.split_eyes else [])
 
 
 def drawing_entry(
@@ -710,8 +712,8 @@ def build_set(style: Style, out: Path) -> list[Path]:
         written.append(path)
 
     toml = manifest_header(style, layout)
-    for i in range(2):
-        name = f"head_{'ab'[i]}"
+    for i in range(style.heads):
+        name = f"head_{'abcdefghijklmnop'[i]}"
         save(f"{name}.png", painter.draw_head(i))
         toml += ["", "[[heads]]", f'name = "{name}"', f'image = "{name}.png"']
     for eyes in EYES:

@@ -184,6 +184,7 @@ class InkPainter(Painter):
 
 STYLE = Style(
     name="ink",
+    split_eyes=True,  # a clear gap between the eyes: winks (issue 21)
     description="clean black pen, cross-hatched shading",
     seed=11,
     skin=(253, 251, 246),

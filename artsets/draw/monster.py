@@ -354,6 +354,7 @@ class MonsterPainter(Painter):
 
 STYLE = Style(
     name="monster",
+    split_eyes=True,  # a clear gap between the eyes: winks (issue 21)
     description="green monster in thick marker",
     seed=41,
     skin=(132, 192, 96),

@@ -323,9 +323,11 @@ def imperfect_closure(pts: Curve, overshoot: float, rng: np.random.Generator) ->
     return pts
 
 
-def stroke_polygon(centre: Curve, pen: Pen, rng: np.random.Generator) -> np.ndarray | None:
-    """The outline of one stroke of ``pen`` along ``centre``: wandering, pressure-varying,
-    tapered at both ends."""
+def _wandering_path(
+    centre: Curve, pen: Pen, rng: np.random.Generator
+) -> tuple[Curve, np.ndarray, float] | None:
+    """(points, unit normals, step): ``centre`` resampled, closed imperfectly if the pen
+    overshoots, and wandering sideways by ``pen.wobble``; None for a curve too short."""
     pts = resample(centre, STROKE_STEP)
     if len(pts) < 2:
         return None
@@ -337,7 +339,17 @@ def stroke_polygon(centre: Curve, pen: Pen, rng: np.random.Generator) -> np.ndar
     tangent /= np.maximum(np.hypot(*tangent.T), 1e-9)[:, None]
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
     wander = smooth_noise(rng, n, pen.wobble_len / step) * pen.wobble
-    pts = pts + normal * wander[:, None]
+    return pts + normal * wander[:, None], normal, step
+
+
+def stroke_polygon(centre: Curve, pen: Pen, rng: np.random.Generator) -> np.ndarray | None:
+    """The outline of one stroke of ``pen`` along ``centre``: wandering, pressure-varying,
+    tapered at both ends."""
+    path = _wandering_path(centre, pen, rng)
+    if path is None:
+        return None
+    pts, normal, step = path
+    n = len(pts)
     t = np.linspace(0.0, 1.0, n)
     pressure = 1.0 + pen.pressure * 0.5 * np.tanh(smooth_noise(rng, n, pen.pressure_len / step))
     taper_len = max(pen.taper, 1e-3)
@@ -478,3 +490,128 @@ def hatch(
         k += spacing
     if polys:
         sheet.paint(sheet.coverage(polys), pen.colour, pen.opacity, pen.grain, region)
+
+
+# --------------------------------------------------------------------------- pencil
+# A pencil stroke lands heavy and lifts off slowly: its width follows an asymmetric
+# pressure envelope (a short attack, a long tapering release) times a seeded pressure
+# wander, and re-strokes are shorter, fainter and shifted, as a quick hand leaves them.
+
+
+def pencil_polygon(
+    centre: Curve,
+    pen: Pen,
+    rng: np.random.Generator,
+    attack: float = 0.12,
+    release: float = 0.35,
+) -> np.ndarray | None:
+    """The outline of one pencil stroke along ``centre``: wandering like ``stroke_polygon``,
+    its width rising over the first ``attack`` and falling to ``pen.taper_min`` over the
+    last ``release`` of its length (each varied per stroke), pressed harder or lighter by
+    a smooth seeded pressure curve."""
+    path = _wandering_path(centre, pen, rng)
+    if path is None:
+        return None
+    pts, normal, step = path
+    n = len(pts)
+    t = np.linspace(0.0, 1.0, n)
+    rise = max(attack * (0.6 + 0.8 * rng.random()), 1e-3)
+    fall = max(release * (0.6 + 0.8 * rng.random()), 1e-3)
+    envelope = np.minimum(np.clip(t / rise, 0.0, 1.0) ** 0.5, np.clip((1.0 - t) / fall, 0.0, 1.0))
+    envelope = pen.taper_min + (1.0 - pen.taper_min) * envelope
+    wander = smooth_noise(rng, n, pen.pressure_len / step)
+    pressure = np.clip(1.0 + pen.pressure * 0.5 * wander, 0.35, 1.8)
+    half = 0.5 * pen.width * envelope * pressure
+    left = pts + normal * half[:, None]
+    right = pts - normal * half[:, None]
+    return np.concatenate([left, right[::-1]])
+
+
+def pencil_stroke(
+    sheet: Sheet,
+    centre: Curve,
+    pen: Pen,
+    rng: np.random.Generator,
+    clip: np.ndarray | None = None,
+    attack: float = 0.12,
+    release: float = 0.35,
+) -> None:
+    """One pencil stroke, then ``pen.passes - 1`` loose re-strokes: each a random middle
+    stretch of the line, shifted sideways by about ``pen.pass_jitter`` px, at half the
+    opacity (the sketchy doubling of a hand feeling for the line)."""
+    for k in range(max(pen.passes, 1)):
+        c = centre
+        op = pen.opacity
+        if k:
+            pts = resample(centre, 1.0)
+            n = len(pts)
+            a = int(n * rng.uniform(0.0, 0.2))
+            b = max(int(n * rng.uniform(0.75, 1.0)), a + 2)
+            c = pts[a:b] + rng.normal(0.0, pen.pass_jitter, 2)
+            op = pen.opacity * 0.5
+        poly = pencil_polygon(c, pen, rng, attack, release)
+        if poly is not None:
+            sheet.paint(sheet.coverage([poly]), pen.colour, op, pen.grain, clip)
+
+
+def hatch_patches(
+    sheet: Sheet,
+    region: np.ndarray,
+    bbox: tuple[float, float, float, float],
+    angle: float,
+    pen: Pen,
+    rng: np.random.Generator,
+    length: float = 16.0,
+    spacing: float = 3.2,
+    angle_jitter: float = 0.18,
+    threshold: float = 0.35,
+) -> None:
+    """Hand hatching over the full-sheet mask ``region``: little patches of 3 to 6 short,
+    slightly bowed, parallel pencil strokes, one patch per cell of a jittered grid over
+    ``bbox`` (canvas px) wherever the region is above ``threshold``, each patch turned a
+    little from ``angle``. Where patches go comes from ``sheet.place_rng`` when the sheet
+    has one (the same in every head), how each stroke is drawn from ``rng``."""
+    x0, y0, x1, y1 = bbox
+    placement = sheet.place_rng if sheet.place_rng is not None else rng
+    cell = length * 0.8
+    for cy in np.arange(y0, y1, cell):
+        for cx in np.arange(x0, x1, cell):
+            jitter = placement.uniform(-0.35, 0.35, 2) * cell
+            turn = placement.normal(0.0, angle_jitter)
+            count = int(placement.integers(3, 7))
+            sizes = placement.uniform(0.65, 1.15, count)
+            c = np.array([cx, cy]) + jitter
+            lx, ly = int((c[0] - sheet.ox) * SS), int((c[1] - sheet.oy) * SS)
+            if not (0 <= lx < sheet.W and 0 <= ly < sheet.H) or region[ly, lx] < threshold:
+                continue
+            a = angle + turn
+            d = np.array([math.cos(a), math.sin(a)])
+            nrm = np.array([-d[1], d[0]])
+            for i in range(count):
+                half = 0.5 * length * sizes[i]
+                mid = c + nrm * (i - (count - 1) / 2) * spacing
+                bow = nrm * rng.normal(0.6, 0.3)
+                stroke = spline([mid - d * half, mid + bow, mid + d * half], 16)
+                poly = pencil_polygon(stroke, pen, rng, attack=0.05, release=0.5)
+                if poly is not None:
+                    sheet.paint(sheet.coverage([poly]), pen.colour, pen.opacity, pen.grain, region)
+
+
+def paper_grain(seed: int, canvas: tuple[int, int], strength: float, levels: int = 3) -> np.ndarray:
+    """A paper factor (what ``Sheet.finish`` multiplies every pixel by) for the whole
+    canvas: the tooth of drawing paper (fine noise, slightly stretched along the fibres)
+    over a broad mottle, between 1 and ``1 - strength``, quantised to ``levels`` steps so
+    that the PNGs carrying it stay small."""
+    rng = np.random.default_rng(seed)
+    w, h = canvas
+
+    def unit(a: np.ndarray) -> np.ndarray:
+        out: np.ndarray = (a - a.mean()) / max(float(a.std()), 1e-9)
+        return out
+
+    tooth = unit(ndimage.gaussian_filter(rng.standard_normal((h, w)), (0.8, 1.4)))
+    mottle = unit(ndimage.gaussian_filter(rng.standard_normal((h, w)), 20.0))
+    depth = np.clip(0.5 + 0.18 * tooth + 0.1 * mottle, 0.0, 1.0)
+    steps = np.floor(depth * levels + 0.5) / levels
+    factor: np.ndarray = 1.0 - strength * steps
+    return factor

@@ -279,6 +279,7 @@ class WavyPainter(Painter):
 
 STYLE = Style(
     name="wavy",
+    split_eyes=True,  # a clear gap between the eyes: winks (issue 21)
     description="loose wobbly sepia brush with watercolour washes",
     seed=23,
     skin=(250, 228, 206),

@@ -21,7 +21,9 @@ drawing i onto drawing j:
    among those that fold or collapse at most ``MAX_FOLDED`` of the drawing (else the
    in-betweens tear strokes apart), the one whose in-between at alpha = 0.5, drawn
    through the renderers' 32 x 32 mesh, has the least half-strength ink
-   (``ghost_excess``, the figure of ``inkface bench morph``);
+   (``ghost_excess``) as a plain cross-dissolve (where any misalignment shows) plus as
+   the "ink" blend the renderers draw (``receiver.reference.blend_samples``; where
+   unmatched faint strokes, doubled, show);
 4. stored on a grid of ``STRIDE``-pixel cells (the mean of each cell), as float16.
 
 It knows nothing about rendering; the receiver never imports it (nor cv2).
@@ -48,13 +50,20 @@ from inkface.receiver.artset import (
     correspondence_digest,
     load_artset,
 )
-from inkface.receiver.reference import pixel_centres, premultiply, sample_bilinear
+from inkface.receiver.reference import (
+    blend_samples,
+    pixel_centres,
+    premultiply,
+    sample_bilinear,
+    sample_crisp,
+)
 from inkface.receiver.warp import beier_neely, flow_at, invert_flow, mesh_field, mesh_grid
 
 __all__ = [
     "FLOW_METHODS",
     "STRIDE",
     "candidate_flow",
+    "extra_ink",
     "ghost_excess",
     "main",
     "pair_flow",
@@ -198,7 +207,9 @@ def _inverted(flow: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
 
 
 def _mesh_ghost(part: Part, i: int, j: int, flow: npt.NDArray[np.float32]) -> float:
-    """``ghost_excess`` of the pair's in-between at alpha = 0.5 through the mesh."""
+    """How badly the pair's in-between at alpha = 0.5 through the mesh ghosts: the
+    ``ghost_excess`` of the plain cross-dissolve (misalignment) plus that of the "ink"
+    blend the renderers draw (``receiver.reference.blend_samples``)."""
     width, height = part.size
     vertices = mesh_grid(part.size, _MESH).astype(np.float64)
     flat = vertices.reshape(-1, 2)
@@ -208,15 +219,30 @@ def _mesh_ghost(part: Part, i: int, j: int, flow: npt.NDArray[np.float32]) -> fl
     at_source = centres + mesh_field((source - flat).reshape(vertices.shape), part.size)
     at_target = centres + mesh_field((target - flat).reshape(vertices.shape), part.size)
     first, second = (premultiply(part.drawings[k].image) for k in (i, j))
-    middle = 0.5 * sample_bilinear(first, at_source) + 0.5 * sample_bilinear(second, at_target)
     ends = [image.astype(np.float32) / 255 for image in (first, second)]
-    return ghost_excess(middle, ends)
+    dissolve = 0.5 * sample_bilinear(first, at_source) + 0.5 * sample_bilinear(second, at_target)
+    drawn = [sample_crisp(first, at_source), sample_crisp(second, at_target)]
+    return ghost_excess(dissolve, ends) + ghost_excess(blend_samples(drawn, [0.5, 0.5]), ends)
 
 
 def _luminance(premultiplied: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
     """Luminance of a premultiplied RGBA image (floats in [0, 1]) over white."""
     over_white = premultiplied[..., :3] + (1.0 - premultiplied[..., 3:4])
     return np.asarray(over_white @ np.array([0.299, 0.587, 0.114], dtype=np.float32))
+
+
+def _strengths(
+    middle: npt.NDArray[np.floating], ends: Sequence[npt.NDArray[np.floating]]
+) -> list[npt.NDArray[np.float32]] | None:
+    """[middle, *ends] as darkness / full darkness (see ``ghost_excess``); None: no ink."""
+    lums = [_luminance(e) for e in ends]
+    paper = float(np.median(np.concatenate([lum.ravel() for lum in lums])))
+    darks = [np.clip(paper - lum, 0.0, None) for lum in lums]
+    full = max(float(d.max()) for d in darks)
+    if full <= 0:
+        return None
+    middle_dark = np.clip(paper - _luminance(middle), 0.0, None)
+    return [np.asarray(d / full, dtype=np.float32) for d in (middle_dark, *darks)]
 
 
 def ghost_excess(
@@ -230,21 +256,33 @@ def ghost_excess(
     half strength ``HALF`` of full. Returns the fraction of the middle's ink at half
     strength minus the mean of the same fraction in the two ends.
     """
-    lums = [_luminance(e) for e in ends]
-    paper = float(np.median(np.concatenate([lum.ravel() for lum in lums])))
-    darks = [np.clip(paper - lum, 0.0, None) for lum in lums]
-    full = max(float(d.max()) for d in darks)
-    if full <= 0:
+    strengths = _strengths(middle, ends)
+    if strengths is None:
         return 0.0
 
-    def fraction(dark: npt.NDArray[np.float32]) -> float:
-        strength = dark / full
+    def fraction(strength: npt.NDArray[np.float32]) -> float:
         ink = strength >= INK
         half = ink & (strength >= HALF[0]) & (strength <= HALF[1])
         return float(half.sum() / max(int(ink.sum()), 1))
 
-    middle_dark = np.clip(paper - _luminance(middle), 0.0, None)
-    return fraction(middle_dark) - sum(fraction(d) for d in darks) / len(darks)
+    first, *rest = (fraction(s) for s in strengths)
+    return first - sum(rest) / len(rest)
+
+
+def extra_ink(middle: npt.NDArray[np.floating], ends: Sequence[npt.NDArray[np.floating]]) -> float:
+    """How much more ink an in-between has than its ends: the middle's ink area (darkness
+    >= ``INK`` of full, as ``ghost_excess``) over the mean of the ends' ink areas, minus 1.
+
+    A stroke carried onto its counterpart gives about 0; two misaligned copies of it
+    (double lines, whether cross-dissolved or both at full strength) about +1; content
+    of one drawing only (a pupil against a closed lid) shows here too when it is kept.
+    """
+    strengths = _strengths(middle, ends)
+    if strengths is None:
+        return 0.0
+    first, *rest = (float((s >= INK).sum()) for s in strengths)
+    mean = sum(rest) / len(rest)
+    return first / mean - 1.0 if mean > 0 else 0.0
 
 
 def _cells(flow: npt.NDArray[np.float32], stride: int) -> npt.NDArray[np.float32]:
@@ -269,9 +307,10 @@ def part_flows(part: Part, stride: int = STRIDE) -> npt.NDArray[np.float32]:
 
 
 def write_correspondence(artset: ArtSet, stride: int = STRIDE) -> Path:
-    """Compute every part's flows and write ``correspondence.npz`` beside the manifest."""
+    """Compute every part's flows and write ``correspondence.npz`` beside the manifest
+    (a split set's ``eyes`` on its whole drawings: ``ArtSet.drawn_parts``)."""
     arrays: dict[str, npt.NDArray[np.generic]] = {}
-    for part in artset.parts:
+    for part in artset.drawn_parts:
         if len(part.drawings) > 1:
             arrays[part.name] = part_flows(part, stride).astype(np.float16)  # 0.06 px at 100
             digest = np.frombuffer(correspondence_digest(part), dtype=np.uint8)

@@ -38,11 +38,12 @@ from inkface.receiver.artset import ArtSet, Part, load_artset
 from inkface.receiver.images import write_png
 from inkface.receiver.mapping import Blend
 from inkface.receiver.reference import (
+    blend_samples,
     compose_canvas,
     pixel_centres,
     premultiply,
     render_part,
-    sample_bilinear,
+    sample_crisp,
 )
 from inkface.receiver.warp import WarpTables, beier_neely, polymorph_lines
 
@@ -94,10 +95,10 @@ def run(args: argparse.Namespace) -> int:
     sheet = contact_sheet(artset, grid=(cols, rows), method=args.method, inbetween_lines=args.lines)
     write_png(args.output, sheet, what="contact sheet")
     height, width = sheet.shape[:2]
+    counts = "".join(f"{len(p.drawings)} {p.name}, " for p in artset.parts)
     print(
         f"{args.output}: {width}x{height} contact sheet of {artset.name!r} "
-        f"({len(artset.heads)} heads, {len(artset.eyes.drawings)} eyes, "
-        f"{len(artset.mouths.drawings)} mouths, "
+        f"({len(artset.heads)} heads, {counts}"
         f"{cols}x{rows} in-betweens per part, method {args.method})"
     )
     return 0
@@ -135,7 +136,7 @@ def contact_sheet(
     heads = [labelled(checker_under(h.image), f"head {h.name}") for h in artset.heads]
     neutral = compose_canvas(artset, np.full(10, np.nan), 0, "tables")  # NaN -> neutral values
     face = over_colour(neutral, (1.0, 1.0, 1.0))
-    for region in (artset.layout.eyes, artset.layout.mouth):
+    for region in (part.region for part in artset.parts):
         rectangle(face, region.x, region.y, region.width, region.height, (0.85, 0.3, 0.3))
     heads.append(labelled(face, "neutral face, regions"))
     blocks.append(row(heads, scale_to=min(320, meta.canvas[1])))
@@ -181,19 +182,21 @@ def render_exact(part: Part, blend: Blend) -> npt.NDArray[np.float32]:
     lines = part.lines
     in_between = polymorph_lines(lines, blend.indices, blend.weights)
     rows = max(1, EXACT_BAND // (width * max(lines.shape[1], 1)))
-    out = np.zeros((height, width, 4), dtype=np.float32)
+    samples, used = [], []
     for index, weight in zip(blend.indices, blend.weights, strict=True):
         if weight <= 0:
             continue
         i = int(index)
         texture = premultiply(part.drawings[i].image)
+        out = np.zeros((height, width, 4), dtype=np.float32)
         for top in range(0, height, rows):
             band = min(rows, height - top)
             centres = pixel_centres(width, band) + np.array([0.0, top])
             source = beier_neely(centres.reshape(-1, 2), in_between, lines[i])
-            sampled = sample_bilinear(texture, source.reshape(band, width, 2))
-            out[top : top + band] += np.float32(weight) * sampled
-    return out
+            out[top : top + band] = sample_crisp(texture, source.reshape(band, width, 2))
+        samples.append(out)
+        used.append(float(weight))
+    return blend_samples(samples, used) if samples else np.zeros((height, width, 4), np.float32)
 
 
 def inbetween_grid(

@@ -25,7 +25,14 @@ as ``ghost_ink[path][part]`` for the paths ``exact`` (Beier–Neely per pixel),
 ``tables`` (the Beier–Neely warp tables), ``dense`` (warp tables from the dense
 correspondence: the set's ``correspondence.npz`` if it has one, else computed now by
 ``inkface.authoring.correspondence``) and ``default`` (what ``WarpTables.build(part)``
-gives, i.e. what the renderers draw).
+gives, i.e. what the renderers draw), each blended as the renderers blend (the "ink"
+blend, ``receiver.reference.blend_samples``). ``ghost_ink_by_rule[rule][part]``: the
+``default`` path's figure per blend rule (``"ink"``, what is drawn; ``"dissolve"``, the
+plain weighted sum drawn before issue 21). ``extra_ink_by_rule[rule][part]``: the same
+pairs' ink area (darkness >= 10 % of full) over the mean of the two ends', minus 1
+(``inkface.authoring.correspondence.extra_ink``): 0 when every stroke is carried onto its
+counterpart, about +1 for double lines. The ink blend keeps each drawing's ink at full
+strength, so misaligned strokes show here (as double lines), not in ``ghost_ink``.
 """
 
 from __future__ import annotations
@@ -38,12 +45,18 @@ from pathlib import Path
 
 import numpy as np
 
-from inkface.authoring.correspondence import ghost_excess, part_flows
+from inkface.authoring.correspondence import extra_ink, ghost_excess, part_flows
 from inkface.bench.render import add_common_options, pick_artset
 from inkface.protocol import NEUTRAL, PARAMETERS, InkfaceError
 from inkface.receiver.artset import ArtSet, Part
 from inkface.receiver.mapping import Blend
-from inkface.receiver.reference import premultiply, render_part, render_reference
+from inkface.receiver.reference import (
+    BLEND_RULES,
+    BlendRule,
+    premultiply,
+    render_part,
+    render_reference,
+)
 from inkface.receiver.sinks import parse_size
 from inkface.receiver.warp import WarpTables, approximation_errors
 
@@ -105,8 +118,8 @@ def measure(
     )
     mapping_us = {}
     for part in artset.parts:
-        sl = part.parameter_slice
-        batch = rng.uniform(_LOW[sl], _HIGH[sl], size=(queries, sl.stop - sl.start))
+        axes = list(part.parameter_indices)
+        batch = rng.uniform(_LOW[axes], _HIGH[axes], size=(queries, len(axes)))
         part.mapping.blend(batch[0])
         start = time.perf_counter()
         for query in batch:
@@ -129,6 +142,8 @@ def measure(
         "reference_ms_per_frame": float(np.median(times)),
         "table_build_ms": build_ms,
         "ghost_ink": ghost_figures(artset),
+        "ghost_ink_by_rule": (by_rule := blend_figures(artset))["ghost_ink"],
+        "extra_ink_by_rule": by_rule["extra_ink"],
         "width": size[0],
         "height": size[1],
     }
@@ -159,17 +174,44 @@ def ghost_figures(artset: ArtSet) -> dict[str, dict[str, float]]:
     return out
 
 
-def ghost_ink(part: Part, tables: WarpTables | None) -> float:
-    """The part's ghosting figure: ``tables`` None = the exact Beier–Neely warp."""
+def blend_figures(artset: ArtSet) -> dict[str, dict[str, dict[str, float]]]:
+    """The default path per blend rule: ``{"ghost_ink": {rule: {part: figure}},
+    "extra_ink": {rule: {part: figure}}}`` (``BLEND_RULES``; see the docstring)."""
+    out: dict[str, dict[str, dict[str, float]]] = {
+        key: {rule: {} for rule in BLEND_RULES} for key in ("ghost_ink", "extra_ink")
+    }
+    for part in artset.parts:
+        default = WarpTables.build(part, cache=False)
+        for rule in BLEND_RULES:
+            pairs = _pair_figures(part, default, rule)
+            out["ghost_ink"][rule][part.name] = _mean([g for g, _ in pairs])
+            out["extra_ink"][rule][part.name] = _mean([e for _, e in pairs])
+    return out
+
+
+def ghost_ink(part: Part, tables: WarpTables | None, rule: BlendRule = "ink") -> float:
+    """The part's ghosting figure: ``tables`` None = the exact Beier–Neely warp; ``rule``:
+    how the warped drawings are blended (``receiver.reference.BLEND_RULES``)."""
+    return _mean([ghost for ghost, _ in _pair_figures(part, tables, rule)])
+
+
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else 0.0
+
+
+def _pair_figures(
+    part: Part, tables: WarpTables | None, rule: BlendRule
+) -> list[tuple[float, float]]:
+    """(``ghost_excess``, ``extra_ink``) of every pair's in-between at alpha = 0.5."""
     count = len(part.drawings)
     figures = []
     for i in range(count):
         for j in range(i + 1, count):
             blend = Blend(np.array([i, j, j]), np.array([0.5, 0.5, 0.0]), outside=False)
             if tables is None:
-                middle = render_part(part, blend, "exact")
+                middle = render_part(part, blend, "exact", rule=rule)
             else:
-                middle = render_part(part, blend, "tables", tables)
+                middle = render_part(part, blend, "tables", tables, rule=rule)
             ends = [premultiply(part.drawings[k].image).astype(np.float32) / 255 for k in (i, j)]
-            figures.append(ghost_excess(middle, ends))
-    return float(np.mean(figures)) if figures else 0.0
+            figures.append((ghost_excess(middle, ends), extra_ink(middle, ends)))
+    return figures

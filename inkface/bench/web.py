@@ -18,6 +18,12 @@ This file knows how to run the server (``inkface.commands.web``) and the pages
   averaged over R, G, B at the output size.
 
 Targets (issue 18): 4 viewers, every page >= 29 fps, p95 <= 100 ms, difference <= 3.
+
+Bench-only choices (none of them is in the page): each viewer is a headless Chromium of
+its own (viewers are separate browsers; 4 tabs of one browser share its GPU process's
+one thread and its frame scheduling, and drew ~4 times slower here: 2.6 fps a page
+against ~10), started with ``inkface.headless.CHROMIUM_FLAGS`` and ``BROWSER_FLAGS``
+(software WebGL2 on SwiftShader: here the page's draws and the compositing are CPU work).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import base64
+import contextlib
 import json
 import tempfile
 import time
@@ -35,6 +42,13 @@ from typing import Any
 import numpy as np
 
 from inkface._options import add_artset, positive_int
+
+BROWSER_FLAGS: tuple[str, ...] = ()
+"""Flags on top of ``inkface.headless.CHROMIUM_FLAGS`` for each viewer's browser. None:
+``--disable-gpu-compositing`` cut the CPU a frame by ~20% (the page is composited in
+software, its WebGL canvas read back once a frame) but the readback stalls the page's
+main thread, and the playout's jitter delay grew with it: latency p95 +70 ms with one
+viewer, 500-700 ms instead of 200-340 with four (this 2-core box, load 8-14)."""
 
 KEYS = (
     "viewers",
@@ -89,8 +103,11 @@ def gl_difference(artset_name: str, codes: list[int], rgba: bytes, size: tuple[i
 async def _viewers(url: str, count: int, done: Any) -> tuple[list[Any], dict[str, Any]]:
     from inkface.headless import Browser
 
-    async with Browser() as browser:
-        pages = [await browser.open(url) for _ in range(count)]
+    async with contextlib.AsyncExitStack() as stack:
+        pages = []
+        for _ in range(count):  # a browser each, as viewers are (BROWSER_FLAGS)
+            browser = await stack.enter_async_context(Browser(extra_flags=BROWSER_FLAGS))
+            pages.append(await browser.open(url))
         for page in pages:
             ready = "window.inkface && (window.inkface.ready || window.inkface.error)"
             await page.wait_for(ready, 120)

@@ -21,6 +21,10 @@ from inkface.receiver import artset as artsets
 
 # action -> (module or "module:object", one-line help). Keep alphabetical.
 ACTIONS: dict[str, tuple[str, str]] = {
+    "annotate": (
+        "inkface.authoring.annotate",
+        "propose control lines for a folder of drawings or an .ora/.psd file, write the set",
+    ),
     "from-video": (
         "inkface.authoring.from_video",
         "build an art set from a video of your face (photoreal)",

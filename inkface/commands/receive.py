@@ -21,6 +21,7 @@ from inkface._options import (
     BackgroundError,
     add_artset,
     add_background,
+    add_expressive,
     add_follow_head,
     add_frames,
     add_key_file,
@@ -93,6 +94,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     add_background(parser)
     add_follow_head(parser)
+    add_expressive(parser)
     add_pixel_format(parser)
     add_frames(parser, what="rendered frames")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (UDP)")
@@ -257,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
         background=background,
         pixel_format=args.pixel_format,
         follow_head=args.follow_head,
+        expressive=args.expressive,
     )
     daemon = ReceiverDaemon(config)
     if daemon.address is not None:

@@ -51,6 +51,7 @@ from inkface import _options
 from inkface._options import (
     add_artset,
     add_background,
+    add_expressive,
     add_follow_head,
     add_frames,
     add_pixel_format,
@@ -109,6 +110,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_frames(parser, what="output frames")
     add_background(parser)
     add_follow_head(parser)
+    add_expressive(parser)
     add_pixel_format(parser)
     add_training(
         parser,
@@ -169,6 +171,7 @@ def render_recording(
     progress: Callable[[int, int], None] | None = None,
     ctx: Any | None = None,
     follow_head: str = "on",
+    expressive: bool = False,
 ) -> int:
     """Render ``recording`` into ``sink`` (already open, sized for the output); frames written.
 
@@ -191,6 +194,7 @@ def render_recording(
         size=(width, height),
         background=cast(gl.Background, background),
         follow_head=cast(Any, follow_head),
+        expressive=expressive,
     )
     frame = np.empty((height, width, 4), dtype=np.uint8)
     written = 0
@@ -293,6 +297,7 @@ def _run(args: argparse.Namespace) -> int:
                 written = render_recording(
                     recording, artset, sink, fps=fps, frames=args.frames, background=background,
                     progress=bar, ctx=ctx, follow_head=args.follow_head,
+                    expressive=args.expressive,
                 )  # fmt: skip
             except KeyboardInterrupt:
                 if bar is not None:

@@ -137,7 +137,7 @@ def _parse_picks(words: Sequence[str], artset: ArtSet) -> dict[tuple[PartName, s
 
 
 def _part(artset: ArtSet, part: PartName) -> Part:
-    return artset.eyes if part == "eyes" else artset.mouths
+    return artset.eyes if part == "eyes" else artset.part(part)
 
 
 def _track(video: str, profile_path: str | None) -> _Track:
@@ -160,7 +160,7 @@ def _train(
     artset: ArtSet, track: _Track, picks: dict[tuple[PartName, str], int], auto: bool, source: str
 ) -> TrainingProfile:
     chosen: list[TrainingPick] = []
-    for part in ("eyes", "mouths"):
+    for part in (part_name(p.name) for p in artset.drawn_parts):
         chosen.extend(_train_part(artset, part, track, picks, auto))
     return TrainingProfile(artset.name, source, float(track.fps), tuple(chosen))
 
@@ -177,7 +177,7 @@ def _train_part(
     fixed = {names.index(d): f for (p, d), f in picks.items() if p == part}
     for drawing, frame in fixed.items():
         _check_frame(track, frame, f"{part} {names[drawing]!r}")
-    observed = track.parameters[:, _part(artset, part).parameter_slice]
+    observed = track.parameters[:, list(_part(artset, part).parameter_indices)]
     frames = dict(fixed)
     shifted: list[TrainingPick] = []
     if auto:
@@ -232,7 +232,7 @@ def _evaluation(profile: TrainingProfile, artset: ArtSet) -> dict[str, object]:
 
     trained = apply_training(artset, profile)
     report: dict[str, object] = {"artset": artset.name, "picks": {}, "leave_one_out": {}}
-    for part in trained.parts:
+    for part in trained.drawn_parts:
         names = [d.name for d in part.drawings]
         held = evaluate(part.training_points, names)
         report["leave_one_out"][part.name] = [  # type: ignore[index]

@@ -1,9 +1,15 @@
 #version 330
-// The 3-way blend: a weighted sum of three premultiplied, bilinearly sampled
-// (GL_LINEAR, CLAMP_TO_EDGE) drawings of the part (receiver.reference stage 3).
+// The 3-way "ink" blend of three premultiplied drawings of the part
+// (receiver.reference.blend_samples, stage 3), each sampled crisply: GL_LINEAR
+// (CLAMP_TO_EDGE) at a coordinate moved so the fraction between texels is CRISP times
+// steeper (reference.sample_crisp). Each drawing's candidate c = D + f (s - D), D the
+// weighted sum, f = min(1, w / INK_FULL_WEIGHT); per pixel the darker candidate wins
+// (softmax of darkness = alpha - luminance, INK_CONTRAST per unit, gated by f).
+// dissolve = true: the plain weighted sum D instead.
 uniform sampler2DArray drawings;  // every drawing of the part, premultiplied RGBA8
 uniform vec3 layers;               // the three drawings' layers
 uniform vec3 weights;              // their weights (>= 0, sum 1)
+uniform bool dissolve;             // false (default): the ink blend
 
 in vec2 uv0;
 in vec2 uv1;
@@ -11,8 +17,39 @@ in vec2 uv2;
 
 out vec4 colour;
 
+const float CRISP = 2.5;
+const float INK_FULL_WEIGHT = 0.3;
+const float INK_CONTRAST = 60.0;
+const vec3 LUMA = vec3(0.299, 0.587, 0.114);
+
+vec4 crisp(vec2 uv, float layer, vec2 size) {
+    vec2 texel = uv * size - 0.5;
+    vec2 cell = floor(texel);
+    vec2 t = clamp((texel - cell - 0.5) * CRISP + 0.5, 0.0, 1.0);
+    return texture(drawings, vec3((cell + t + 0.5) / size, layer));
+}
+
+float darkness(vec4 c) {
+    return c.a - dot(c.rgb, LUMA);
+}
+
 void main() {
-    colour = weights.x * texture(drawings, vec3(uv0, layers.x))
-           + weights.y * texture(drawings, vec3(uv1, layers.y))
-           + weights.z * texture(drawings, vec3(uv2, layers.z));
+    // A drawing of weight 0 adds nothing (f = 0, no vote): it is not sampled (the
+    // weights are uniforms, so the branch is the same for every pixel).
+    vec2 size = vec2(textureSize(drawings, 0).xy);
+    vec4 s0 = weights.x > 0.0 ? crisp(uv0, layers.x, size) : vec4(0.0);
+    vec4 s1 = weights.y > 0.0 ? crisp(uv1, layers.y, size) : vec4(0.0);
+    vec4 s2 = weights.z > 0.0 ? crisp(uv2, layers.z, size) : vec4(0.0);
+    vec4 mixed = weights.x * s0 + weights.y * s1 + weights.z * s2;
+    if (dissolve) {
+        colour = mixed;
+        return;
+    }
+    vec3 f = min(vec3(1.0), weights / INK_FULL_WEIGHT);
+    vec4 c0 = mixed + f.x * (s0 - mixed);
+    vec4 c1 = mixed + f.y * (s1 - mixed);
+    vec4 c2 = mixed + f.z * (s2 - mixed);
+    vec3 dark = vec3(darkness(c0), darkness(c1), darkness(c2));
+    vec3 votes = f * exp(INK_CONTRAST * (dark - max(max(dark.x, dark.y), dark.z)));
+    colour = (votes.x * c0 + votes.y * c1 + votes.z * c2) / (votes.x + votes.y + votes.z);
 }

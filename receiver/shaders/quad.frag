@@ -5,6 +5,7 @@
 uniform sampler2D image;
 uniform vec2 source_size;
 uniform bool clip;  // drop pixels whose centre maps outside the source rectangle
+uniform vec2 red;   // expressive rendering (receiver.expressive): red gain, green/blue loss
 
 in vec2 source;
 
@@ -15,4 +16,6 @@ void main() {
         discard;
     }
     colour = texture(image, source / source_size);
+    colour.r += red.x * (colour.a - colour.r);
+    colour.gb *= 1.0 - red.y;
 }

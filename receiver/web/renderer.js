@@ -1,13 +1,17 @@
 // The WebGL2 renderer: ten parameters + an exported art set -> one frame on the page's
 // canvas, drawn as receiver/gl.py draws it (receiver/gl.py's docstring, stage by stage):
 //   1. premultiplied textures (uploaded as they come: the PNGs hold premultiplied bytes);
-//   2. each part: the warp tables' quad mesh, one triangle strip per row, the blend's
-//      three source positions per vertex, blended (ONE, ONE_MINUS_SRC_ALPHA) over a
-//      transparent offscreen canvas in the part's region;
+//   2. each part: the warp tables' quad mesh (the coarsest of MESH_LEVELS that keeps its
+//      cells within MESH_CELL_PX output pixels, as the room grid does), one triangle
+//      strip per row, the blend's three source positions per vertex, blended (ONE,
+//      ONE_MINUS_SRC_ALPHA) over a transparent offscreen canvas in the part's region;
 //   3. the head heads[frame % n] over the canvas (NEAREST, a 1:1 copy);
 //   4. the page's canvas cleared to the background (transparent by default) and the
 //      offscreen canvas drawn over it by the face's scale, roll and translation
 //      (receiver.reference.canvas_to_output), LINEAR, one pixel of margin, clipped.
+// Per frame only what changed is redrawn: a part whose parameters are those of the last
+// frame is neither prepared nor drawn again (each head's canvas keeps it), and step 4
+// covers only the bands of the canvas that hold something (contentBands).
 import { Mapping, others } from "./mapping.js";
 
 const RESTART = 0xffffffff;
@@ -89,35 +93,108 @@ export function canvasToOutput(manifest, values, width, height) {
   ];
 }
 
+/** The offscreen canvas → output quad as bands of BAND_ROWS canvas rows, each only as
+ *  wide as what can be drawn there (any head's alpha > 0, or a part's region), grown by
+ *  the bilinear filter's reach (a pixel and a row each side): every output pixel left out
+ *  would have sampled only transparent texels, so the frame is the same (up to the
+ *  filter's rounding: +-1 level at ~3% of the bytes, the triangles being other ones),
+ *  for about 60% of the whole canvas's fill on the bundled sets (receiver.gl's bands).
+ *  Corners as quad.vert takes them (0..1 over the canvas grown by MARGIN), TRIANGLES. */
+export const BAND_ROWS = 32;
+const MARGIN = 1;
+
+export function contentBands(manifest, heads) {
+  const [cw, ch] = manifest.canvas;
+  const used = new Uint8Array(cw * ch);
+  for (const image of heads) {
+    for (let i = 0; i < cw * ch; i++) if (image.data[i * 4 + 3]) used[i] = 1;
+  }
+  for (const [x, y, w, h] of manifest.parts.map((p) => p.region)) {
+    for (let r = Math.max(y, 0); r < Math.min(y + h, ch); r++) used.fill(1, r * cw + Math.max(x, 0), r * cw + Math.min(x + w, cw));
+  }
+  const bands = []; // [top, bottom, left, right] in canvas px, top to bottom
+  for (let y0 = 0; y0 < ch; y0 += BAND_ROWS) {
+    const y1 = Math.min(y0 + BAND_ROWS, ch);
+    let first = cw, last = -1;
+    for (let r = Math.max(y0 - 1, 0); r < Math.min(y1 + 1, ch); r++) {
+      for (let c = 0; c < cw; c++) {
+        if (used[r * cw + c]) { first = Math.min(first, c); last = Math.max(last, c); }
+      }
+    }
+    const top = y0 === 0 ? -MARGIN : y0, bottom = y1 === ch ? ch + MARGIN : y1;
+    if (last >= 0) bands.push([top, bottom, Math.max(first - 1, -MARGIN), Math.min(last + 2, cw + MARGIN)]);
+  }
+  // Each band a trapezoid whose top and bottom edges are the union of its span and its
+  // neighbour's there: bands meeting at a row share both vertices (no T-junction, so
+  // no pixel of the seam is missed or drawn twice), and each still covers its span.
+  const out = [];
+  const corner = (sx, sy) => out.push((sx + MARGIN) / (cw + 2 * MARGIN), (sy + MARGIN) / (ch + 2 * MARGIN));
+  const edge = (i, y) => {
+    const touching = bands.filter((band, j) => Math.abs(j - i) <= 1 && (band[0] === y || band[1] === y));
+    return [Math.min(...touching.map((band) => band[2])), Math.max(...touching.map((band) => band[3]))];
+  };
+  bands.forEach(([top, bottom], i) => {
+    const [tl, tr] = edge(i, top), [bl, br] = edge(i, bottom);
+    for (const [sx, sy] of [[tl, top], [tr, top], [bl, bottom], [bl, bottom], [tr, top], [br, bottom]]) corner(sx, sy);
+  });
+  return Float32Array.from(out);
+}
+
+/** Whether two [x, y, w, h] rectangles share a pixel. */
+const overlaps = (a, b) => a[0] < b[0] + b[2] && b[0] < a[0] + a[2] && a[1] < b[1] + b[3] && b[1] < a[1] + a[3];
+
 const mat3x2 = (m) => [m[0][0], m[1][0], m[0][1], m[1][1], m[0][2], m[1][2]];
 
-class PartGL {
-  constructor(gl, program, entry, images, tables) {
-    this.entry = entry;
-    this.mapping = new Mapping(entry.mapping);
-    const [x, y, w, h] = entry.region;
-    this.viewport = [x, y, w, h];
-    this.size = [w, h];
-    const [rows, cols] = entry.grid;
-    const count = entry.textures.length;
-    this.count = count;
-    this.alphas = entry.alphas;
+/** receiver.gl.GRID_MESH_LEVELS / GRID_MESH_CELL_PX, the room grid's rule: a part is
+ *  drawn with the coarsest of these warp meshes (cells per side) whose cells come out at
+ *  most MESH_CELL_PX output pixels wide. SwiftShader, like llvmpipe, pays per small
+ *  triangle (and per 2 x 2 pixel block a triangle edge crosses): at 640x480 a bundled
+ *  set's parts are 100-150 px wide, so 8 x 8 instead of 32 x 32, about half the GPU
+ *  time of a frame. A coarser mesh is the dense one's every (32 / n)-th vertex: its
+ *  offsets are exactly those of WarpTables.build(grid=(n, n)). The cost: a strongly
+ *  warped eye (lids, pupil) comes out a little differently at a few hundred pixels. */
+export const MESH_LEVELS = [8, 16, 32];
+export const MESH_CELL_PX = 20;
+
+/** The mesh level (cells per side) for a part of `size` [w, h] shown at `scale`. */
+export function meshLevel(levels, size, scale) {
+  const shown = Math.max(...size) * scale;
+  const fitting = levels.filter((n) => shown / n <= MESH_CELL_PX);
+  return fitting.length ? Math.min(...fitting) : Math.max(...levels);
+}
+
+/** offsets (D, D, A, R+1, C+1, 2) -> the same at every `step`-th vertex of each axis. */
+function subsampleOffsets(full, blocks, rows, cols, step) {
+  const r = rows / step, c = cols / step;
+  const out = new Float32Array(blocks * (r + 1) * (c + 1) * 2);
+  const fullBlock = (rows + 1) * (cols + 1) * 2;
+  let at = 0;
+  for (let b = 0; b < blocks; b++) {
+    for (let i = 0; i <= r; i++) {
+      for (let j = 0; j <= c; j++) {
+        const from = b * fullBlock + ((i * step) * (cols + 1) + j * step) * 2;
+        out[at++] = full[from];
+        out[at++] = full[from + 1];
+      }
+    }
+  }
+  return out;
+}
+
+/** One density of a part's warp mesh: its vertices, offsets, buffers and vertex array. */
+class PartMesh {
+  constructor(gl, program, size, rows, cols, offsets) {
+    const [w, h] = size;
+    this.rows = rows;
     this.vertices = (rows + 1) * (cols + 1);
-    const layers = new Uint8Array(w * h * 4 * count);
-    images.forEach((image, d) => layers.set(image.data, d * w * h * 4));
-    this.texture = gl.createTexture();
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.texture);
-    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA8, w, h, count, 0, gl.RGBA, gl.UNSIGNED_BYTE, layers);
-    setFilter(gl, gl.TEXTURE_2D_ARRAY, gl.LINEAR);
-    this.offsets = new Float32Array(tables, entry.offsets.byte_offset,
-      count * count * this.alphas * this.vertices * 2);
+    this.offsets = offsets;
     this.grid = meshGrid(w, h, rows, cols);
     this.sources = new Float32Array(this.vertices * 6);
     this.scratch = new Float32Array(this.vertices * 2);
     this.vao = gl.createVertexArray();
     gl.bindVertexArray(this.vao);
-    this.positions = gl.createBuffer();
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.positions);
+    const positions = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, positions);
     gl.bufferData(gl.ARRAY_BUFFER, this.grid, gl.STATIC_DRAW);
     const position = program.attribute("position");
     gl.enableVertexAttribArray(position);
@@ -132,12 +209,53 @@ class PartGL {
     }
     const indices = stripIndices(rows, cols);
     this.indexCount = indices.length;
-    this.indexBuffer = gl.createBuffer();
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.indexBuffer);
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, gl.createBuffer());
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, indices, gl.STATIC_DRAW);
     gl.bindVertexArray(null);
+  }
+}
+
+class PartGL {
+  constructor(gl, program, entry, images, tables) {
+    this.entry = entry;
+    this.mapping = new Mapping(entry.mapping);
+    const [x, y, w, h] = entry.region;
+    this.viewport = [x, y, w, h];
+    this.size = [w, h];
+    const [rows, cols] = entry.grid;
+    const count = entry.textures.length;
+    this.count = count;
+    this.alphas = entry.alphas;
+    const layers = new Uint8Array(w * h * 4 * count);
+    images.forEach((image, d) => layers.set(image.data, d * w * h * 4));
+    this.texture = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.texture);
+    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA8, w, h, count, 0, gl.RGBA, gl.UNSIGNED_BYTE, layers);
+    setFilter(gl, gl.TEXTURE_2D_ARRAY, gl.LINEAR);
+    const blocks = count * count * this.alphas;
+    const full = new Float32Array(tables, entry.offsets.byte_offset, blocks * (rows + 1) * (cols + 1) * 2);
+    // the dense mesh, and each coarser level that divides it evenly
+    this.meshes = new Map();
+    for (const n of [...MESH_LEVELS.filter((n) => n < rows), rows]) {
+      if (rows % n || cols % n || (n !== rows && rows / n !== cols / n)) continue;
+      const step = rows / n;
+      const offsets = step === 1 ? full : subsampleOffsets(full, blocks, rows, cols, step);
+      this.meshes.set(n, new PartMesh(gl, program, this.size, n, cols / step, offsets));
+    }
+    this.mesh = this.meshes.get(rows);
     this.layers = [0, 0, 0];
     this.weights = [1, 0, 0];
+    this.inputs = null; // the values the last prepare() saw (same values: same frame)
+    this.version = 0; // changes whenever what prepare() made does
+  }
+
+  /** Use the mesh of `level` cells per side (one of this.meshes) from the next prepare. */
+  useLevel(level) {
+    const mesh = this.meshes.get(level) ?? this.meshes.get(this.entry.grid[0]);
+    if (mesh !== this.mesh) {
+      this.mesh = mesh;
+      this.inputs = null;
+    }
   }
 
   /** WarpTables.offset(i, j, alpha), added into `out` (V x 2). */
@@ -146,19 +264,23 @@ class PartGL {
     const x = Math.min(Math.max(alpha, 0), 1) * steps;
     const m = Math.min(Math.floor(x), steps - 1);
     const f = Math.fround(x - m);
-    const n = this.vertices * 2;
+    const n = this.mesh.vertices * 2;
     const at = ((i * this.count + j) * this.alphas + m) * n;
-    const table = this.offsets;
+    const table = this.mesh.offsets;
     for (let v = 0; v < n; v++) out[v] += (1 - f) * table[at + v] + f * table[at + n + v];
   }
 
-  /** The CPU side of a frame (receiver.gl._PartGL.prepare). */
+  /** The CPU side of a frame (receiver.gl._PartGL.prepare); nothing when the part's
+   *  parameters are those of the last call. */
   prepare(values) {
-    const [start, stop] = this.entry.slice;
-    const blend = this.mapping.blend(Array.prototype.slice.call(values, start, stop));
-    const n = this.vertices;
+    const inputs = this.entry.indices.map((i) => values[i]);
+    if (this.inputs !== null && inputs.every((v, i) => v === this.inputs[i])) return;
+    this.inputs = inputs;
+    this.version++;
+    const blend = this.mapping.blend(inputs);
+    const mesh = this.mesh;
+    const n = mesh.vertices, grid = mesh.grid, sources = mesh.sources, acc = mesh.scratch;
     for (let k = 0; k < 3; k++) {
-      const acc = this.scratch;
       acc.fill(0);
       if (blend.weights[k] > 0) {
         for (const [j, w] of others(blend, k)) {
@@ -166,12 +288,13 @@ class PartGL {
         }
       }
       for (let v = 0; v < n; v++) {
-        this.sources[v * 6 + k * 2] = this.grid[v * 2] + acc[v * 2];
-        this.sources[v * 6 + k * 2 + 1] = this.grid[v * 2 + 1] + acc[v * 2 + 1];
+        sources[v * 6 + k * 2] = grid[v * 2] + acc[v * 2];
+        sources[v * 6 + k * 2 + 1] = grid[v * 2 + 1] + acc[v * 2 + 1];
       }
     }
     this.layers = blend.indices.slice();
     this.weights = blend.weights.slice();
+    this.uploaded = false;
   }
 }
 
@@ -197,40 +320,47 @@ export class Renderer {
     const [cw, ch] = this.manifest.canvas;
     this.heads = this.manifest.heads.map((name) =>
       texture2D(gl, cw, ch, artset.images[name].data, gl.NEAREST));
-    // One canvas per head. Outside the parts' bounding box a canvas is the head alone and
-    // never changes, so each frame redraws only that box: cleared, the parts, the head
-    // over them (scissored). The pixels are those of clearing and drawing it all.
+    // One canvas per head. Outside the parts' regions a canvas is the head alone and never
+    // changes, so a frame redraws only the regions of the parts that changed (_drawCanvas).
     this.canvases = this.heads.map(() => {
       const texture = texture2D(gl, cw, ch, null, gl.LINEAR);
       const fbo = gl.createFramebuffer();
       gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
       gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
-      return { texture, fbo, primed: false };
+      return { texture, fbo, primed: false, versions: this.manifest.parts.map(() => -1) };
     });
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    const regions = this.manifest.parts.map((p) => p.region);
-    const x0 = Math.min(...regions.map((r) => r[0])), y0 = Math.min(...regions.map((r) => r[1]));
-    const x1 = Math.max(...regions.map((r) => r[0] + r[2])), y1 = Math.max(...regions.map((r) => r[1] + r[3]));
-    this.partsBox = [x0, y0, x1 - x0, y1 - y0];
-    this.quadVao = gl.createVertexArray();
-    gl.bindVertexArray(this.quadVao);
-    const corners = gl.createBuffer();
-    gl.bindBuffer(gl.ARRAY_BUFFER, corners);
-    gl.bufferData(gl.ARRAY_BUFFER, Float32Array.from([0, 0, 1, 0, 0, 1, 1, 1]), gl.STATIC_DRAW);
+    this.quadVao = this._cornerArray(Float32Array.from([0, 0, 1, 0, 0, 1, 1, 1]));
+    const bands = contentBands(this.manifest, this.manifest.heads.map((name) => artset.images[name]));
+    this.bandVertices = bands.length / 2;
+    this.bandVao = this._cornerArray(bands);
+  }
+
+  _cornerArray(corners) {
+    const gl = this.gl;
+    const vao = gl.createVertexArray();
+    gl.bindVertexArray(vao);
+    gl.bindBuffer(gl.ARRAY_BUFFER, gl.createBuffer());
+    gl.bufferData(gl.ARRAY_BUFFER, corners, gl.STATIC_DRAW);
     const corner = this.quadProgram.attribute("corner");
     gl.enableVertexAttribArray(corner);
     gl.vertexAttribPointer(corner, 2, gl.FLOAT, false, 0, 0);
     gl.bindVertexArray(null);
+    return vao;
   }
 
   /** Draw the frame for ten physical values (NaN -> neutral); head heads[frame % n]. */
   render(params, frameIndex) {
     const neutral = this.manifest.params.neutral;
     const values = Array.from(params, (v, i) => (Number.isFinite(v) ? v : neutral[i]));
-    for (const part of this.parts) part.prepare(values);
     const gl = this.gl;
     const width = gl.drawingBufferWidth, height = gl.drawingBufferHeight;
     const matrix = canvasToOutput(this.manifest, values, width, height);
+    const scale = Math.hypot(matrix[0][0], matrix[0][1]);
+    for (const part of this.parts) {
+      part.useLevel(meshLevel([...part.meshes.keys()], part.size, scale));
+      part.prepare(values);
+    }
     gl.disable(gl.DEPTH_TEST);
     gl.disable(gl.CULL_FACE);
     gl.disable(gl.SCISSOR_TEST);
@@ -253,48 +383,65 @@ export class Renderer {
     gl.uniform1f(quad.uniforms.flip, -1.0);
     gl.activeTexture(gl.TEXTURE0);
     gl.bindTexture(gl.TEXTURE_2D, canvas.texture);
-    gl.bindVertexArray(this.quadVao);
-    gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+    gl.bindVertexArray(this.bandVao);
+    gl.drawArrays(gl.TRIANGLES, 0, this.bandVertices);
     gl.bindVertexArray(null);
   }
 
+  /** Bring the offscreen canvas of head heads[frame % n] up to date; it. Each canvas
+   *  remembers which version of each part it holds: only a part that changed since is
+   *  redrawn (its region cleared, every part reaching into it drawn, the head over them,
+   *  all scissored to the region), the same pixels as clearing and drawing it all. */
   _drawCanvas(frameIndex) {
     const gl = this.gl;
-    const [cw, ch] = this.manifest.canvas;
     const count = this.heads.length;
     const head = ((frameIndex % count) + count) % count;
     const canvas = this.canvases[head];
     gl.bindFramebuffer(gl.FRAMEBUFFER, canvas.fbo);
-    gl.viewport(0, 0, cw, ch);
     gl.clearColor(0, 0, 0, 0);
     if (!canvas.primed) {
+      gl.viewport(0, 0, ...this.manifest.canvas);
       gl.clear(gl.COLOR_BUFFER_BIT);
       this._drawHead(head);
       canvas.primed = true;
     }
+    const stale = this.parts.filter((part, p) => canvas.versions[p] !== part.version);
+    if (stale.length === 0) return canvas;
     gl.enable(gl.SCISSOR_TEST);
-    gl.scissor(...this.partsBox);
-    gl.clear(gl.COLOR_BUFFER_BIT);
+    for (const part of stale) {
+      gl.scissor(...part.viewport);
+      gl.clear(gl.COLOR_BUFFER_BIT);
+      this._drawParts(this.parts.filter((other) => overlaps(other.viewport, part.viewport)));
+      this._drawHead(head);
+    }
+    gl.disable(gl.SCISSOR_TEST);
+    this.parts.forEach((part, p) => { canvas.versions[p] = part.version; });
+    return canvas;
+  }
+
+  /** `parts` (prepared) onto the bound canvas, within the scissor if set. */
+  _drawParts(parts) {
+    const gl = this.gl;
     const program = this.partProgram;
     gl.useProgram(program.program);
     gl.uniform1i(program.uniforms.drawings, 0);
     gl.activeTexture(gl.TEXTURE0);
-    for (const part of this.parts) {
+    for (const part of parts) {
+      const mesh = part.mesh;
       gl.viewport(...part.viewport);
       gl.uniform2f(program.uniforms.part_size, ...part.size);
       gl.uniform3f(program.uniforms.layers, ...part.layers);
       gl.uniform3f(program.uniforms.weights, ...part.weights);
       gl.bindTexture(gl.TEXTURE_2D_ARRAY, part.texture);
-      gl.bindBuffer(gl.ARRAY_BUFFER, part.sourceBuffer);
-      gl.bufferSubData(gl.ARRAY_BUFFER, 0, part.sources);
-      gl.bindVertexArray(part.vao);
-      gl.drawElements(gl.TRIANGLE_STRIP, part.indexCount, gl.UNSIGNED_INT, 0);
+      if (!part.uploaded) {
+        gl.bindBuffer(gl.ARRAY_BUFFER, mesh.sourceBuffer);
+        gl.bufferSubData(gl.ARRAY_BUFFER, 0, mesh.sources);
+        part.uploaded = true;
+      }
+      gl.bindVertexArray(mesh.vao);
+      gl.drawElements(gl.TRIANGLE_STRIP, mesh.indexCount, gl.UNSIGNED_INT, 0);
     }
     gl.bindVertexArray(null);
-    gl.viewport(0, 0, cw, ch);
-    this._drawHead(head);
-    gl.disable(gl.SCISSOR_TEST);
-    return canvas;
   }
 
   /** The head over the bound canvas (NEAREST: a 1:1 copy), within the scissor if set. */
@@ -302,6 +449,7 @@ export class Renderer {
     const gl = this.gl;
     const [cw, ch] = this.manifest.canvas;
     const quad = this.quadProgram;
+    gl.viewport(0, 0, cw, ch);
     gl.useProgram(quad.program);
     gl.uniform1i(quad.uniforms.image, 0);
     gl.uniform2f(quad.uniforms.source_size, cw, ch);

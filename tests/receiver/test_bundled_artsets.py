@@ -13,7 +13,7 @@ from inkface.receiver.artset import installed_artsets, installed_root, load_arts
 from inkface.receiver.images import read_png
 from inkface.receiver.reference import compose_canvas, render_reference
 
-BUNDLED = ("ink", "wavy", "blue", "monster")
+BUNDLED = ("ink", "wavy", "blue", "monster", "sketch")
 EYES = ("neutral", "closed", "wide", "angry")
 MOUTHS = ("neutral", "smile", "open", "wide", "o", "frown")
 
@@ -31,7 +31,7 @@ def test_bundled_set_is_perfect(name: str) -> None:
     assert problems == [], "\n".join(map(str, problems))
     artset = load_artset(name)
     assert artset.name == name
-    assert len(artset.heads) == 2
+    assert len(artset.heads) == draw.STYLES[name].heads  # sketch: 3, for its line boil
     assert tuple(d.name for d in artset.eyes.drawings) == EYES
     assert tuple(d.name for d in artset.mouths.drawings) == MOUTHS
     assert artset.eyes.mapping.mode == "delaunay"
@@ -61,7 +61,7 @@ def test_training_points_mean_the_expressions(name: str) -> None:
 def test_parts_are_opaque_and_match_the_head_without_seams(name: str) -> None:
     artset = load_artset(name)
     for head in artset.heads:
-        for part in artset.parts:
+        for part in artset.drawn_parts:  # a split set's eyes as drawn, both eyes
             r = part.region
             alpha = head.image[..., 3]
             centre = alpha[r.y + r.height // 2, r.x + r.width // 2]
@@ -119,9 +119,10 @@ def test_control_lines_sit_on_drawn_strokes(name: str) -> None:
                     assert window.min() < 0.6 * skin, (part.name, drawing.name, index, (x, y))
 
 
-def test_draw_regenerates_byte_identically(tmp_path: Path) -> None:
-    """Redrawing a set gives the committed files byte for byte (one set, to stay fast)."""
-    name = "monster"
+@pytest.mark.parametrize("name", ["monster", "sketch"])
+def test_draw_regenerates_byte_identically(tmp_path: Path, name: str) -> None:
+    """Redrawing a set gives the committed files byte for byte (two sets, to stay fast:
+    one of the template face, and sketch, whose own strokes and paper grain differ)."""
     written = draw.build_set(draw.STYLES[name], tmp_path / name)
     committed = installed_root() / name
     assert sorted(p.name for p in written) == sorted(

@@ -210,7 +210,7 @@ def test_the_dense_path_carries_a_stroke_the_lines_miss() -> None:
     assert flows.shape == (1, 12, 18, 2)  # 4-pixel cells
     lines_only = WarpTables.from_lines(part.lines, part.size, alphas=3, cache=False)
     dense = WarpTables.from_lines(part.lines, part.size, alphas=3, cache=False, flows=flows)
-    before, after = ghost_ink(part, lines_only), ghost_ink(part, dense)
+    before, after = ghost_ink(part, lines_only, "dissolve"), ghost_ink(part, dense, "dissolve")
     assert before > 0.2  # two rings at half strength
     assert after < 0.05 and after < before / 4
 

@@ -78,7 +78,7 @@ def test_training_points_select_their_drawing(tiny_artset: ArtSet) -> None:
     part = tiny_artset.mouths
     for drawing in part.drawings:
         params = NEUTRAL.copy()
-        params[part.parameter_slice] = drawing.training
+        params[list(part.parameter_indices)] = drawing.training
         blend = part_blend(part, params)
         image = render_part(part, blend)
         np.testing.assert_array_equal(
@@ -138,7 +138,7 @@ def test_neutral_pose_centres_the_head_box(tiny_artset: ArtSet) -> None:
     np.testing.assert_allclose(np.linalg.det(matrix[:, :2]), scale**2)
 
 
-@pytest.mark.parametrize("name", ["ink", "blue", "wavy", "monster"])
+@pytest.mark.parametrize("name", ["ink", "blue", "wavy", "monster", "sketch"])
 @pytest.mark.parametrize("size", [(640, 480), (480, 640), (320, 240)])
 def test_whole_head_of_every_bundled_set_is_in_the_output(name: str, size: tuple[int, int]) -> None:
     """Was: the canvas fitted about the pupil midpoint, and the chin left a 640x480 frame."""
@@ -224,9 +224,9 @@ def test_training_override(tiny_artset: ArtSet) -> None:
     part = tiny_artset.mouths
     swapped = part.training_points[[1, 0, 2, 3]]
     params = NEUTRAL.copy()
-    params[part.parameter_slice] = part.drawings[0].training
+    params[list(part.parameter_indices)] = part.drawings[0].training
     custom = render_reference(tiny_artset, params, (160, 120), training={"mouths": swapped})
-    params[part.parameter_slice] = part.drawings[1].training
+    params[list(part.parameter_indices)] = part.drawings[1].training
     assert np.array_equal(custom, render_reference(tiny_artset, params, (160, 120)))
 
 

@@ -109,7 +109,8 @@ def test_the_mesh_is_coarser_in_smaller_cells(gl_context: Any, ink: Any) -> None
     with _grid(gl_context, (1280, 720), ink, max_faces=16) as grid:
         parts = grid._sets["ink"].parts
         levels = {scale: [p.level(scale) for p in parts] for scale in (3.0, 1.3, 0.38)}
-    assert levels == {3.0: [32, 32], 1.3: [16, 16], 0.38: [8, 8]}
+    # eye_left, eye_right (split: each half the eyes' width, so coarser sooner), mouths
+    assert levels == {3.0: [32, 32, 32], 1.3: [8, 8, 16], 0.38: [8, 8, 8]}
 
 
 def test_head_bands_hold_every_head_pixel(ink: Any) -> None:

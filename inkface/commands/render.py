@@ -57,7 +57,7 @@ from inkface._options import (
     add_pixel_format,
     add_training,
 )
-from inkface._signals import interrupt_on_signals
+from inkface._signals import defer_signals_in, interrupt_on_signals, raise_if_interrupted
 from inkface.protocol import MAX_FPS, MIN_FPS, InkfaceError, Recording, check_not_input
 from inkface.receiver.artset import ArtSet
 from inkface.receiver.sinks import (
@@ -201,6 +201,7 @@ def render_recording(
     start = time.monotonic()
     try:
         for k, index in enumerate(schedule):
+            raise_if_interrupted()  # a SIGTERM the encoder's file callback swallowed
             renderer.render(params[index], k, out=frame)
             if sink.realtime:
                 delay = start + k / rate - time.monotonic()
@@ -290,6 +291,7 @@ def _run(args: argparse.Namespace) -> int:
 
     ctx = gl.create_context()  # before the sink: no GL is a clean error, nothing written
     alpha = see_through(background)
+    defer_signals_in(Sink.write)  # a frame's packets are muxed whole
     try:
         with open_sink(args.output, size, fps, alpha=alpha, pixel_format=args.pixel_format) as sink:
             bar = _ProgressBar(sys.stderr, "rendering") if sys.stderr.isatty() else None

@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from inkface._signals import interrupt_on_signals
+from inkface._signals import defer_signals_in, interrupt_on_signals, raise_if_interrupted
 from inkface.protocol import (
     MAX_FPS,
     MIN_FPS,
@@ -158,6 +158,8 @@ def _run(args: argparse.Namespace) -> int:
             if args.overlay is not None:
                 from inkface.sender.overlay import OverlayWriter
 
+                defer_signals_in(OverlayWriter.write)  # a frame's packets are muxed whole
+
                 overlay = OverlayWriter(args.overlay, tracking.fps, tracking.size)
             video = _track(tracking, overlay)
             recording = _recording(args, video, profile)
@@ -192,6 +194,7 @@ def _track(tracking: Tracking, overlay: OverlayWriter | None) -> TrackedVideo:
     tracked; TrackError when no face was tracked in any."""
     try:
         for frame in tracking:
+            raise_if_interrupted()  # a SIGTERM that PyAV's file callback swallowed
             if overlay is not None:
                 from inkface.sender.overlay import draw_measurement
 

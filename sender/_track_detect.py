@@ -183,23 +183,6 @@ class Detector:
             found.sort(key=lambda b: -b.w)
         return found
 
-    def faces_near(self, grey: Image, box: FaceBox) -> list[FaceBox]:
-        """Faces in a region 1.8x the size of ``box`` around it (a quick re-check), all
-        window sizes in one go."""
-        region = RecheckRegion.around(box, grey.shape[1], grey.shape[0])
-        windows = region.windows() if region.usable else []
-        if not windows:
-            return []
-        return group_faces(self.candidates_near(grey, region, (windows[0], windows[-1])))
-
-    def candidates_near(
-        self, image: Image, region: RecheckRegion, windows: tuple[int, int]
-    ) -> list[FaceBox]:
-        """Raw (ungrouped) face detections in ``region`` of a grey or BGR frame for the
-        window sizes (scaled pixels) ``windows[0]..windows[1]``, in frame pixels: one
-        piece of a re-check (``recheck_image``, then ``scan``)."""
-        return self.scan(recheck_image(image, region), region, windows)
-
     def scan(self, small: Image, region: RecheckRegion, windows: tuple[int, int]) -> list[FaceBox]:
         """Raw (ungrouped) detections in a ``recheck_image`` of ``region`` for the window
         sizes ``windows[0]..windows[1]``, in frame pixels. A re-check spread over frames

@@ -32,7 +32,6 @@ The control lines, per part (docs/annotate.md, "How the lines are proposed"):
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import logging
 import math
@@ -61,14 +60,12 @@ from inkface.authoring.correspondence import (
 from inkface.authoring.layered import read_layered
 from inkface.protocol import InkfaceError, check_output, write_atomic
 from inkface.receiver.artset import (
-    CORRESPONDENCE,
     MANIFEST,
     MAX_LINES,
     ArtSet,
     Drawing,
     Part,
     Region,
-    correspondence_digest,
     load_artset,
     split_eyes,
 )
@@ -1392,19 +1389,8 @@ def _write_dense(plan: Plan, artset: ArtSet) -> None:
     flows from its proposal when the dense step already judged exactly its lines."""
     known = {p.name: p.proposal.dense for p in plan.parts if p.proposal.dense is not None}
     drawn = artset.drawn_parts
-    if not known or any(p.name not in known or not _same_as_plan(p, plan) for p in drawn):
-        write_correspondence(artset)
-        return
-    arrays: dict[str, npt.NDArray[np.generic]] = {}
-    for part in drawn:
-        if len(part.drawings) > 1:
-            arrays[part.name] = known[part.name].astype(np.float16)
-            arrays[f"{part.name}_source"] = np.frombuffer(
-                correspondence_digest(part), dtype=np.uint8
-            )
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
-    write_atomic(artset.root / CORRESPONDENCE, buffer.getvalue(), "dense correspondence")
+    usable = {p.name: known[p.name] for p in drawn if p.name in known and _same_as_plan(p, plan)}
+    write_correspondence(artset, known=usable)
 
 
 def _same_as_plan(part: Part, plan: Plan) -> bool:

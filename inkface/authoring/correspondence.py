@@ -34,7 +34,7 @@ from __future__ import annotations
 import argparse
 import io
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import cv2
@@ -306,13 +306,21 @@ def part_flows(part: Part, stride: int = STRIDE) -> npt.NDArray[np.float32]:
     return np.stack(flows)
 
 
-def write_correspondence(artset: ArtSet, stride: int = STRIDE) -> Path:
+def write_correspondence(
+    artset: ArtSet,
+    stride: int = STRIDE,
+    known: Mapping[str, npt.NDArray[np.float32]] | None = None,
+) -> Path:
     """Compute every part's flows and write ``correspondence.npz`` beside the manifest
-    (a split set's ``eyes`` on its whole drawings: ``ArtSet.drawn_parts``)."""
+    (a split set's ``eyes`` on its whole drawings: ``ArtSet.drawn_parts``). ``known``:
+    flows already computed (``part_flows``) for parts of these names, used as they are."""
     arrays: dict[str, npt.NDArray[np.generic]] = {}
     for part in artset.drawn_parts:
         if len(part.drawings) > 1:
-            arrays[part.name] = part_flows(part, stride).astype(np.float16)  # 0.06 px at 100
+            flows = (known or {}).get(part.name)
+            if flows is None:
+                flows = part_flows(part, stride)
+            arrays[part.name] = flows.astype(np.float16)  # 0.06 px at 100
             digest = np.frombuffer(correspondence_digest(part), dtype=np.uint8)
             arrays[f"{part.name}_source"] = digest
     buffer = io.BytesIO()

@@ -33,11 +33,13 @@ def test_the_pieces_together_find_what_one_pass_finds(shared_data: Path) -> None
         grey = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         box = detector.faces(grey)[0]
         region = detect.RecheckRegion.around(box, grey.shape[1], grey.shape[0])
-        whole = detector.faces_near(grey, box)
+        levels = region.windows()
+        image = detect.recheck_image(frame, region)
+        whole = detect.group_faces(detector.scan(image, region, (levels[0], levels[-1])))
         pieces = [
             found
             for windows in detect.split_windows(region, 5)
-            for found in detector.candidates_near(frame, region, windows)
+            for found in detector.scan(image, region, windows)
         ]
         spread = detect.group_faces(pieces)
         assert len(whole) == len(spread) == 1

@@ -25,7 +25,9 @@ import aiohttp
 
 from inkface.protocol import InkfaceError
 
-__all__ = ["Browser", "BrowserError", "Page", "find_chromium", "CHROMIUM_FLAGS"]
+__all__ = [
+    "Browser", "BrowserError", "Page", "find_chromium", "group_threads", "CHROMIUM_FLAGS"
+]  # fmt: skip
 
 CHROMIUM_FLAGS = (
     "--headless=new",
@@ -145,6 +147,11 @@ class Browser:
     async def __aexit__(self, *exc: object) -> None:
         await self.close()
 
+    @property
+    def group(self) -> int | None:
+        """The process group Chromium leads (all its processes), None when not running."""
+        return None if self._process is None else self._process.pid
+
     async def _devtools_url(self, port_file: Path, timeout: float = 30.0) -> str:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -197,11 +204,26 @@ class Browser:
         return result
 
     async def open(self, url: str) -> Page:
-        """A new tab (its own window, so it is never in the background) showing ``url``."""
+        """A new tab (its own window, so it is never in the background) showing ``url``.
+        Its window has the browser's toolbar: the page gets less than --window-size (640 x
+        393 CSS px of 640 x 480), and the toolbar is composited with it."""
         created = await self.call("Target.createTarget", {"url": url, "newWindow": True})
         target = created["targetId"]
         attached = await self.call("Target.attachToTarget", {"targetId": target, "flatten": True})
         return Page(self, target, attached["sessionId"])
+
+    async def open_first(self, url: str) -> Page:
+        """The tab Chromium started with (in its first window: with --kiosk, full screen
+        and without the browser's toolbar), navigated to ``url``."""
+        targets = await self.call("Target.getTargets")
+        first = next((t for t in targets["targetInfos"] if t["type"] == "page"), None)
+        if first is None:
+            return await self.open(url)
+        target = first["targetId"]
+        attached = await self.call("Target.attachToTarget", {"targetId": target, "flatten": True})
+        page = Page(self, target, attached["sessionId"])
+        await self.call("Page.navigate", {"url": url}, session=page.session)
+        return page
 
     async def close(self) -> None:
         if self._ws is not None:
@@ -217,6 +239,39 @@ class Browser:
         if self._profile is not None:
             self._profile.cleanup()
         self._ws = self._http = self._reader = self._process = self._profile = None
+
+
+def group_threads(groups: set[int]) -> dict[tuple[int, int], tuple[str, float]]:
+    """Every thread of the processes in ``groups`` (process group ids, as
+    ``Browser.group``): (pid, tid) -> ("process-type/thread-name", CPU seconds so far,
+    user + system), from /proc (Linux; empty elsewhere). Threads that ended are gone."""
+    ticks = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out: dict[tuple[int, int], tuple[str, float]] = {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            if int(_stat_fields(entry / "stat")[2]) not in groups:
+                continue
+            kind = _process_type((entry / "cmdline").read_bytes())
+            for task in (entry / "task").iterdir():
+                with contextlib.suppress(OSError, ValueError, IndexError):
+                    fields = _stat_fields(task / "stat")
+                    name = (task / "comm").read_text().strip()
+                    seconds = (int(fields[11]) + int(fields[12])) / ticks
+                    out[(int(entry.name), int(task.name))] = (f"{kind}/{name}", seconds)
+    return out
+
+
+def _stat_fields(path: Path) -> list[str]:
+    """/proc/.../stat's fields after the command name: [state, ppid, pgrp, ...]."""
+    text = path.read_text()
+    return text[text.rindex(")") + 2 :].split()
+
+
+def _process_type(cmdline: bytes) -> str:
+    for arg in cmdline.replace(b"\0", b" ").split():  # Chromium rewrites its title
+        if arg.startswith(b"--type="):
+            return arg[7:].decode(errors="replace")
+    return "browser"
 
 
 def _end_group(process: subprocess.Popen[bytes]) -> None:

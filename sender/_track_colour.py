@@ -9,6 +9,7 @@ where on the face the pixels came from.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -38,8 +39,8 @@ class Gaussian:
             return None
         mean, cov = _moments(x)
         if len(x) >= 40:
-            d2 = _mahalanobis2(x, mean, cov)
-            keep = d2 <= np.quantile(d2, 0.8)
+            d2 = _mahalanobis2_fast(x, mean, cov)
+            keep = d2 <= _quantile(d2, 0.8)
             mean, cov = _moments(x[keep])
         return Gaussian(mean, cov)
 
@@ -63,16 +64,59 @@ class Gaussian:
 
 
 def _moments(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-    mean = x.mean(axis=0)
-    cov = np.cov(x.T) if len(x) > 1 else np.zeros((x.shape[1], x.shape[1]))
-    cov = np.atleast_2d(cov) + _MIN_VAR * np.eye(x.shape[1])
-    return mean, cov
+    """Mean and covariance (plus ``_MIN_VAR``) of (n, d) samples: the numbers of
+    ``x.mean(axis=0)`` and ``np.cov(x.T)`` (the same sums in the same order, without their
+    slow strided reductions)."""
+    mean = _column_means(x)
+    d = x.shape[1]
+    if len(x) > 1:
+        centred = x - mean  # np.cov's X: (d, n) over these (n, d) rows
+        cov = np.dot(centred.T, centred)
+        cov *= np.true_divide(1, len(x) - 1)
+    else:
+        cov = np.zeros((d, d))
+    return mean, cov + _MIN_VAR * np.eye(d)
+
+
+def _column_means(x: FloatArray) -> FloatArray:
+    """``x.mean(axis=0)`` of (n, d) samples, bit for bit: numpy sums a C-ordered array's
+    rows one after another, and so does a running sum along each column (contiguous, so
+    much faster than the strided reduction)."""
+    if not x.flags.c_contiguous or len(x) == 0:
+        return np.asarray(x.mean(axis=0))
+    sums = np.cumsum(x.T.copy(), axis=1)[:, -1]
+    return np.asarray(sums / len(x))
 
 
 def _mahalanobis2(x: FloatArray, mean: FloatArray, cov: FloatArray) -> FloatArray:
     inverse = np.linalg.inv(cov)
     d = x - mean
     return np.asarray(np.einsum("ij,jk,ik->i", d, inverse, d))
+
+
+def _mahalanobis2_fast(x: FloatArray, mean: FloatArray, cov: FloatArray) -> FloatArray:
+    """``_mahalanobis2`` through a matrix product (several times faster, equal to within
+    rounding): for ranking samples, where only their order counts."""
+    d = x - mean
+    product = d @ np.linalg.inv(cov)
+    product *= d
+    return np.asarray(product.sum(axis=1))
+
+
+def _quantile(values: FloatArray, q: float) -> float:
+    """``np.quantile(values, q)`` (its default linear method, the same arithmetic) of a
+    1-D array with at least two values and no NaN, from a partition of a copy."""
+    n = len(values)
+    virtual = (n - 1) * q
+    below = int(np.floor(virtual))
+    above = min(below + 1, n - 1)
+    gamma = virtual - below
+    part = np.partition(values, (below, above))
+    a, b = float(part[below]), float(part[above])
+    step = b - a
+    if gamma >= 0.5:
+        return b - step * (1 - gamma)
+    return a + step * gamma
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,10 +162,14 @@ def lip_features(bgr: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
     pseudo-hue 255 R / (R + G), which separates lips from skin at full resolution where
     the chroma of compressed video is blocky."""
     lab = cv2.cvtColor(bgr, cv2.COLOR_BGR2Lab).astype(np.float32)
-    red = bgr[:, :, 2].astype(np.float32)
-    green = bgr[:, :, 1].astype(np.float32)
-    hue = 255.0 * red / (red + green + 1.0)
-    return np.dstack([lab, hue])
+    _, green, red = cv2.split(bgr)
+    hue = red.astype(np.float32)
+    denominator = green.astype(np.float32)
+    denominator += hue
+    denominator += 1.0
+    hue *= 255.0
+    hue /= denominator
+    return cast(npt.NDArray[np.float32], cv2.merge([lab, hue]))
 
 
 def otsu_threshold(values: npt.NDArray[np.floating], bins: int = 64) -> float:
@@ -130,7 +178,7 @@ def otsu_threshold(values: npt.NDArray[np.floating], bins: int = 64) -> float:
     lo, hi = float(v.min()), float(v.max())
     if hi - lo < 1e-9:
         return lo
-    counts, edges = np.histogram(v, bins=bins, range=(lo, hi))
+    counts, edges = _histogram(v, bins, lo, hi)
     centres = (edges[:-1] + edges[1:]) / 2
     w0 = np.cumsum(counts)
     w1 = w0[-1] - w0
@@ -139,3 +187,18 @@ def otsu_threshold(values: npt.NDArray[np.floating], bins: int = 64) -> float:
     m1 = (s0[-1] - s0) / np.maximum(w1, 1)
     between = w0 * w1 * (m0 - m1) ** 2
     return float(edges[int(np.argmax(between[:-1])) + 1])
+
+
+def _histogram(
+    values: FloatArray, bins: int, lo: float, hi: float
+) -> tuple[npt.NDArray[np.intp], FloatArray]:
+    """``np.histogram(values, bins, range=(lo, hi))`` of values within [lo, hi], lo < hi:
+    numpy's own arithmetic for equal bins (a bin index from the scaled value, corrected
+    by one where it disagrees with the edges; the last bin holds its right edge too),
+    without the general function's checks and copies."""
+    edges = np.linspace(lo, hi, bins + 1)
+    index = ((values - lo) / (hi - lo) * bins).astype(np.intp)
+    index[index == bins] -= 1
+    index[values < edges[index]] -= 1
+    index[(values >= edges[index + 1]) & (index != bins - 1)] += 1
+    return np.bincount(index, minlength=bins), edges

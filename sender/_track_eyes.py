@@ -24,6 +24,7 @@ file knows one eye; the tracker owns two of them.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import cast
@@ -92,7 +93,7 @@ class EyeModel:
         for a blink): template score, iris response and lid distance, each relative to
         its recent median (the score counts twice: it is the most reliable cue)."""
         if len(self.history) >= HISTORY_MIN:
-            score, iris, opening = np.median(np.asarray(self.history), axis=0)
+            score, iris, opening = _column_medians(self.history)
         else:
             score, iris, opening = self.score_ref, self.iris_ref, self.open_ref
         return float(
@@ -103,6 +104,18 @@ class EyeModel:
             )
             / (SCORE_WEIGHT + 2.0)
         )
+
+
+def _column_medians(rows: deque[tuple[float, float, float]]) -> tuple[float, ...]:
+    """``np.median(rows, axis=0)`` of a few rows, bit for bit (the middle value, or the
+    mean of the two middle ones), without numpy's overhead on a 20 x 3 array."""
+    columns = [sorted(column) for column in zip(*rows, strict=True)]
+    if any(value != value for column in columns for value in column):  # NaN: numpy's way
+        return tuple(float(v) for v in np.median(np.asarray(rows), axis=0))
+    half = len(rows) // 2
+    if len(rows) % 2:
+        return tuple(column[half] for column in columns)
+    return tuple((column[half - 1] + column[half]) / 2 for column in columns)
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,11 +164,33 @@ def iris_score(channel: F32, radius: float) -> F32:
     sclera left and right of an iris; a lash line or a brow is dark on its sides too)."""
     k = _odd(0.8 * radius)
     disc = cv2.boxFilter(channel, cv2.CV_32F, (k, k))
-    side = cv2.boxFilter(channel, cv2.CV_32F, (max(3, k // 2) | 1, k))
+    side = cast(F32, cv2.boxFilter(channel, cv2.CV_32F, (max(3, k // 2) | 1, k)))
     shift = int(round(1.5 * radius))
-    left = np.roll(side, shift, axis=1)
-    right = np.roll(side, -shift, axis=1)
+    left = _roll_columns(side, shift)
+    right = _roll_columns(side, -shift)
     return np.asarray(dark_disc(channel, radius) + np.minimum(left, right) - disc, dtype=np.float32)
+
+
+def _roll_columns(image: F32, shift: int) -> F32:
+    """``np.roll(image, shift, axis=1)`` by two slice copies (a quarter of its cost)."""
+    shift %= image.shape[1]
+    if shift == 0:
+        return image.copy()
+    rolled = np.empty_like(image)
+    rolled[:, shift:] = image[:, :-shift]
+    rolled[:, :shift] = image[:, -shift:]
+    return rolled
+
+
+def _median(values: F32) -> float:
+    """``float(np.median(values))`` (the middle value, or the mean of the two middle
+    ones), from a partition: a sixth of its cost on an eye's rows."""
+    flat = values.ravel()
+    half = flat.size // 2
+    if flat.size % 2:
+        return float(np.partition(flat, half)[half])
+    part = np.partition(flat, (half - 1, half))
+    return float(part[half - 1] + part[half]) / 2
 
 
 def _iris_at(channel: F32, point: FloatArray, radius: float) -> float:
@@ -184,7 +219,7 @@ def find_iris(
     response = iris_score(channel, radius)
     h, w = response.shape
     centre = patch.anchor
-    ys, xs = np.mgrid[0:h, 0:w]
+    ys, xs = _grid(h, w)
     margin = int(round(1.2 * radius))
     mask = (xs - centre[0]) ** 2 + ((ys - centre[1]) * 1.4) ** 2 <= (reach * PX) ** 2
     mask &= (xs >= margin) & (xs < w - margin) & (ys >= margin) & (ys < h - margin)
@@ -218,10 +253,10 @@ def _column_profile(
     channel: F32, x: float, top: float, bottom: float, half_width: int
 ) -> tuple[F32, int]:
     h, w = channel.shape
-    x0 = int(np.clip(round(x) - half_width, 0, w - 1))
-    x1 = int(np.clip(round(x) + half_width + 1, x0 + 1, w))
-    r0 = int(np.clip(np.floor(top), 0, h - 1))
-    r1 = int(np.clip(np.ceil(bottom) + 1, r0 + 1, h))
+    x0 = min(max(round(x) - half_width, 0), w - 1)
+    x1 = min(max(round(x) + half_width + 1, x0 + 1), w)
+    r0 = min(max(math.floor(top), 0), h - 1)
+    r1 = min(max(math.ceil(bottom) + 1, r0 + 1), h)
     return np.asarray(channel[r0:r1, x0:x1].mean(axis=1), dtype=np.float32), r0
 
 
@@ -263,7 +298,7 @@ def measure_lids(
     profile, r0 = _column_profile(channel, pupil[0], pupil[1] - up, pupil[1] + down, 3)
     profile = cast(F32, cv2.GaussianBlur(profile.reshape(-1, 1), (1, 0), 1.0).ravel())
     n = len(profile)
-    c = int(np.clip(round(pupil[1]) - r0, 0, n - 1))
+    c = min(max(round(pupil[1]) - r0, 0), n - 1)
     lo = max(c - 4, 0)
     start = lo + int(np.argmin(profile[lo : c + 5]))
     iris = float(profile[start])
@@ -340,6 +375,12 @@ def learn_eye(
     return model, patch.frame_points(pupil)
 
 
+def _grid(h: int, w: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """Row and column indices of an h x w array, (h, 1) and (1, w) to broadcast: the
+    numbers of ``np.mgrid[0:h, 0:w]`` without its cost (tens of microseconds)."""
+    return np.arange(h)[:, None], np.arange(w)[None, :]
+
+
 def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[FloatArray, float]:
     """Template correlation at the pupil-coloured (tagged) pixels near the prediction, or
     anywhere near it when nothing is tagged: (best pupil, patch px; its score)."""
@@ -347,12 +388,12 @@ def _match(channel: F32, patch: Patch, model: EyeModel, search: float) -> tuple[
     score_map = cast(F32, cv2.matchTemplate(channel, model.template, cv2.TM_CCOEFF_NORMED))
     # Score-map cell (i, j) is the template centred on patch pixel (j + tx, i + ty).
     sh, sw = score_map.shape
-    ys, xs = np.mgrid[0:sh, 0:sw]
+    ys, xs = _grid(sh, sw)
     cx, cy = patch.anchor[0] - tx, patch.anchor[1] - ty
     in_reach = (xs - cx) ** 2 + ((ys - cy) * 1.5) ** 2 <= (search * PX) ** 2
     # Pupil-coloured pixels: dark in the red channel relative to this eye's surroundings.
     rows = channel[int(max(patch.anchor[1] - 0.3 * PX, 0)) : int(patch.anchor[1] + 0.3 * PX)]
-    low, mid = float(rows.min()), float(np.median(rows))
+    low, mid = float(rows.min()), _median(rows)
     tags = channel[ty : ty + sh, tx : tx + sw] <= low + _TAG_LEVEL * (mid - low)
     tags = cv2.dilate(tags.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & in_reach
     best = peak_2d(score_map, tags) if tags.any() else None
@@ -391,7 +432,7 @@ def track_eye(
             matched, pupil = True, iris[0]
     if matched:
         # Sub-pixel refinement on the iris itself, within a small radius of the match.
-        yy, xx = np.mgrid[0:h, 0:w]
+        yy, xx = _grid(h, w)
         near = (xx - pupil[0]) ** 2 + (yy - pupil[1]) ** 2 <= (0.5 * model.radius) ** 2
         refined = peak_2d(dark_disc(channel, model.radius), near)
         if refined is not None:

@@ -29,6 +29,11 @@ two apart); for a blink, each eye its own fall. The earlier frames' cues are jud
 this frame's statistics, so a blink in the first frames the calibration has them is seen
 too. A frame the tracker lost hides the course: no fall is seen across it, and it
 reopens a shut eye. Once shut, an eye stays shut as above, however slowly it reopens.
+A closure is a change from an open eye: an eye may only start to shut if the tracker saw
+it look open at most ``seen_within`` frames before (``looks_open``; the few frames of the
+lids' fall itself do not look open). Glare across the lenses of a face turned away, or a
+pupil slipped onto a glasses rim, leaves an eye unseen for longer, and the fall of its
+cues then measures the reflection or the rim, not the lids (issue 16, d12 174-175).
 
 While shut, an eye's lid gap is set near zero (``shut_gap`` of the usual gap); while
 open, it is kept at least ``open_floor`` of the usual gap (a noisy lid measurement
@@ -67,6 +72,7 @@ class LidRule:
     open_above: float = 1.8  # a shut eye reopens above minus this evidence
     onset_frames: int = 3  # a closure starts only with a fall of the evidence within ...
     onset_drop: float = 3.0  # ... this many frames by at least this much (each eye shutting)
+    seen_within: int = 6  # ... and only an eye that looked open this many frames ago at most
     shut_gap: float = 0.05  # lid gap while shut, fraction of the usual gap
     open_floor: float = 0.5  # least lid gap while open, fraction of the usual gap
 
@@ -86,6 +92,7 @@ class EyeCalibration:
     # current statistics, so a fall is seen from the first frame the statistics exist
     _recent: deque[npt.NDArray[np.float64] | None] = field(init=False)
     _since_fall: int = 1 << 30  # frames since the evidence last fell fast
+    _since_open: int = 0  # frames since the tracker last saw this eye look open
 
     def __post_init__(self) -> None:
         self._cues = deque(maxlen=self.rule.window)
@@ -98,13 +105,19 @@ class EyeCalibration:
         still shut is unknown: it counts as open until a fall shuts it again."""
         self._recent.clear()
         self._since_fall = 1 << 30
+        self._since_open += 1
         self.shut = False
 
     @property
     def falling(self) -> bool:
         """The evidence fell by at least ``onset_drop`` within ``onset_frames`` frames,
-        that many frames ago at most."""
-        return self._since_fall <= self.rule.onset_frames
+        that many frames ago at most, in an eye the tracker saw look open at most
+        ``seen_within`` frames before (a closure is a change from an open eye: the cues of
+        an eye whose pupil has been lost for a while measure a glasses rim or a reflection,
+        and their fall is no lid's)."""
+        return (
+            self._since_fall <= self.rule.onset_frames and self._since_open <= self.rule.seen_within
+        )
 
     def evidence(self, cues: Cues, looks_open: bool = True) -> float:
         """How unlike its usual open look the eye is now (mean clipped robust z-score of
@@ -115,6 +128,7 @@ class EyeCalibration:
         rule = self.rule
         values = np.asarray(cues, dtype=np.float64)
         self._teach = False
+        self._since_open = 0 if looks_open else self._since_open + 1
         if not np.isfinite(values).all():
             self._since_fall += 1
             self._recent.append(None)

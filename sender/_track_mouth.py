@@ -11,8 +11,24 @@ above and below it, the skin colour beside the mouth and on the chin.
 
 The blob's holes (teeth, the inside of an open mouth) are filled, and a separated lower
 lip of a wide-open mouth is joined to the upper one, before the polygon is spanned.
-Mouth corners are the blob's extremes along the face's horizontal; the lip mid points
-are where the face's vertical through the corners' midpoint leaves the blob.
+Mouth corners are the blob's extremes along the face's horizontal, placed to the
+sub-pixel where the lip score crosses the threshold, or followed along the line between
+the lips to where it fades; the lip mid points are where the face's vertical through the
+corners' midpoint leaves the blob.
+
+Two guards keep the blob on the lips for any skin and lip colour (issue 16): a pixel whose
+chroma alone (a*, b*, pseudo-hue) says skin is not lip, however dark it is (shading: the
+fold beside a corner, the shadow under the lower lip, which the lightness term of the
+discriminant would take for lip on a face whose lips are darker than its skin); and the
+search always covers the usual mouth's width around the expected centre, so a mouth whose
+colour faded over a part of it for a frame is whole again the next.
+
+The lower lip follows the jaw (a laugh drops it 0.3 IPD in a frame: the search reaches
+that far below last frame's blob) but not onto the chin, whose stubble, fold shadow or
+redness can look like lip (the chin guard, ``_guard_chin``): only a lower lip under the
+open mouth's inside (teeth, tongue, the dark inside; not skin) may drop beyond the
+ordinary search, and a closed mouth's blob ends a lower lip's thickness below the line
+between the lips, except where what lies below is as dark as only a mouth's inside is.
 
 Everything runs in a face-aligned patch at ``PX`` pixels per IPD below the pupils. This
 file knows the mouth and the skin; it knows nothing about eyes.
@@ -52,7 +68,11 @@ _CLOSE = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 _JOIN = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 11))
 _RING = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
 _PRIOR_GROW = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (11, 11))
-_PRIOR_DROP = np.ones((9, 1), np.uint8)  # the jaw drops fast: let the lower lip go
+# Lets the lower lip drop with the jaw (a laugh opens the mouth 0.3 IPD in a frame): the
+# search also reaches this far below last frame's blob (anchored at the bottom row, so the
+# dilation reaches down), twice. What is found there only is kept when the chin guard
+# (``_guard_chin``) passes.
+_PRIOR_DROP = np.ones((9, 1), np.uint8)
 # Skin beside the mouth and on the chin, face frame (x0, x1, y0, y1).
 _PERIORAL = ((-0.85, -0.6, 0.9, 1.4), (0.6, 0.85, 0.9, 1.4), (-0.25, 0.25, 1.5, 1.7))
 # Where the line between the lips of a resting mouth is looked for at initialisation.
@@ -72,7 +92,24 @@ _BLOB_WIDTH = (0.2, 1.3)
 _BLOB_MAX_HEIGHT = 1.0
 _BLOB_MAX_AREA = 0.6
 _USUAL_AREA_AFTER = 10  # frames of blob areas before their median is the usual area
+# Chroma (a*, b*, pseudo-hue) separates lips from skin by at least this many pooled
+# standard deviations before it may veto lip pixels (a grey picture has no chroma at all).
+_MIN_CHROMA_SEPARATION = 1.5
+_VETO_FRACTION = 0.25  # of the way from the skin's chroma to the lips': less is skin
+_USUAL_MARGIN = 0.1  # IPD beyond the usual half width that the search always covers
+_USUAL_HALF_HEIGHT = 0.12  # IPD above and below the expected centre, ditto
 _CENTRE_RATE = 0.3  # per-frame rate at which the expected mouth centre follows the blob
+# The chin guard: a lower lip below the ordinary search must lie under the open mouth's
+# inside (teeth, tongue, the dark inside: not skin), and be no thicker than a lip.
+_LOWER_LIP_MAX = 0.3  # IPD, a lower lip's greatest thickness (full lips, turned out when open)
+_GUARD_HALF_SPAN = 0.1  # IPD either side of the mouth's middle where the guard looks
+_GUARD_STEP = 3  # patch columns between the columns it looks at
+_SKIN_DISTANCE2 = 16.0  # squared Mahalanobis distance (4 features) within which a pixel is skin
+_INSIDE_DARKNESS = 4.0  # skin lightness standard deviations darker: the mouth's inside
+_DARKER_THAN_LIPS = 2.5  # lip lightness standard deviations darker: the mouth's inside
+_LINE_SMOOTHING = 0.2  # IPD of columns over which the line between the lips is smoothed
+_INSIDE_REACH = 0.3  # IPD above the lower lip where an open mouth's dark inside is looked for
+_MIN_OPENING = 0.05  # IPD: the least opening of a mouth whose lower lip dropped that far
 
 
 @dataclass(slots=True)
@@ -85,7 +122,9 @@ class MouthModel:
     centre: FloatArray  # last mouth centre, face frame (IPD units)
     blob: npt.NDArray[np.uint8] | None  # last frame's filled lip blob (patch pixels)
     top: float  # highest the upper lip may go, face frame y (IPD): the nose is above
+    veto: ChromaVeto | None = None  # shading guard, refreshed with ``classifier``
     areas: deque[float] = field(default_factory=lambda: deque(maxlen=60))  # recent blob areas
+    widths: deque[float] = field(default_factory=lambda: deque(maxlen=60))  # corner distances, IPD
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,6 +155,48 @@ def _zone(patch: Patch, x0: float, x1: float, y0: float, y1: float) -> tuple[sli
     return slice(max(r0, 0), min(max(r1, 0), h)), slice(max(c0, 0), min(max(c1, 0), w))
 
 
+def _chroma(model: Gaussian) -> Gaussian:
+    """The marginal over a*, b* and the pseudo-hue: the channels that shading leaves alone."""
+    return Gaussian(model.mean[1:], model.cov[1:, 1:])
+
+
+@dataclass(frozen=True, slots=True)
+class ChromaVeto:
+    """Lip and skin told apart by chroma alone (a*, b*, pseudo-hue; the lightness weight is
+    0): a pixel scoring below ``cut`` is skin whatever its lightness."""
+
+    classifier: LinearClassifier
+    cut: float
+
+    @staticmethod
+    def between(lip: Gaussian, skin: Gaussian) -> ChromaVeto | None:
+        """None where chroma does not separate lips from skin (a grey picture)."""
+        lip_chroma, skin_chroma = _chroma(lip), _chroma(skin)
+        c = LinearClassifier.between(lip_chroma, skin_chroma)
+        if c.separation < _MIN_CHROMA_SEPARATION:
+            return None
+        low = skin_chroma.project(c.w)[0] + c.bias
+        high = lip_chroma.project(c.w)[0] + c.bias
+        return ChromaVeto(
+            LinearClassifier(np.r_[0.0, c.w], c.bias, c.separation),
+            low + _VETO_FRACTION * (high - low),
+        )
+
+    def skin(self, features: npt.NDArray[np.float32]) -> npt.NDArray[np.bool_]:
+        """(h, w, 4) feature image -> (h, w) bool."""
+        vetoed: npt.NDArray[np.bool_] = self.classifier.score(features) < self.cut
+        return vetoed
+
+
+def _chroma_veto(
+    model: MouthModel, features: npt.NDArray[np.float32]
+) -> npt.NDArray[np.bool_] | None:
+    """Pixels whose chroma alone says skin (less than a quarter of the way from the skin's
+    chroma to the lips'): shading (a cheek's fold, the shadow under the lower lip) darkens
+    skin without reddening it. None where chroma does not separate lips from skin."""
+    return model.veto.skin(features) if model.veto is not None else None
+
+
 # -- skin: is the face still there? ------------------------------------------------------
 
 
@@ -142,22 +223,66 @@ def skin_fraction(frame: Image, axes: FaceAxes, skin: Gaussian, sigma: float) ->
 # -- the blob ----------------------------------------------------------------------------
 
 
-def _prior(model: MouthModel) -> npt.NDArray[np.uint8]:
-    """Where the lips can be in this frame: around last frame's blob (the lower lip may
-    drop far)."""
+def _prior(model: MouthModel) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+    """Where the lips can be in this frame: around last frame's blob, and that region with
+    the lower lip's drop below it."""
     assert model.blob is not None
-    grown = cv2.dilate(model.blob, _PRIOR_GROW)
-    region = np.maximum(grown, cv2.dilate(grown, _PRIOR_DROP, anchor=(0, 0), iterations=2))
+    grown = cast(npt.NDArray[np.uint8], cv2.dilate(model.blob, _PRIOR_GROW))
+    bottom_anchor = (0, _PRIOR_DROP.shape[0] - 1)
+    dropped = cv2.dilate(grown, _PRIOR_DROP, anchor=bottom_anchor, iterations=2)
+    region: npt.NDArray[np.uint8] = np.maximum(grown, dropped)
     top = int(round((model.top - Y_RANGE[0]) * PX))
+    grown[: max(top, 0)] = 0
     region[: max(top, 0)] = 0
-    return region
+    return grown, region
+
+
+def _with_usual_width(model: MouthModel, region: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """``region`` plus an ellipse of the usual mouth's width around the expected centre.
+
+    A mouth does not shrink to a part of itself from one frame to the next, but its colour
+    can fade over a part of it for a frame (motion blur, a highlight): with the search
+    grown only from last frame's blob, a partial blob stays partial (d12: a third of the
+    mouth for 7 frames)."""
+    if len(model.widths) < _USUAL_AREA_AFTER:
+        return region
+    half = 0.5 * float(np.median(model.widths)) + _USUAL_MARGIN
+    centre = (int(round(patch_x(model.centre[0]))), int(round(patch_y(model.centre[1]))))
+    axes = (int(round(half * PX)), int(round(_USUAL_HALF_HEIGHT * PX)))
+    widened = region.copy()
+    cv2.ellipse(widened, centre, axes, 0.0, 0.0, 360.0, 1, thickness=cv2.FILLED)
+    top = int(round((model.top - Y_RANGE[0]) * PX))
+    widened[: max(top, 0)] = 0
+    return widened
+
+
+def patch_x(x: float) -> float:
+    """Patch column of face-frame x (IPD)."""
+    return (x - X_RANGE[0]) * PX
+
+
+def patch_y(y: float) -> float:
+    """Patch row of face-frame y (IPD)."""
+    return (y - Y_RANGE[0]) * PX
+
+
+@dataclass(frozen=True, slots=True)
+class _Lips:
+    """One frame's lip segmentation (patch pixels)."""
+
+    mask: npt.NDArray[np.uint8]  # lip pixels, opened and closed
+    excess: npt.NDArray[np.float32]  # discriminant score minus the threshold
 
 
 def _segment(
-    model: MouthModel, features: npt.NDArray[np.float32], region: npt.NDArray[np.uint8]
-) -> npt.NDArray[np.uint8]:
+    model: MouthModel,
+    features: npt.NDArray[np.float32],
+    region: npt.NDArray[np.uint8],
+    allowed: npt.NDArray[np.uint8] | None = None,
+) -> _Lips:
     """Lip pixels: discriminant score above an Otsu threshold found inside ``region``
-    (kept between the two classes' means), then opened and closed."""
+    (kept between the two classes' means), inside ``allowed`` (default ``region``) and
+    not vetoed by their chroma; then opened and closed."""
     score = cast(
         npt.NDArray[np.float32], cv2.GaussianBlur(model.classifier.score(features), (3, 3), 0)
     )
@@ -168,9 +293,14 @@ def _segment(
     high = mean_lip + model.classifier.bias
     threshold = otsu_threshold(inside) if inside.size > 30 else 0.0
     threshold = float(np.clip(threshold, low + 0.25 * (high - low), low + 0.75 * (high - low)))
-    mask = ((score > threshold) & (region > 0)).astype(np.uint8)
-    mask = cast(npt.NDArray[np.uint8], cv2.morphologyEx(mask, cv2.MORPH_OPEN, _OPEN))
-    return cast(npt.NDArray[np.uint8], cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE))
+    keep = (score > threshold) & ((region if allowed is None else allowed) > 0)
+    veto = _chroma_veto(model, features)
+    if veto is not None:
+        keep &= ~veto
+    lips = keep.astype(np.uint8)
+    mask = cast(npt.NDArray[np.uint8], cv2.morphologyEx(lips, cv2.MORPH_OPEN, _OPEN))
+    mask = cast(npt.NDArray[np.uint8], cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE))
+    return _Lips(mask, score - np.float32(threshold))
 
 
 def _select_blob(
@@ -196,16 +326,23 @@ def _select_blob(
             continue
         if x0 <= centroids[k + 1, 0] <= x0 + w and abs(local[k, 1] - local[main, 1]) < 0.7:
             keep.append(k + 1)
-    blob = np.isin(labels, keep).astype(np.uint8)
+    chosen = np.zeros(count, np.uint8)
+    chosen[keep] = 1
+    blob = chosen[cast(npt.NDArray[np.int32], labels)]
     # Bridge the teeth or the dark inside of an open mouth between the two lips.
     iterations = 3 if len(keep) > 1 else 1
     blob = cast(
         npt.NDArray[np.uint8], cv2.morphologyEx(blob, cv2.MORPH_CLOSE, _JOIN, iterations=iterations)
     )
-    contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    return _largest_filled(blob)
+
+
+def _largest_filled(mask: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8] | None:
+    """The mask's largest outer contour, filled (holes closed); None if it is empty."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
-    filled = np.zeros_like(blob)
+    filled = np.zeros_like(mask)
     cv2.drawContours(filled, [max(contours, key=cv2.contourArea)], -1, 1, thickness=cv2.FILLED)
     return filled
 
@@ -217,17 +354,34 @@ def _ray_exit(
     mask: npt.NDArray[np.uint8], start: FloatArray, directions: FloatArray, reach: float
 ) -> FloatArray:
     """For each direction, the farthest mask pixel along the ray from ``start`` (patch px)."""
-    steps = np.arange(0.0, reach, 1.0)
-    pts = start[None, None, :] + steps[None, :, None] * directions[:, None, :]
+    steps, along_x, along_y = _ray_steps(directions, reach)
     h, w = mask.shape
-    xi = np.clip(np.round(pts[..., 0]).astype(int), 0, w - 1)
-    yi = np.clip(np.round(pts[..., 1]).astype(int), 0, h - 1)
-    inside = mask[yi, xi] > 0
-    inside &= (
-        (pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1)
-    )
+    x = start[0] + along_x
+    y = start[1] + along_y
+    inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
+    columns = np.rint(x[inside]).astype(np.intp)
+    rows = np.rint(y[inside]).astype(np.intp)
+    inside[inside] = mask.ravel()[rows * w + columns] > 0
     last = np.where(inside.any(axis=1), inside.shape[1] - 1 - np.argmax(inside[:, ::-1], axis=1), 0)
     return np.asarray(start[None, :] + steps[last][:, None] * directions)
+
+
+_RAY_STEPS: dict[tuple[bytes, float], tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+
+def _ray_steps(directions: FloatArray, reach: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The unit steps along rays in ``directions`` up to ``reach`` and their (x, y)
+    offsets, (rays, steps) each: the same for every frame, so made once."""
+    key = (directions.tobytes(), reach)
+    if key not in _RAY_STEPS:
+        steps = np.arange(0.0, reach, 1.0)
+        offsets = steps[None, :, None] * directions[:, None, :]
+        _RAY_STEPS[key] = (
+            steps,
+            np.ascontiguousarray(offsets[..., 0]),
+            np.ascontiguousarray(offsets[..., 1]),
+        )
+    return _RAY_STEPS[key]
 
 
 _ANGLES = np.linspace(0.0, 2.0 * np.pi, RAYS, endpoint=False)
@@ -256,30 +410,59 @@ def _valley_depth(light: npt.NDArray[np.float32], x: int, y: int, half: int = 3)
 
 def _extend_corner(
     light: npt.NDArray[np.float32], corner: FloatArray, outward: int, reference: float
-) -> FloatArray:
+) -> FloatArray | None:
     """Follow the dark line between the lips outward from a blob corner to where it
-    fades: the lip colour thins out before the lips meet, the line does not."""
+    fades: the lip colour thins out before the lips meet, the line does not. The end is
+    placed between the last column deep enough and the first too shallow, where the
+    depth crosses the limit; None when the line does not go beyond ``corner``."""
     h, w = light.shape
     x, y = int(round(corner[0])), int(round(corner[1]))
-    best = corner
+    best: FloatArray | None = None
     limit = -max(2.5, _LINE_FADE * abs(reference))
+    last = limit
     for step in range(1, int(_LINE_REACH * PX) + 1):
         xi = x + outward * step
         if not 0 <= xi < w:
             break
         depth, row = min((_valley_depth(light, xi, yy), yy) for yy in range(y - 1, y + 2))
         if depth > limit:
+            if best is not None:
+                best = best + np.array([outward * _crossing(limit - last, limit - depth), 0.0])
             break
-        y = row
+        y, last = row, depth
         best = np.array([float(xi), float(row)])
     return best
 
 
+def _crossing(inside: float, outside: float) -> float:
+    """Where, between a pixel ``inside`` a boundary by this margin (> 0) and its
+    neighbour ``outside`` it (margin <= 0), the margin crosses zero: 0 to 1 px."""
+    return float(np.clip(inside / max(inside - outside, 1e-6), 0.0, 1.0))
+
+
+def _refine_end(excess: npt.NDArray[np.float32], corner: FloatArray, outward: int) -> FloatArray:
+    """A blob corner moved outward to where the lip score crosses the threshold between
+    its pixel and the next one out (the blob's last pixel centre is half a pixel inside
+    the boundary on average: 0.01 IPD)."""
+    h, w = excess.shape
+    x, y = int(round(corner[0])), int(round(corner[1]))
+    if not (0 <= y < h and 0 <= x < w and 0 <= x + outward < w):
+        return corner
+    inside, outside = float(excess[y, x]), float(excess[y, x + outward])
+    if inside <= 0.0 or outside > 0.0:
+        return corner
+    return np.array([x + outward * _crossing(inside, outside), corner[1]])
+
+
 def _measure(
-    filled: npt.NDArray[np.uint8], light: npt.NDArray[np.float32] | None = None
+    filled: npt.NDArray[np.uint8],
+    light: npt.NDArray[np.float32] | None = None,
+    excess: npt.NDArray[np.float32] | None = None,
 ) -> _Shape | None:
     """The radial-spanning polygon and the mouth points of a filled blob (patch px);
-    with ``light`` (the patch's lightness) the corners follow the line between the lips."""
+    with ``light`` (the patch's lightness) the corners follow the line between the lips,
+    with ``excess`` (lip score minus threshold) a corner that does not is placed to the
+    sub-pixel where the score crosses the threshold."""
     moments = cv2.moments(filled, binaryImage=True)
     if moments["m00"] < 4:
         return None
@@ -295,6 +478,9 @@ def _measure(
     right = np.array([xs[order[:n]].mean(), ys[order[:n]].mean()])  # image left = subject's right
     left = np.array([xs[order[-n:]].mean(), ys[order[-n:]].mean()])
     mid = (left + right) / 2.0
+    if excess is not None:
+        right = _refine_end(excess, right, -1)
+        left = _refine_end(excess, left, 1)
     if light is not None:
         column = int(round(mid[0]))
         rows = np.flatnonzero(filled[:, column])
@@ -304,13 +490,15 @@ def _measure(
                 # Start on the line: the darkest row near each blob corner.
                 for side, outward in ((0, -1), (1, 1)):
                     point = right if side == 0 else left
-                    cx = int(np.clip(round(point[0]), 0, light.shape[1] - 1))
-                    r0 = int(np.clip(round(point[1]) - 3, 3, light.shape[0] - 4))
-                    r1 = int(np.clip(round(point[1]) + 4, r0 + 1, light.shape[0] - 3))
+                    cx = min(max(round(point[0]), 0), light.shape[1] - 1)
+                    r0 = min(max(round(point[1]) - 3, 3), light.shape[0] - 4)
+                    r1 = min(max(round(point[1]) + 4, r0 + 1), light.shape[0] - 3)
                     depth, row = min((_valley_depth(light, cx, r), r) for r in range(r0, r1))
                     if depth < -2.5:
                         start = np.array([point[0], float(row)])
                         extended = _extend_corner(light, start, outward, reference)
+                        if extended is None:
+                            extended = start
                         if side == 0:
                             right = extended
                         else:
@@ -429,8 +617,10 @@ def learn_mouth(frame: Image, axes: FaceAxes) -> MouthModel | None:
     region[
         max(int(row - 0.16 * PX), 0) : int(row + 0.2 * PX), _zone(patch, -0.5, 0.5, 0.0, 1.0)[1]
     ] = 1
-    model = MouthModel(lip, skin, LinearClassifier.between(lip, skin), centre, None, -1.0)
-    blob = _select_blob(_segment(model, features, region), patch, centre)
+    classifier = LinearClassifier.between(lip, skin)
+    veto = ChromaVeto.between(lip, skin)
+    model = MouthModel(lip, skin, classifier, centre, None, -1.0, veto)
+    blob = _select_blob(_segment(model, features, region).mask, patch, centre)
     shape = _measure(blob) if blob is not None else None
     if shape is None or model.classifier.separation < _MIN_SEPARATION:
         return None
@@ -457,6 +647,145 @@ def _reacquire_region(
     return region
 
 
+def _guard_chin(
+    model: MouthModel,
+    features: npt.NDArray[np.float32],
+    lips: _Lips,
+    blob: npt.NDArray[np.uint8],
+    near: npt.NDArray[np.uint8] | None,
+    patch: Patch,
+) -> npt.NDArray[np.uint8] | None:
+    """Keep the blob off the chin: below the lower lip are lip-like colours (a beard's
+    stubble, the shadow of the fold under the lip, a reddish chin) that a lip blob takes
+    in as it grows down.
+
+    Where the blob reaches below the ordinary search (``near``) without being a lower lip
+    that dropped with the jaw (``_open_mouth``), the blob found inside ``near`` only
+    replaces it; the blob of a closed mouth ends, in each column, a lower lip's thickness
+    below the line between the lips."""
+    opened = _open_mouth(model, features, lips.mask, blob)
+    if not opened and near is not None and np.count_nonzero(blob > near) > 2:
+        inside = _select_blob(lips.mask & near, patch, model.centre)
+        if inside is None:
+            return None
+        blob, opened = inside, _open_mouth(model, features, lips.mask, inside)
+    return blob if opened else _cut_below_line(blob, features[:, :, 0], model.skin)
+
+
+def _cut_below_line(
+    blob: npt.NDArray[np.uint8], light: npt.NDArray[np.float32], skin: Gaussian
+) -> npt.NDArray[np.uint8]:
+    """A closed mouth's blob, each column cut ``_LOWER_LIP_MAX`` below the line between
+    the lips there (the column's deepest brightness valley inside the blob): the lower
+    lip is no thicker than that. A column's part below is kept where it is far darker
+    than the skin (``_INSIDE_DARKNESS`` skin standard deviations, on average): the
+    mouth's inside (a lip-coloured tongue), shadowed as no skin is; the chin's shading
+    and stubble darken the skin less. The largest remaining part, filled."""
+    x, y, w, h = cv2.boundingRect(blob)
+    thickness = int(round(_LOWER_LIP_MAX * PX))
+    if h <= thickness + 1:
+        return blob
+    half = 3
+    rows = slice(max(y - half, 0), min(y + h + half, blob.shape[0]))
+    box = light[rows, x : x + w]
+    inside = blob[rows, x : x + w] > 0
+    valley = np.full(box.shape, np.inf, np.float32)
+    valley[half:-half] = box[half:-half] - 0.5 * (box[: -2 * half] + box[2 * half :])
+    valley[~inside] = np.inf
+    line = _smooth_line(np.argmin(valley, axis=0), np.asarray(inside.any(axis=0)))
+    below = inside & (np.arange(box.shape[0])[:, None] > line[None, :] + thickness)
+    count = below.sum(axis=0)
+    if not count.any():
+        return blob
+    mean = (box * below).sum(axis=0) / np.maximum(count, 1)
+    dark = skin.mean[0] - _INSIDE_DARKNESS * float(np.sqrt(skin.cov[0, 0]))
+    chin = (count > 0) & (mean > dark)
+    if not chin.any():
+        return blob
+    cut = blob.copy()
+    cut[rows, x : x + w][below & chin[None, :]] = 0
+    filled = _largest_filled(cut)
+    return blob if filled is None else filled
+
+
+def _smooth_line(rows: npt.NDArray[np.intp], valid: npt.NDArray[np.bool_]) -> FloatArray:
+    """The line between the lips, one row per column: the running median of the valid
+    columns' rows over ``_LINE_SMOOTHING`` IPD (a column's deepest valley can be a fold
+    on the chin; the line is smooth), the nearest valid column's for the others."""
+    columns = np.flatnonzero(valid)
+    size = 2 * max(1, int(round(0.5 * _LINE_SMOOTHING * PX))) + 1
+    valid_rows = np.ascontiguousarray(rows[columns].astype(np.uint8).reshape(1, -1))
+    smooth = cv2.medianBlur(valid_rows, size).ravel().astype(np.float64)
+    line: FloatArray = np.interp(np.arange(rows.size), columns, smooth)
+    return line
+
+
+def _open_mouth(
+    model: MouthModel,
+    features: npt.NDArray[np.float32],
+    mask: npt.NDArray[np.uint8],
+    blob: npt.NDArray[np.uint8],
+) -> bool:
+    """Whether the blob's bottom is a lower lip under an open mouth, in most columns
+    across the mouth's middle: above the lower lip (no thicker than a lip) lies the
+    mouth's inside (teeth, tongue, the dark inside: not skin, at least ``_MIN_OPENING``
+    high). The jaw opens the mouth when it drops, so only such a lower lip may drop far.
+    A blob grown onto the chin is solid lip colour there (a closed mouth), or has skin
+    above its bottom part (the skin between the lower lip and a reddish chin)."""
+    x, _, w, _ = cv2.boundingRect(blob)
+    middle = x + w // 2
+    half = int(round(_GUARD_HALF_SPAN * PX))
+    band = slice(max(middle - half, 0), min(middle + half + 1, blob.shape[1]), _GUARD_STEP)
+    inside, band_features = blob[:, band] > 0, features[:, band]
+    inverse: FloatArray = np.linalg.inv(model.skin.cov).astype(np.float64)
+    # The inside is darker than the lips around it, whatever the lip classifier makes of
+    # it (a lip-coloured tongue, the dark inside that the lightness term takes for lip).
+    darker = model.lip.mean[0] - _DARKER_THAN_LIPS * float(np.sqrt(model.lip.cov[0, 0]))
+    dark = band_features[:, :, 0] < darker
+    lip = (mask[:, band] > 0) & ~dark
+    votes = [
+        _opens_above_lip(
+            inside[:, k], lip[:, k], dark[:, k], band_features[:, k], model.skin.mean, inverse
+        )
+        for k in range(inside.shape[1])
+        if inside[:, k].any()
+    ]
+    return bool(votes) and 2 * sum(votes) > len(votes)
+
+
+def _opens_above_lip(
+    inside: npt.NDArray[np.bool_],
+    lip: npt.NDArray[np.bool_],
+    dark: npt.NDArray[np.bool_],
+    features: npt.NDArray[np.float32],
+    skin_mean: FloatArray,
+    skin_inverse: FloatArray,
+) -> bool:
+    """One patch column (blob, lip mask, darker than the lips, features): from the blob's
+    bottom up, a lip run no thicker than a lip, then a run of non-lip pixels at least
+    ``_MIN_OPENING`` high (it may reach the blob's top: the thin upper lip over the teeth
+    is often missing from the blob), mostly not skin-coloured or with the mouth's dark
+    inside within ``_INSIDE_REACH`` above the lower lip (a pale tongue looks like skin)."""
+    rows = np.flatnonzero(inside)
+    row = int(rows[-1])
+    while row >= rows[0] and inside[row] and lip[row]:
+        row -= 1
+    lip_bottom = int(rows[-1]) - row
+    if lip_bottom == 0 or lip_bottom > _LOWER_LIP_MAX * PX:
+        return False
+    gap_bottom = row
+    while row >= rows[0] and inside[row] and not lip[row]:
+        row -= 1
+    if gap_bottom - row < _MIN_OPENING * PX:
+        return False
+    offset = features[row + 1 : gap_bottom + 1].astype(np.float64) - skin_mean
+    distance2 = np.einsum("ij,jk,ik->i", offset, skin_inverse, offset)
+    if np.mean(distance2 < _SKIN_DISTANCE2) < 0.5:
+        return True
+    reach = slice(max(gap_bottom - int(round(_INSIDE_REACH * PX)), 0), gap_bottom + 1)
+    return int(np.count_nonzero(dark[reach] & inside[reach])) >= 2
+
+
 def _plausible(shape: _Shape, blob: npt.NDArray[np.uint8]) -> bool:
     """A lip blob that fills half the patch or runs off its edge is not a mouth."""
     width = abs(shape.left[0] - shape.right[0]) / PX
@@ -480,11 +809,18 @@ def track_mouth(
     the line between the lips)."""
     patch = mouth_patch(frame, axes)
     features = lip_features(patch.image)
-    region = _prior(model) if model.blob is not None else _reacquire_region(model, features, patch)
-    mask = _segment(model, features, region)
-    blob = _select_blob(mask, patch, model.centre)
+    near: npt.NDArray[np.uint8] | None = None
+    if model.blob is not None:
+        near, region = _prior(model)
+    else:
+        region = _reacquire_region(model, features, patch)
+    lips = _segment(model, features, region, _with_usual_width(model, region))
+    blob = _select_blob(lips.mask, patch, model.centre)
+    if blob is not None:
+        near_allowed = _with_usual_width(model, near) if near is not None else None
+        blob = _guard_chin(model, features, lips, blob, near_allowed, patch)
     light = cast(npt.NDArray[np.float32], cv2.GaussianBlur(features[:, :, 0], (3, 3), 0))
-    shape = _measure(blob, light) if blob is not None else None
+    shape = _measure(blob, light, lips.excess) if blob is not None else None
     if blob is None or shape is None or not _plausible(shape, blob):
         model.blob = None
         return None
@@ -503,6 +839,7 @@ def track_mouth(
     )
     usual = float(np.median(model.areas)) if len(model.areas) >= _USUAL_AREA_AFTER else shape.area
     model.areas.append(shape.area)
+    model.widths.append(width)
     if adapt > 0.0 and shape.area <= max_adapt_area * usual:
         # Follow the light only on an ordinary-looking mouth: a blob that has grown onto
         # the chin must not teach the lip model that chin is lip.
@@ -511,6 +848,7 @@ def track_mouth(
             model.lip = model.lip.blend(lip, adapt)
             model.skin = model.skin.blend(skin, adapt)
             model.classifier = LinearClassifier.between(model.lip, model.skin)
+            model.veto = ChromaVeto.between(model.lip, model.skin)
     model.centre = (1.0 - _CENTRE_RATE) * model.centre + _CENTRE_RATE * centre
     model.blob = blob
     return result

@@ -60,7 +60,7 @@ def parabolic_peak(values: npt.NDArray[np.floating], index: int) -> float:
         )
         denominator = left - 2.0 * centre + right
         if denominator < 0.0:
-            return index + float(np.clip(0.5 * (left - right) / denominator, -0.5, 0.5))
+            return index + min(max(0.5 * (left - right) / denominator, -0.5), 0.5)
     return float(index)
 
 
@@ -114,11 +114,11 @@ def cut_patch(
     height = int(round((y_range[1] - y_range[0]) * px)) + 1
     anchor = np.array([-x_range[0] * px, -y_range[0] * px])
     a = axes.scale / px
-    linear = np.array(
-        [[a * axes.across[0], a * axes.down[0]], [a * axes.across[1], a * axes.down[1]]]
-    )
-    shift = centre - linear @ anchor
-    to_frame = np.hstack([linear, shift[:, None]])
+    (across_x, across_y), (down_x, down_y) = axes.across.tolist(), axes.down.tolist()
+    linear = np.array([[a * across_x, a * down_x], [a * across_y, a * down_y]])
+    to_frame = np.empty((2, 3))
+    to_frame[:, :2] = linear
+    to_frame[:, 2] = centre - linear @ anchor
     image = cv2.warpAffine(
         frame,
         to_frame,

@@ -41,6 +41,7 @@ This file knows the state machine and the outputs; the parts live in
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field, fields, replace
 from typing import Final, cast
 
@@ -157,6 +158,18 @@ class TrackerConfig:
     max_roll_step: float = 0.12
     """Largest change of the roll from one frame to the next for a pair of matched pupils,
     radians (as ``max_scale_step``)."""
+    pair_history: int = 8
+    """A pair of matched pupils at the usual IPD (``max_scale_step``) whose roll is within
+    ``max_roll_step`` of one of the last this many pairs both matched is no slip either,
+    however far it is from last frame's: a pupil that slipped (onto a glasses rim) or was
+    held while unseen left last frame's pair wrong, and its move back restores the
+    earlier roll (0: only last frame's pair counts). The same rolls make a frame
+    plausible (``max_roll_jump``)."""
+    roll_min_score: float = 0.85
+    """A pair of matched pupils at the usual IPD whose roll changed more than
+    ``max_roll_step`` is still no slip when both match their eye's picture at least this
+    well (fraction of the open eye's template match): a head shaken in a laugh rolls
+    faster than a pupil slips."""
     reacquire_after: int = 5
     """Frames after which an unseen pupil is searched for again with the iris detector
     (not the template) around where it should be."""
@@ -462,6 +475,9 @@ class _Face:
     recheck: _Recheck | None = None  # a re-check under way (``verify_parts``)
     lids: LidCalibration = field(default_factory=LidCalibration)
     motion: FaceMotion = field(default_factory=FaceMotion)
+    # the roll of the last frames whose pupils were both matched (``pair_history``)
+    rolls: deque[float] = field(default_factory=deque)
+    both_matched: bool = False  # this frame's pupils both matched, neither slipped
 
 
 class FaceTracker:
@@ -582,7 +598,8 @@ class FaceTracker:
         face = self._face
         assert face is not None
         predicted = FaceAxes.from_pupils(face.pupil_right, face.pupil_left)
-        search_axes = replace(predicted, scale=face.scale)  # last frame, smoothed size
+        # last frame's pupils, the smoothed size
+        search_axes = FaceAxes(predicted.origin, predicted.across, predicted.down, face.scale)
         left, right, pupil_left, pupil_right = self._locate_eyes(
             frame, face, predicted, search_axes
         )
@@ -599,7 +616,7 @@ class FaceTracker:
         self._commit(frame, face, axes, left, right, pupil_left, pupil_right)
         if not self._recheck(frame, face, axes):
             return self._untracked()
-        return self._measurement(frame, left, right, pupil_left, pupil_right, mouth)
+        return self._measurement(frame, axes, left, right, pupil_left, pupil_right, mouth)
 
     def _track_eye(
         self, frame: Image, predicted: FloatArray, axes: FaceAxes, model: EyeModel
@@ -632,6 +649,7 @@ class FaceTracker:
         left = self._track_eye(frame, face.pupil_left, search_axes, face.eye_left)
         tracked_left, tracked_right = left.pupil, right.pupil
         left, right = self._drop_slipped(face, predicted, left, right)
+        face.both_matched = left.found and right.found  # before any find by ``_reacquire``
         face.lost_left = 0 if left.found else face.lost_left + 1
         face.lost_right = 0 if right.found else face.lost_right + 1
         if max(face.lost_left, face.lost_right) >= self.config.reacquire_after:
@@ -642,21 +660,37 @@ class FaceTracker:
         self, face: _Face, predicted: FaceAxes, left: EyeResult, right: EyeResult
     ) -> tuple[EyeResult, EyeResult]:
         """Both matched, but the pair must still look like the same face: the inter-pupil
-        distance changes slowly and the head does not roll 10 degrees in a frame. If not,
-        the eye that moved more is the one that slipped (onto a lash line, an eyebrow, a
-        glasses rim): it counts as not found."""
+        distance changes slowly and the head does not roll 10 degrees in a frame (from
+        last frame's pair, or from one of the recent pairs both seen: ``pair_history``).
+        If not, the eye that moved more is the one that slipped (onto a lash line, an
+        eyebrow, a glasses rim): it counts as not found."""
         if not (left.found and right.found):
             return left, right
         cfg = self.config
         pair = FaceAxes.from_pupils(right.pupil, left.pupil)
-        if not (
-            abs(pair.scale / face.scale - 1.0) > cfg.max_scale_step
-            or abs(pair.angle - predicted.angle) > cfg.max_roll_step
+        rolls = [predicted.angle, *face.rolls]
+        if abs(pair.scale / face.scale - 1.0) <= cfg.max_scale_step and (
+            any(abs(pair.angle - angle) <= cfg.max_roll_step for angle in rolls)
+            or self._rolled_fast(face, pair, left, right)
         ):
             return left, right
         if np.hypot(*(left.pupil - face.pupil_left)) > np.hypot(*(right.pupil - face.pupil_right)):
             return replace(left, found=False), right
         return left, replace(right, found=False)
+
+    def _rolled_fast(self, face: _Face, pair: FaceAxes, left: EyeResult, right: EyeResult) -> bool:
+        """The head rolled faster than ``max_roll_step`` (shaken in a laugh): both pupils
+        match their eye's picture about as well as the open eye does (a pupil that
+        slipped onto a rim, a brow or a lash line does not), and the roll is within
+        ``max_roll_jump`` of the last pair both seen."""
+        cfg = self.config
+        least = cfg.roll_min_score
+        return (
+            bool(face.rolls)
+            and abs(pair.angle - face.rolls[-1]) <= cfg.max_roll_jump
+            and left.score >= least * face.eye_left.score_ref
+            and right.score >= least * face.eye_right.score_ref
+        )
 
     def _reacquire(
         self, frame: Image, face: _Face, axes: FaceAxes, left: EyeResult, right: EyeResult
@@ -703,13 +737,14 @@ class FaceTracker:
         )
 
     def _plausible(self, face: _Face, axes: FaceAxes, predicted: FaceAxes) -> bool:
-        """The pupils still make a face: about last frame's size and roll, and not rolled
-        too far."""
+        """The pupils still make a face: about last frame's size, about the roll of last
+        frame or of a recent pair both seen (``pair_history``), and not rolled too far."""
         cfg = self.config
+        angles = [predicted.angle, *face.rolls]
         return (
             cfg.min_scale_ratio * face.scale <= axes.scale <= cfg.max_scale_ratio * face.scale
             and abs(axes.angle) <= cfg.max_roll
-            and abs(axes.angle - predicted.angle) <= cfg.max_roll_jump
+            and min(abs(axes.angle - angle) for angle in angles) <= cfg.max_roll_jump
         )
 
     def _find_mouth(self, frame: Image, face: _Face, axes: FaceAxes) -> MouthResult | None:
@@ -723,25 +758,26 @@ class FaceTracker:
             self._colour_rate(face),
             max_adapt_area=cfg.colour_max_area,
         )
-        if mouth is not None and not (
-            cfg.min_mouth_drop <= mouth.centre[1] <= cfg.max_mouth_drop
-            and cfg.min_mouth_width <= mouth.width <= cfg.max_mouth_width
-            and self._on_lower_face(_to_local(mouth, axes))
+        local = _to_local(mouth, axes) if mouth is not None else None
+        if local is not None and not (
+            cfg.min_mouth_drop <= local.centre[1] <= cfg.max_mouth_drop
+            and cfg.min_mouth_width <= local.width <= cfg.max_mouth_width
+            and self._on_lower_face(local)
         ):
-            mouth = None
+            mouth = local = None
         if (
-            mouth is not None
+            local is not None
             and face.mouth_missing < cfg.mouth_hold
-            and self._mouth_jumped(face, _to_local(mouth, axes))
+            and self._mouth_jumped(face, local)
         ):
             # a jump: hold the last good mouth; held long enough, the new place is
             # taken (the mouth really is there now: re-acquired)
             face.mouth_missing += 1
             assert face.mouth_local is not None
             return _from_local(face.mouth_local, axes)
-        if mouth is not None:
+        if local is not None:
             face.mouth_missing = 0
-            face.mouth_local = _to_local(mouth, axes)
+            face.mouth_local = local
         elif face.mouth_local is not None and face.mouth_missing < cfg.mouth_hold:
             face.mouth_missing += 1
             mouth = _from_local(face.mouth_local, axes)
@@ -818,6 +854,10 @@ class FaceTracker:
         learn from it."""
         cfg = self.config
         face.pupil_right, face.pupil_left = pupil_right, pupil_left
+        if face.both_matched and cfg.pair_history:
+            face.rolls.append(axes.angle)
+            while len(face.rolls) > cfg.pair_history:
+                face.rolls.popleft()
         rate = cfg.scale_smoothing
         face.scale = (1.0 - rate) * face.scale + rate * axes.scale
         self._last_centre = axes.origin
@@ -867,18 +907,19 @@ class FaceTracker:
     def _measurement(
         self,
         frame: Image,
+        axes: FaceAxes,
         left: EyeResult,
         right: EyeResult,
         pupil_left: FloatArray,
         pupil_right: FloatArray,
         mouth: MouthResult,
     ) -> Measurement:
-        """The frame's Measurement: feature points, parameters, blinks. The eye models are
-        the current face's (a re-check may just have re-initialised it)."""
+        """The frame's Measurement: feature points, parameters, blinks (``axes``: those of
+        the pupils). The eye models are the current face's (a re-check may just have
+        re-initialised it)."""
         face = self._face
         assert face is not None
         if self.config.shut_lids:
-            axes = FaceAxes.from_pupils(pupil_right, pupil_left)
             looking_open = (looks_open(face.eye_left, left), looks_open(face.eye_right, right))
             left, right = _calibrated_lids(left, right, face.lids, axes, looking_open)
         features = _features(left, right, pupil_left, pupil_right, mouth)
@@ -894,7 +935,9 @@ class FaceTracker:
             params = raw
         if params is not raw:
             params.setflags(write=False)
-        closed = (self._closed(left, face.eye_left), self._closed(right, face.eye_right))
+        # how open each eye looks (one median of its history each: the costly part)
+        openness = (face.eye_left.openness(left), face.eye_right.openness(right))
+        closed = (self._closed(left, openness[0]), self._closed(right, openness[1]))
         return Measurement(
             True,
             params,
@@ -904,13 +947,14 @@ class FaceTracker:
             self.state,
             mouth.polygon,
             (left.score, right.score, mouth.area),
-            _diagnostics(face, left, right),
+            _diagnostics(face, left, right, openness),
         )
 
-    def _closed(self, result: EyeResult, model: EyeModel) -> bool:
+    def _closed(self, result: EyeResult, openness: float) -> bool:
         """Blink: no pupil seen, or the eye looks much less open than it usually does
-        (``EyeModel.openness``: template match, iris, lid distance)."""
-        return not result.found or model.openness(result) < self.config.closed_openness
+        (``openness``: ``EyeModel.openness`` of ``result``: template match, iris, lid
+        distance)."""
+        return not result.found or openness < self.config.closed_openness
 
     def _lose(self) -> None:
         if self._face is not None:
@@ -1019,7 +1063,9 @@ def _features(
     )
 
 
-def _diagnostics(face: _Face, left: EyeResult, right: EyeResult) -> dict[str, float]:
+def _diagnostics(
+    face: _Face, left: EyeResult, right: EyeResult, openness: tuple[float, float]
+) -> dict[str, float]:
     return {
         "darkness_left": left.darkness,
         "darkness_right": right.darkness,
@@ -1034,6 +1080,6 @@ def _diagnostics(face: _Face, left: EyeResult, right: EyeResult) -> dict[str, fl
         # relative to the open iris (at least 1 grey level, no division by zero)
         "iris_left": left.iris / max(face.eye_left.iris_ref, 1.0),
         "iris_right": right.iris / max(face.eye_right.iris_ref, 1.0),
-        "openness_left": face.eye_left.openness(left),
-        "openness_right": face.eye_right.openness(right),
+        "openness_left": openness[0],
+        "openness_right": openness[1],
     }

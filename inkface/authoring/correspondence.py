@@ -19,12 +19,15 @@ drawing i onto drawing j:
    every candidate is blurred by ``SMOOTH_SIGMA`` (where a drawing has no ink the flow is
    arbitrary, yet it carries the other drawing's strokes there), and the pair keeps,
    among those that fold or collapse at most ``MAX_FOLDED`` of the drawing (else the
-   in-betweens tear strokes apart), the one whose in-between at alpha = 0.5, drawn
-   through the renderers' 32 x 32 mesh, has the least half-strength ink
-   (``ghost_excess``) as a plain cross-dissolve (where any misalignment shows) plus as
-   the "ink" blend the renderers draw (``receiver.reference.blend_samples``; where
-   unmatched faint strokes, doubled, show);
-4. stored on a grid of ``STRIDE``-pixel cells (the mean of each cell), as float16.
+   in-betweens tear strokes apart), the one whose in-betweens at alpha = 0.25, 0.5 and
+   0.75, drawn on the cells of 4. through the renderers' mesh with the "ink" blend they
+   draw (``receiver.reference.blend_samples``), come out best (``in_between_figure``:
+   extra ink, i.e. double lines, plus half-strength ghost; ``pair_judge``);
+4. on a grid of ``STRIDE``-pixel cells (the mean of each cell), refined so that ink
+   lands on ink (``inkface.authoring._corr_refine``: optical flow between the two
+   drawings as the in-between carries them, each step kept only where it lowers that
+   figure; ``pair_cells``); stored as float16. A split set's eyes are judged through
+   two meshes side by side, as they are drawn (``judging_mesh``).
 
 It knows nothing about rendering; the receiver never imports it (nor cv2).
 """
@@ -32,6 +35,7 @@ It knows nothing about rendering; the receiver never imports it (nor cv2).
 from __future__ import annotations
 
 import argparse
+import functools
 import io
 import sys
 from collections.abc import Mapping, Sequence
@@ -41,6 +45,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from inkface.authoring._corr_refine import Judge, refine
 from inkface.protocol import write_atomic
 from inkface.receiver.artset import (
     CORRESPONDENCE,
@@ -51,22 +56,25 @@ from inkface.receiver.artset import (
     load_artset,
 )
 from inkface.receiver.reference import (
-    blend_samples,
     pixel_centres,
     premultiply,
-    sample_bilinear,
-    sample_crisp,
 )
-from inkface.receiver.warp import beier_neely, flow_at, invert_flow, mesh_field, mesh_grid
+from inkface.receiver.warp import beier_neely, invert_flow
 
 __all__ = [
     "FLOW_METHODS",
+    "GHOST_CAP",
+    "STRICT_GHOST_WEIGHT",
     "STRIDE",
     "candidate_flow",
     "extra_ink",
     "ghost_excess",
     "main",
+    "in_between_figure",
+    "pair_cells",
     "pair_flow",
+    "pair_judge",
+    "part_ghost",
     "part_flows",
     "stroke_image",
     "write_correspondence",
@@ -87,6 +95,11 @@ INK = 0.10
 """Darkness (fraction of full) from which a pixel counts as ink, for ``ghost_excess``."""
 HALF = (0.25, 0.75)
 """Half-strength ink: this range of full darkness."""
+GHOST_CAP = 0.02
+"""A part whose pairs' mean ``ghost_excess`` (``part_ghost``) is above this is found again
+with the ghost weighing more (``part_flows``): issue 21 bounds it at 0.03 per part."""
+STRICT_GHOST_WEIGHT = 5.0
+"""How much more the ghost weighs when a part is found again (``part_flows``)."""
 
 Floats = npt.NDArray[np.float32]
 
@@ -162,8 +175,12 @@ def candidate_flow(part: Part, i: int, j: int, method: str) -> npt.NDArray[np.fl
     return np.asarray(residual + seed_at, dtype=np.float32)
 
 
-def pair_flow(part: Part, i: int, j: int) -> npt.NDArray[np.float32]:
-    """The ``candidate_flow`` of ``FLOW_METHODS`` with the least ghosting for i -> j."""
+def pair_flow(
+    part: Part, i: int, j: int, mesh: tuple[int, int] = _MESH, ghost_weight: float = 1.0
+) -> npt.NDArray[np.float32]:
+    """The ``candidate_flow`` of ``FLOW_METHODS`` with the best in-betweens for i -> j
+    (``pair_judge``: extra ink and half-strength ghost through the ``mesh``)."""
+    judge = pair_judge(part, i, j, mesh, ghost_weight)
     best: tuple[float, npt.NDArray[np.float32]] | None = None
     for method in FLOW_METHODS:
         for raw in (
@@ -173,11 +190,39 @@ def pair_flow(part: Part, i: int, j: int) -> npt.NDArray[np.float32]:
             flow = _smoothed(raw)
             if method != "seed" and _folded(flow) > MAX_FOLDED:
                 continue  # tears strokes apart between the ends
-            figure = _mesh_ghost(part, i, j, flow)
+            figure = judge.score(_cells(flow, STRIDE))
             if best is None or figure < best[0]:
                 best = (figure, flow)
     assert best is not None
     return best[1]
+
+
+def pair_judge(
+    part: Part, i: int, j: int, mesh: tuple[int, int] = _MESH, ghost_weight: float = 1.0
+) -> Judge:
+    """How the pair i < j's in-betweens come out through the renderers' ``mesh``
+    (``_corr_refine.Judge``, scored by ``in_between_figure`` with ``ghost_weight``)."""
+    first, second = (
+        np.asarray(premultiply(part.drawings[k].image), dtype=np.float32) / np.float32(255)
+        for k in (i, j)
+    )
+    figure = functools.partial(in_between_figure, ghost_weight=ghost_weight)
+    return Judge(first, second, part.size, mesh, figure)
+
+
+def in_between_figure(
+    middle: npt.NDArray[np.floating],
+    ends: Sequence[npt.NDArray[np.floating]],
+    alpha: float,
+    ghost_weight: float = 1.0,
+) -> float:
+    """How badly an in-between at ``alpha`` of two ends is drawn: its ``extra_ink`` against
+    the ends' ink areas mixed by alpha, plus (at alpha = 1/2) ``ghost_weight`` times its
+    ``ghost_excess`` (when above 0)."""
+    figure = extra_ink(middle, ends, (1.0 - alpha, alpha))
+    if alpha == 0.5:
+        figure += ghost_weight * max(0.0, ghost_excess(middle, ends))
+    return figure
 
 
 def _smoothed(flow: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
@@ -186,11 +231,13 @@ def _smoothed(flow: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     return np.asarray(cv2.GaussianBlur(flow, (0, 0), SMOOTH_SIGMA), dtype=np.float32)
 
 
-def _folded(flow: npt.NDArray[np.float32]) -> float:
-    """Fraction of pixels where the in-between map X -> X + alpha F(X) folds or nearly
-    collapses (Jacobian determinant below ``_MIN_AREA``) at alpha = 0.5 or 1."""
-    dfx_dy, dfx_dx = np.gradient(flow[..., 0].astype(np.float64))
-    dfy_dy, dfy_dx = np.gradient(flow[..., 1].astype(np.float64))
+def _folded(flow: npt.NDArray[np.float32], spacing: tuple[float, float] = (1.0, 1.0)) -> float:
+    """Fraction of pixels (or cells, ``spacing`` (x, y) pixels apart) where the in-between
+    map X -> X + alpha F(X) folds or nearly collapses (Jacobian determinant below
+    ``_MIN_AREA``) at alpha = 0.5 or 1."""
+    step_y, step_x = spacing[1], spacing[0]
+    dfx_dy, dfx_dx = np.gradient(flow[..., 0].astype(np.float64), step_y, step_x)
+    dfy_dy, dfy_dx = np.gradient(flow[..., 1].astype(np.float64), step_y, step_x)
     worst = np.zeros(flow.shape[:2], dtype=bool)
     for alpha in (0.5, 1.0):
         area = (1 + alpha * dfx_dx) * (1 + alpha * dfy_dy) - alpha**2 * dfx_dy * dfy_dx
@@ -204,25 +251,6 @@ def _inverted(flow: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     centres = pixel_centres(width, height).reshape(-1, 2)
     source = invert_flow(flow, (width, height), centres, 1.0)
     return np.asarray((source - centres).reshape(height, width, 2), dtype=np.float32)
-
-
-def _mesh_ghost(part: Part, i: int, j: int, flow: npt.NDArray[np.float32]) -> float:
-    """How badly the pair's in-between at alpha = 0.5 through the mesh ghosts: the
-    ``ghost_excess`` of the plain cross-dissolve (misalignment) plus that of the "ink"
-    blend the renderers draw (``receiver.reference.blend_samples``)."""
-    width, height = part.size
-    vertices = mesh_grid(part.size, _MESH).astype(np.float64)
-    flat = vertices.reshape(-1, 2)
-    source = invert_flow(flow, part.size, flat, 0.5)
-    target = source + flow_at(flow, part.size, source)
-    centres = pixel_centres(width, height)
-    at_source = centres + mesh_field((source - flat).reshape(vertices.shape), part.size)
-    at_target = centres + mesh_field((target - flat).reshape(vertices.shape), part.size)
-    first, second = (premultiply(part.drawings[k].image) for k in (i, j))
-    ends = [image.astype(np.float32) / 255 for image in (first, second)]
-    dissolve = 0.5 * sample_bilinear(first, at_source) + 0.5 * sample_bilinear(second, at_target)
-    drawn = [sample_crisp(first, at_source), sample_crisp(second, at_target)]
-    return ghost_excess(dissolve, ends) + ghost_excess(blend_samples(drawn, [0.5, 0.5]), ends)
 
 
 def _luminance(premultiplied: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
@@ -269,9 +297,14 @@ def ghost_excess(
     return first - sum(rest) / len(rest)
 
 
-def extra_ink(middle: npt.NDArray[np.floating], ends: Sequence[npt.NDArray[np.floating]]) -> float:
+def extra_ink(
+    middle: npt.NDArray[np.floating],
+    ends: Sequence[npt.NDArray[np.floating]],
+    weights: Sequence[float] | None = None,
+) -> float:
     """How much more ink an in-between has than its ends: the middle's ink area (darkness
-    >= ``INK`` of full, as ``ghost_excess``) over the mean of the ends' ink areas, minus 1.
+    >= ``INK`` of full, as ``ghost_excess``) over the mean of the ends' ink areas (or
+    their mix by ``weights``, e.g. (1 - alpha, alpha)), minus 1.
 
     A stroke carried onto its counterpart gives about 0; two misaligned copies of it
     (double lines, whether cross-dissolved or both at full strength) about +1; content
@@ -281,7 +314,8 @@ def extra_ink(middle: npt.NDArray[np.floating], ends: Sequence[npt.NDArray[np.fl
     if strengths is None:
         return 0.0
     first, *rest = (float((s >= INK).sum()) for s in strengths)
-    mean = sum(rest) / len(rest)
+    mix = [1.0 / len(rest)] * len(rest) if weights is None else list(weights)
+    mean = sum(w * area for w, area in zip(mix, rest, strict=True))
     return first / mean - 1.0 if mean > 0 else 0.0
 
 
@@ -294,16 +328,69 @@ def _cells(flow: npt.NDArray[np.float32], stride: int) -> npt.NDArray[np.float32
     )
 
 
-def part_flows(part: Part, stride: int = STRIDE) -> npt.NDArray[np.float32]:
-    """(D (D - 1) / 2, h, w, 2) float32: ``pair_flow`` of every pair i < j, per cell."""
+def part_flows(
+    part: Part, stride: int = STRIDE, mesh: tuple[int, int] = _MESH
+) -> npt.NDArray[np.float32]:
+    """(D (D - 1) / 2, h, w, 2) float32: every pair i < j's map per cell, ``pair_flow``
+    refined so that ink lands on ink (``pair_cells``). Where that leaves the part's mean
+    half-strength ghost (``part_ghost``) above ``GHOST_CAP``, every pair is found again
+    with the ghost weighing ``STRICT_GHOST_WEIGHT`` times as much."""
     count = len(part.drawings)
-    flows = [
-        _cells(pair_flow(part, i, j), stride) for i in range(count) for j in range(i + 1, count)
-    ]
-    if not flows:
+    pairs = [(i, j) for i in range(count) for j in range(i + 1, count)]
+    if not pairs:
         width, height = part.size
         return np.zeros((0, -(-height // stride), -(-width // stride), 2), dtype=np.float32)
-    return np.stack(flows)
+    flows = np.stack([pair_cells(part, i, j, stride, mesh) for i, j in pairs])
+    if part_ghost(part, flows, mesh) > GHOST_CAP:
+        strict = STRICT_GHOST_WEIGHT
+        flows = np.stack([pair_cells(part, i, j, stride, mesh, strict) for i, j in pairs])
+    return flows
+
+
+def part_ghost(part: Part, flows: npt.NDArray[np.float32], mesh: tuple[int, int] = _MESH) -> float:
+    """The mean ``ghost_excess`` over the part's pairs of their in-betweens at alpha = 1/2
+    through the ``mesh`` with the "ink" blend, for ``flows`` (``part_flows``' layout)."""
+    count = len(part.drawings)
+    pairs = [(i, j) for i in range(count) for j in range(i + 1, count)]
+    figures = []
+    for (i, j), cells in zip(pairs, flows, strict=True):
+        judge = pair_judge(part, i, j, mesh)
+        middle = judge.middle(np.asarray(cells, dtype=np.float32), 0.5)
+        figures.append(ghost_excess(middle, [judge.first, judge.second]))
+    return float(np.mean(figures)) if figures else 0.0
+
+
+def pair_cells(
+    part: Part,
+    i: int,
+    j: int,
+    stride: int = STRIDE,
+    mesh: tuple[int, int] = _MESH,
+    ghost_weight: float = 1.0,
+) -> npt.NDArray[np.float32]:
+    """(h, w, 2) the map of drawing i onto drawing j on ``stride``-pixel cells: the
+    ``pair_flow``, then the chamfer steps of ``_corr_refine.refine`` that improve its
+    in-betweens (strokes pulled onto their counterparts)."""
+    cells = _cells(pair_flow(part, i, j, mesh, ghost_weight), stride)
+    inks = [stroke_image(part.drawings[k].image) for k in (i, j)]
+    rows, cols = cells.shape[:2]
+    spacing = (part.size[0] / cols, part.size[1] / rows)
+
+    def tears(candidate: npt.NDArray[np.float32]) -> bool:
+        return _folded(candidate, spacing) > MAX_FOLDED
+
+    judge = pair_judge(part, i, j, mesh, ghost_weight)
+    return refine(cells, judge, inks[0], inks[1], tears)
+
+
+def judging_mesh(split: bool) -> tuple[int, int]:
+    """The renderers' mesh over a part as drawn: ``split`` (a split set's whole eyes
+    drawing) two halves of the usual mesh each, side by side."""
+    return (_MESH[0], 2 * _MESH[1]) if split else _MESH
+
+
+def _judging_mesh(artset: ArtSet, part: Part) -> tuple[int, int]:
+    return judging_mesh(part.name == "eyes" and artset.layout.split_eyes is not None)
 
 
 def write_correspondence(
@@ -319,7 +406,7 @@ def write_correspondence(
         if len(part.drawings) > 1:
             flows = (known or {}).get(part.name)
             if flows is None:
-                flows = part_flows(part, stride)
+                flows = part_flows(part, stride, _judging_mesh(artset, part))
             arrays[part.name] = flows.astype(np.float16)  # 0.06 px at 100
             digest = np.frombuffer(correspondence_digest(part), dtype=np.uint8)
             arrays[f"{part.name}_source"] = digest

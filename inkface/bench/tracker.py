@@ -1,8 +1,10 @@
 """``inkface bench tracker``: the face tracker against reference landmarks and blink labels.
 
 Per video: ``frames``, ``tracked_fraction`` (of the frames where the reference tracked a
-face), ``ms_per_frame_median``/``ms_per_frame_p95`` (``FaceTracker.update`` only, decode
-excluded, one OpenCV thread), and errors in units of the reference's inter-pupil distance:
+face), ``ms_per_frame_median``/``ms_per_frame_p95`` (wall time of ``FaceTracker.update``
+only, decode excluded, one OpenCV thread), ``cpu_ms_per_frame_median`` (the tracking
+thread's CPU time in that call: on a busy machine the wall time also counts waiting for a
+core), and errors in units of the reference's inter-pupil distance:
 ``pupil_err_median``, ``pupil_err_p90`` (OSF points 66/67), ``mouth_corner_err_median``
 (58/62), ``lip_mid_err_median`` (50/55), all over the frames both tracked. Where blink
 labels exist (the packaged ``inkface/bench/data/blink_labels.json``, or ``--blinks``):
@@ -35,6 +37,7 @@ import shutil
 import statistics
 import subprocess
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import partial
@@ -49,10 +52,10 @@ import numpy.typing as npt
 from inkface._options import add_data_dir
 from inkface.bench import osf_worker
 from inkface.protocol import NEUTRAL, InkfaceError, read_input
-from inkface.sender.capture import IMAGE_SUFFIXES
+from inkface.sender.capture import IMAGE_SUFFIXES, open_source
 from inkface.sender.tracker import FEATURE_COLUMNS, FaceTracker, Measurement, TrackerConfig
 from inkface.shared_data import find_shared_data, shared_data_dir
-from inkface.tracking import TrackedFrame, track_video
+from inkface.tracking import Progress, TrackedFrame, TrackedVideo, Tracking
 
 BLINK_LABELS = "data/blink_labels.json"  # package data of inkface.bench
 VIDEO_SUFFIXES = (".mp4", ".webm", ".avi", ".mkv", ".mov", ".m4v")
@@ -421,14 +424,19 @@ def score_video(
     reference: Path | None,
     labels: BlinkLabels | None,
     fps: float = 30.0,
+    cpu_times: list[float] | None = None,
 ) -> tuple[dict[str, Any], dict[str, list[float]]]:
-    """The per-video figures, and the raw error samples (for pooling into the summary)."""
+    """The per-video figures, and the raw error samples (for pooling into the summary).
+    ``times``: each frame's wall time in ``update``, ms; ``cpu_times``: the tracking
+    thread's CPU time in it."""
     n = len(measurements)
     table = feature_table(measurements)
     tracked = np.array([m.tracked for m in measurements])
+    cpu = list(cpu_times or [])
     result: dict[str, Any] = {
         "frames": n,
         "ms_per_frame_median": _round(float(np.median(times)) if times else None, 3),
+        "cpu_ms_per_frame_median": _round(float(np.median(cpu)) if cpu else None, 3),
         "ms_per_frame_p95": _round(float(np.percentile(times, 95)) if times else None, 3),
         "ms_p95_over_median": _round(
             float(np.percentile(times, 95) / max(np.median(times), 1e-9)) if times else None, 3
@@ -437,7 +445,13 @@ def score_video(
             float(np.median(np.array(times)[tracked])) if tracked.any() else None, 3
         ),
     }
-    samples: dict[str, list[float]] = {"pupil": [], "corner": [], "lip": [], "times": list(times)}
+    samples: dict[str, list[float]] = {
+        "pupil": [],
+        "corner": [],
+        "lip": [],
+        "times": list(times),
+        "cpu_times": cpu,
+    }
     if reference is not None and reference.is_file():
         ref = np.load(reference)
         points = ref["landmarks"].astype(np.float64)[:n]
@@ -849,8 +863,42 @@ def _group_summary(per_video: dict[str, Any], stems: list[str]) -> dict[str, Any
             "brow_rest_bias", lambda v: round(max(abs(x) for x in v), 4)
         ),
         "worst_ms_per_frame_median": worst("ms_per_frame_median", max),
+        "worst_cpu_ms_per_frame_median": worst("cpu_ms_per_frame_median", max),
         "worst_ms_p95_over_median": worst("ms_p95_over_median", max),
     }
+
+
+class CpuTimedTracker(FaceTracker):
+    """A ``FaceTracker`` that also keeps the CPU time of the calling (tracking) thread in
+    each ``update``, ms (``time.thread_time``: what the tracking costs, not the waits for
+    a core that the wall time counts on a busy machine)."""
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        super().__init__(config)
+        self.cpu_ms: list[float] = []
+
+    def update(self, frame: npt.NDArray[np.uint8]) -> Measurement:
+        start = time.thread_time_ns()
+        try:
+            return super().update(frame)
+        finally:
+            self.cpu_ms.append((time.thread_time_ns() - start) / 1e6)
+
+
+def _track(
+    video: Path,
+    tracker: FaceTracker,
+    max_frames: int | None,
+    resize: tuple[int, int] | None,
+    progress: Progress | None,
+) -> TrackedVideo:
+    """``inkface.tracking.track_video`` with this tracker (timed only around ``update``)."""
+    with Tracking(
+        open_source(video), tracker, max_frames=max_frames, resize=resize, progress=progress
+    ) as tracking:
+        for _ in tracking:
+            pass
+        return tracking.result()
 
 
 def _time_peer(peer: PeerOsf, video: str, frame: TrackedFrame) -> None:
@@ -881,7 +929,13 @@ def _run(
     peer: PeerOsf | None,
 ) -> int:
     per_video: dict[str, Any] = {}
-    pooled: dict[str, list[float]] = {"pupil": [], "corner": [], "lip": [], "times": []}
+    pooled: dict[str, list[float]] = {
+        "pupil": [],
+        "corner": [],
+        "lip": [],
+        "times": [],
+        "cpu_times": [],
+    }
     totals = {
         "frames": 0,
         "reference_frames": 0,
@@ -897,7 +951,8 @@ def _run(
         progress = None
         if peer is not None:
             progress = partial(_time_peer, peer, video.stem)
-        tracked = track_video(video, max_frames=args.max_frames, resize=resize, progress=progress)
+        tracker = CpuTimedTracker()
+        tracked = _track(video, tracker, args.max_frames, resize, progress)
         ours[video.stem] = tracked.update_ms
         reference = _reference(inputs.reference_dir, video, resized=resize is not None)
         result, samples = score_video(
@@ -906,6 +961,7 @@ def _run(
             reference,
             labels.get(video.stem),
             tracked.fps,
+            tracker.cpu_ms,
         )
         result["size"] = list(tracked.size)
         per_video[video.stem] = result
@@ -935,6 +991,7 @@ def _run(
         "ms_per_frame_p95": _round(float(np.percentile(pooled["times"], 95)), 3)
         if pooled["times"]
         else None,
+        "cpu_ms_per_frame_median": _median(pooled["cpu_times"]),
         **_errors(pooled),
         "blink_labels": totals["blink_labels"],
         "blink_recall": _round(totals["blink_hits"] / totals["blink_labels"], 3)
@@ -963,7 +1020,8 @@ def _run(
         for stem, r in per_video.items():
             print(
                 f"{stem}: {r['frames']} frames, tracked {r.get('tracked_fraction')}, "
-                f"{r['ms_per_frame_median']} ms median, pupil {r.get('pupil_err_median')}, "
+                f"{r['ms_per_frame_median']} ms median (CPU {r['cpu_ms_per_frame_median']} ms), "
+                f"pupil {r.get('pupil_err_median')}, "
                 f"corners {r.get('mouth_corner_err_median')}, lips {r.get('lip_mid_err_median')}, "
                 f"blink recall {r.get('blink_recall')} "
                 f"({r.get('blink_false_alarms')} false alarms), "
@@ -974,7 +1032,8 @@ def _run(
             )
         s = summary
         print(
-            f"summary: tracked {s['tracked_fraction']}, {s['ms_per_frame_median']} ms median, "
+            f"summary: tracked {s['tracked_fraction']}, {s['ms_per_frame_median']} ms median "
+            f"(CPU {s['cpu_ms_per_frame_median']} ms), "
             f"pupil {s['pupil_err_median']} (p90 {s['pupil_err_p90']}), "
             f"corners {s['mouth_corner_err_median']}, "
             f"lips {s['lip_mid_err_median']}, blink recall {s['blink_recall']}"

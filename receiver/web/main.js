@@ -54,6 +54,21 @@ function dequantise(manifest, codes) {
   return Float64Array.from(codes, (c, i) => low[i] + (c / 255) * (high[i] - low[i]));
 }
 
+/** The display's refresh interval (ms): the median of `frames` animation frames' spacing. */
+async function refreshInterval(frames = 12) {
+  const times = [];
+  await new Promise((done) => {
+    const mark = (time) => {
+      times.push(time);
+      if (times.length > frames) done();
+      else requestAnimationFrame(mark);
+    };
+    requestAnimationFrame(mark);
+  });
+  const spacing = times.slice(1).map((time, i) => time - times[i]).sort((a, b) => a - b);
+  return spacing[spacing.length >> 1];
+}
+
 class Counters {
   constructor() {
     this.received = 0; this.drawn = 0; this.dropped = 0; this.lastSeq = null;
@@ -125,15 +140,29 @@ async function start() {
   });
   setInterval(report, 1000);
 
-  const tick = () => {
-    requestAnimationFrame(tick);
+  // Frames are drawn at `period` in animation frames (the display's refresh). A page
+  // that asked for every animation frame would wake Blink and the compositor at each
+  // refresh, twice per frame drawn at 30 fps on a 60 Hz display; so after a draw the next
+  // animation frame is asked for half a refresh before the one it is due in (a timer),
+  // unless this frame came late (a busy machine: a late timer would lose one more).
+  const refreshS = (await refreshInterval()) / 1000;
+  const nextTick = (frameS, late) => {
+    const refreshes = Math.ceil((period - 0.008) / refreshS - 1e-6); // to the one due
+    if (refreshes <= 1 || late) return void requestAnimationFrame(tick);
+    const wakeS = frameS + (refreshes - 0.5) * refreshS;
+    setTimeout(() => requestAnimationFrame(tick), Math.max(0, wakeS - performance.now() / 1000) * 1000);
+  };
+  const tick = (frameMs) => {
+    const frameS = frameMs / 1000; // this animation frame's time (refresh-aligned)
+    const sinceDraw = frameS - lastDraw;
+    if (sinceDraw < period - 0.008) return void requestAnimationFrame(tick); // half a 60 Hz refresh of slack
+    lastDraw = frameS;
     const now = performance.now() / 1000;
-    if (now - lastDraw < period - 0.008) return; // half a 60 Hz refresh of slack
-    lastDraw = now;
     const expression = playout.expressionAt(now);
     renderer.render(expression.params, counters.drawn);
     if (started) counters.drew(now, expression.mediaTime, stream.serverNowMs());
     drewUpTo = counters.lastSeq; // the newest frame received when this one was drawn
+    nextTick(frameS, sinceDraw > period + refreshS / 2);
   };
   requestAnimationFrame(tick);
 

@@ -4,8 +4,11 @@
 //   2. each part: the warp tables' quad mesh (the coarsest of MESH_LEVELS that keeps its
 //      cells within MESH_CELL_PX output pixels, as the room grid does), one triangle
 //      strip per row, the blend's three source positions per vertex, blended (ONE,
-//      ONE_MINUS_SRC_ALPHA) over a transparent offscreen canvas in the part's region;
-//   3. the head heads[frame % n] over the canvas (NEAREST, a 1:1 copy);
+//      ONE_MINUS_SRC_ALPHA) over a transparent offscreen canvas in the part's region,
+//      by the program of part.frag for as many drawings as have a weight > 0;
+//   3. the head heads[frame % n] over the canvas (NEAREST, a 1:1 copy): for a part no
+//      other part overlaps, in the part's own pass (part.frag's HEAD: the head's texel
+//      over the blend, written without blending, the region not cleared first);
 //   4. the page's canvas cleared to the background (transparent by default) and the
 //      offscreen canvas drawn over it by the face's scale, roll and translation
 //      (receiver.reference.canvas_to_output), LINEAR, one pixel of margin, clipped.
@@ -15,6 +18,7 @@
 import { Mapping, others } from "./mapping.js";
 
 const RESTART = 0xffffffff;
+const INK_FULL_WEIGHT = 0.3; // receiver.reference's: a drawing's full say (part.frag's f)
 
 function compile(gl, vertexText, fragmentText) {
   const program = gl.createProgram();
@@ -181,9 +185,26 @@ function subsampleOffsets(full, blocks, rows, cols, step) {
   return out;
 }
 
+/** part.vert's attribute locations (fixed: every part program shares the vertex arrays). */
+const POSITION = 0, SOURCES = [1, 2, 3];
+
+/** part.frag compiled for 1, 2 and 3 drawings of weight > 0 (its DRAWINGS), without and
+ *  with the head drawn over in the same pass (its HEAD), by `${drawings}/${head}`. */
+function partPrograms(gl, vertexText, fragmentText) {
+  const programs = new Map();
+  for (const head of [0, 1]) {
+    for (const n of [1, 2, 3]) {
+      const defines = `#define DRAWINGS ${n}\n#define HEAD ${head}\n`;
+      const text = fragmentText.replace(/^(#version[^\n]*\n)/, `$1${defines}`);
+      programs.set(`${n}/${head}`, compile(gl, vertexText, text));
+    }
+  }
+  return programs;
+}
+
 /** One density of a part's warp mesh: its vertices, offsets, buffers and vertex array. */
 class PartMesh {
-  constructor(gl, program, size, rows, cols, offsets) {
+  constructor(gl, size, rows, cols, offsets) {
     const [w, h] = size;
     this.rows = rows;
     this.vertices = (rows + 1) * (cols + 1);
@@ -196,17 +217,15 @@ class PartMesh {
     const positions = gl.createBuffer();
     gl.bindBuffer(gl.ARRAY_BUFFER, positions);
     gl.bufferData(gl.ARRAY_BUFFER, this.grid, gl.STATIC_DRAW);
-    const position = program.attribute("position");
-    gl.enableVertexAttribArray(position);
-    gl.vertexAttribPointer(position, 2, gl.FLOAT, false, 0, 0);
+    gl.enableVertexAttribArray(POSITION);
+    gl.vertexAttribPointer(POSITION, 2, gl.FLOAT, false, 0, 0);
     this.sourceBuffer = gl.createBuffer();
     gl.bindBuffer(gl.ARRAY_BUFFER, this.sourceBuffer);
     gl.bufferData(gl.ARRAY_BUFFER, this.sources.byteLength, gl.DYNAMIC_DRAW);
-    for (let k = 0; k < 3; k++) {
-      const location = program.attribute(`source${k}`);
+    SOURCES.forEach((location, k) => {
       gl.enableVertexAttribArray(location);
       gl.vertexAttribPointer(location, 2, gl.FLOAT, false, 24, 8 * k);
-    }
+    });
     const indices = stripIndices(rows, cols);
     this.indexCount = indices.length;
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, gl.createBuffer());
@@ -216,7 +235,7 @@ class PartMesh {
 }
 
 class PartGL {
-  constructor(gl, program, entry, images, tables) {
+  constructor(gl, entry, images, tables) {
     this.entry = entry;
     this.mapping = new Mapping(entry.mapping);
     const [x, y, w, h] = entry.region;
@@ -240,11 +259,12 @@ class PartGL {
       if (rows % n || cols % n || (n !== rows && rows / n !== cols / n)) continue;
       const step = rows / n;
       const offsets = step === 1 ? full : subsampleOffsets(full, blocks, rows, cols, step);
-      this.meshes.set(n, new PartMesh(gl, program, this.size, n, cols / step, offsets));
+      this.meshes.set(n, new PartMesh(gl, this.size, n, cols / step, offsets));
     }
     this.mesh = this.meshes.get(rows);
     this.layers = [0, 0, 0];
     this.weights = [1, 0, 0];
+    this.drawings = 1; // how many of the three have a weight > 0 (first in layers, weights)
     this.inputs = null; // the values the last prepare() saw (same values: same frame)
     this.version = 0; // changes whenever what prepare() made does
   }
@@ -271,7 +291,8 @@ class PartGL {
   }
 
   /** The CPU side of a frame (receiver.gl._PartGL.prepare); nothing when the part's
-   *  parameters are those of the last call. */
+   *  parameters are those of the last call. The drawings of weight > 0 come first (their
+   *  sources in source0.., their layers and weights); the rest are left out. */
   prepare(values) {
     const inputs = this.entry.indices.map((i) => values[i]);
     if (this.inputs !== null && inputs.every((v, i) => v === this.inputs[i])) return;
@@ -280,20 +301,22 @@ class PartGL {
     const blend = this.mapping.blend(inputs);
     const mesh = this.mesh;
     const n = mesh.vertices, grid = mesh.grid, sources = mesh.sources, acc = mesh.scratch;
-    for (let k = 0; k < 3; k++) {
+    const used = [0, 1, 2].filter((k) => blend.weights[k] > 0);
+    if (used.length === 0) used.push(0);
+    used.forEach((k, slot) => {
       acc.fill(0);
-      if (blend.weights[k] > 0) {
-        for (const [j, w] of others(blend, k)) {
-          if (j !== blend.indices[k] && w > 0) this._addOffset(blend.indices[k], j, w, acc);
-        }
+      for (const [j, w] of others(blend, k)) {
+        if (j !== blend.indices[k] && w > 0) this._addOffset(blend.indices[k], j, w, acc);
       }
       for (let v = 0; v < n; v++) {
-        sources[v * 6 + k * 2] = grid[v * 2] + acc[v * 2];
-        sources[v * 6 + k * 2 + 1] = grid[v * 2 + 1] + acc[v * 2 + 1];
+        sources[v * 6 + slot * 2] = grid[v * 2] + acc[v * 2];
+        sources[v * 6 + slot * 2 + 1] = grid[v * 2 + 1] + acc[v * 2 + 1];
       }
-    }
-    this.layers = blend.indices.slice();
-    this.weights = blend.weights.slice();
+    });
+    const pad = (values) => [...values, 0, 0].slice(0, 3);
+    this.drawings = used.length;
+    this.layers = pad(used.map((k) => blend.indices[k]));
+    this.weights = pad(used.map((k) => blend.weights[k]));
     this.uploaded = false;
   }
 }
@@ -313,9 +336,9 @@ export class Renderer {
     gl.pixelStorei(gl.UNPACK_FLIP_Y_WEBGL, false);
     gl.pixelStorei(gl.UNPACK_PREMULTIPLY_ALPHA_WEBGL, false);
     gl.pixelStorei(gl.UNPACK_COLORSPACE_CONVERSION_WEBGL, gl.NONE);
-    this.partProgram = compile(gl, shaders["part.vert"], shaders["part.frag"]);
+    this.partPrograms = partPrograms(gl, shaders["part.vert"], shaders["part.frag"]);
     this.quadProgram = compile(gl, shaders["quad.vert"], shaders["quad.frag"]);
-    this.parts = this.manifest.parts.map((entry) => new PartGL(gl, this.partProgram, entry,
+    this.parts = this.manifest.parts.map((entry) => new PartGL(gl, entry,
       entry.textures.map((name) => artset.images[name]), artset.tables));
     const [cw, ch] = this.manifest.canvas;
     this.heads = this.manifest.heads.map((name) =>
@@ -410,8 +433,13 @@ export class Renderer {
     gl.enable(gl.SCISSOR_TEST);
     for (const part of stale) {
       gl.scissor(...part.viewport);
+      const overlapping = this.parts.filter((other) => overlaps(other.viewport, part.viewport));
+      if (overlapping.length === 1) {
+        this._drawParts([part], head); // its mesh covers its region: every pixel written
+        continue;
+      }
       gl.clear(gl.COLOR_BUFFER_BIT);
-      this._drawParts(this.parts.filter((other) => overlaps(other.viewport, part.viewport)));
+      this._drawParts(overlapping);
       this._drawHead(head);
     }
     gl.disable(gl.SCISSOR_TEST);
@@ -419,19 +447,29 @@ export class Renderer {
     return canvas;
   }
 
-  /** `parts` (prepared) onto the bound canvas, within the scissor if set. */
-  _drawParts(parts) {
+  /** `parts` (prepared) onto the bound canvas, within the scissor if set; with `head`
+   *  (an index of this.heads), each part written with that head over it, not blended. */
+  _drawParts(parts, head = null) {
     const gl = this.gl;
-    const program = this.partProgram;
-    gl.useProgram(program.program);
-    gl.uniform1i(program.uniforms.drawings, 0);
+    if (head !== null) {
+      gl.disable(gl.BLEND);
+      gl.activeTexture(gl.TEXTURE1);
+      gl.bindTexture(gl.TEXTURE_2D, this.heads[head]);
+    }
     gl.activeTexture(gl.TEXTURE0);
     for (const part of parts) {
       const mesh = part.mesh;
+      const program = this.partPrograms.get(`${part.drawings}/${head === null ? 0 : 1}`);
+      const u = program.uniforms;
+      gl.useProgram(program.program);
       gl.viewport(...part.viewport);
-      gl.uniform2f(program.uniforms.part_size, ...part.size);
-      gl.uniform3f(program.uniforms.layers, ...part.layers);
-      gl.uniform3f(program.uniforms.weights, ...part.weights);
+      gl.uniform1i(u.drawings, 0);
+      if (head !== null) gl.uniform1i(u.head, 1);
+      gl.uniform2f(u.part_size, ...part.size);
+      gl.uniform2f(u.inverse_size, 1 / part.size[0], 1 / part.size[1]);
+      gl.uniform3f(u.layers, ...part.layers);
+      gl.uniform3f(u.weights, ...part.weights);
+      gl.uniform3f(u.full, ...part.weights.map((w) => Math.min(1, w / INK_FULL_WEIGHT)));
       gl.bindTexture(gl.TEXTURE_2D_ARRAY, part.texture);
       if (!part.uploaded) {
         gl.bindBuffer(gl.ARRAY_BUFFER, mesh.sourceBuffer);
@@ -442,6 +480,7 @@ export class Renderer {
       gl.drawElements(gl.TRIANGLE_STRIP, mesh.indexCount, gl.UNSIGNED_INT, 0);
     }
     gl.bindVertexArray(null);
+    gl.enable(gl.BLEND);
   }
 
   /** The head over the bound canvas (NEAREST: a 1:1 copy), within the scissor if set. */

@@ -123,16 +123,62 @@ def test_the_candidate_kept_is_the_judges_least_ghost_then_least_extra_ink(
     def judge(lines: np.ndarray) -> tuple[list[tuple[float, float]], np.ndarray]:
         judged.append(lines)
         flows = np.full((3, 12, 16, 2), len(judged), np.float32)
-        return [figures[len(judged) - 1]], flows
+        return [(figures + [(0.09, 0.9)] * 8)[len(judged) - 1]], flows
 
     proposal = annotate.propose_lines(images, 0, judge=judge, top=3, progress=messages.append)
-    assert proposal.judged is not None and len(judged) == 3
+    assert proposal.judged is not None
     names = list(proposal.judged)
-    assert names == sorted(ghosts, key=lambda name: ghosts[name])[:3]  # best by lines first
+    # the best 3 by the lines alone, then the best of each kind not among them
+    order = sorted(ghosts, key=lambda name: ghosts[name])
+    kinds = {annotate.family(name) for name in order[:3]}
+    others = [
+        next(n for n in order if annotate.family(n) == k)
+        for k in dict.fromkeys(annotate.family(n) for n in order)
+        if k not in kinds
+    ]
+    assert names == [*order[:3], *others] and len(judged) == len(names)
     assert proposal.method == names[winner]
     np.testing.assert_array_equal(proposal.lines, judged[winner])
     assert proposal.dense is not None and float(proposal.dense.max()) == winner + 1
-    assert len(messages) == 6 and "candidate 2/3" in messages[2]
+    assert len(messages) == 2 * len(names) and "candidate 2/" in messages[2]
+
+
+def test_split_eyes_that_keep_different_candidates_are_judged_mixed_too() -> None:
+    """Each eye keeps its own best candidate; their mix is judged on the whole drawings
+    and kept only when it ghosts less in all than either candidate alone."""
+    images = [np.hstack([_eye(h), _eye(h)]) for h in (10, 3, 14)]
+    figures = {0: [(0.01, 0.0), (0.05, 0.0)], 1: [(0.05, 0.0), (0.01, 0.0)]}
+    calls: list[int] = []
+
+    def judge(lines: np.ndarray) -> tuple[list[tuple[float, float]], np.ndarray]:
+        calls.append(lines.shape[1])
+        mixed = [(0.03, 0.0), (0.04, 0.0)]  # worse in all than either alone (0.06)
+        # (and so are the best candidates of the other kinds, judged after the first two)
+        return figures.get(len(calls) - 1, mixed), np.zeros((3, 12, 32, 2), np.float32)
+
+    proposal = annotate.propose_lines(images, 0, cut=64, judge=judge, top=2)
+    assert proposal.judged is not None and len(calls) == len(proposal.judged)
+    first, second = list(proposal.judged)[:2]  # each eye's best; the mix judged last
+    assert f"{first}+{second}" in proposal.judged
+    assert proposal.method in (first, second) and proposal.dense is not None
+    assert np.sum([g for g, _ in proposal.judged[proposal.method]]) == pytest.approx(0.06)
+
+
+def test_edge_lines_share_the_corners_and_follow_the_ink() -> None:
+    closed = np.full((60, 100, 4), 255, np.uint8)
+    cv2.line(closed, (10, 30), (90, 30), (0, 0, 0, 255), 3)
+    wide = np.full((60, 100, 4), 255, np.uint8)
+    cv2.ellipse(wide, (50, 30), (40, 20), 0, 0, 360, (0, 0, 0, 255), 3)
+    lines = annotate.envelope_lines([closed, wide], 3)
+    assert lines.shape == (2, 6, 2, 2)
+    for drawing in lines:
+        top, bottom = drawing[:3], drawing[3:]
+        np.testing.assert_allclose(top[0, 0], bottom[0, 0])  # the left corner, shared
+        np.testing.assert_allclose(top[-1, 1], bottom[-1, 1])  # the right corner
+        assert (top[:, 1, 1][:-1] <= bottom[:, 1, 1][:-1]).all()
+    # the ink's outer edges: the line's top at 28.5, the ellipse's top and bottom
+    assert abs(lines[0, 1, 0, 1] - 28.5) < 1 and abs(lines[1, 1, 0, 1] - 8.5) < 1
+    assert abs(lines[1, 4, 0, 1] - 52.5) < 1
 
 
 def test_cropped_drawings_with_dense_correspondence(
@@ -255,30 +301,18 @@ def test_measured_training_follows_the_ink() -> None:
     base = annotate.NAMED_TRAINING["mouths"]["neutral"]
     ref = annotate.MouthMeasure(width=100.0, top=40.0, bottom=50.0)
     wide_open = annotate.MouthMeasure(width=120.0, top=30.0, bottom=80.0)
-    width, upper, lower = annotate._measured_mouth(base, ref, wide_open, ipd=100.0)
+    width, upper, lower = annotate.measured_mouth(base, ref, wide_open, ipd=100.0)
     assert width == pytest.approx(base[0] * 1.2, abs=1e-3)
     assert upper == pytest.approx(base[1] + 0.1, abs=1e-3)
     assert lower == pytest.approx(base[2] + 0.3, abs=1e-3)
 
 
-def _misses(name: str, why: str) -> object:
-    """A set whose annotated lines miss the target on one part (docs/annotate.md)."""
-    return pytest.param(name, marks=pytest.mark.xfail(reason=why, strict=False))
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name",
-    [
-        _misses("ink", "eye_left +0.015"),
-        "wavy",
-        "monster",
-        _misses("blue", "mouths +0.026"),
-    ],
-)
+@pytest.mark.parametrize("name", ["ink", "wavy", "monster", "blue", "sketch"])
 def test_annotated_lines_ghost_within_0_01_of_the_hand_lines(name: str, tmp_path: Path) -> None:
     """The issue's quality target on the bundled sets (both sets' dense correspondence
-    computed now, by the same code; about 15 min a set under load)."""
+    computed now, by the same code; about 15 min a set under load, more for the
+    mouths' extra candidate)."""
     result = annotate.compare_with_hand(name, tmp_path)
     default = result["ghost_ink"]["default"]  # type: ignore[index]
     for part, entry in default.items():

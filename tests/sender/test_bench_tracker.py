@@ -65,6 +65,7 @@ def test_bench_json_on_a_short_clip(shared_data: Path, capsys: pytest.CaptureFix
         "tracked_fraction",
         "ms_per_frame_median",
         "ms_per_frame_p95",
+        "cpu_ms_per_frame_median",
         "pupil_err_median",
         "pupil_err_p90",
         "mouth_corner_err_median",
@@ -75,6 +76,8 @@ def test_bench_json_on_a_short_clip(shared_data: Path, capsys: pytest.CaptureFix
         assert key in video, key
     assert video["frames"] == 40 and video["tracked_fraction"] >= 0.95
     assert video["pupil_err_median"] < 0.05
+    # the tracking thread's CPU time in update: some, and no more than the wall time
+    assert 0 < video["cpu_ms_per_frame_median"] <= 1.05 * video["ms_per_frame_median"] + 0.05
     assert report["summary"]["frames"] == 40 and report["threads"] == 1
 
 

@@ -157,3 +157,27 @@ def test_a_blink_as_the_calibration_gets_its_statistics_is_seen() -> None:
     lids.update(OPEN, OPEN)  # the 30th teaching frame: the statistics exist from the next
     lids.update(SHUT, SHUT)
     assert lids.left.shut and lids.right.shut
+
+
+def test_no_closure_starts_in_an_eye_the_tracker_has_not_seen_open_for_a_while() -> None:
+    """Glare on the lenses, a head turned away: the pupil has been lost for some frames
+    and the cues measure a rim or a reflection; their fall is no blink (issue 16, d12)."""
+    lids = _calibrated()
+    for _ in range(LidRule().seen_within + 2):
+        lids.update(OPEN, OPEN, (False, True))  # the left pupil lost, nothing unusual yet
+    lids.update(SHUT, SHUT, (False, False))
+    assert not (lids.left.shut or lids.right.shut)
+    for _ in range(3):  # seen open again: the next blink shuts both eyes
+        lids.update(OPEN, OPEN)
+    lids.update(SHUT, SHUT, (False, False))
+    assert lids.left.shut and lids.right.shut
+
+
+def test_a_blink_whose_first_frames_do_not_look_open_still_shuts() -> None:
+    """The lids of a blink fall over 2-3 frames in which the eye already does not look
+    open: those frames do not count as the eye being lost."""
+    lids = _calibrated()
+    falling = _between(OPEN, SHUT, 0.4)
+    lids.update(falling, falling, (False, False))
+    lids.update(SHUT, SHUT, (False, False))
+    assert lids.left.shut and lids.right.shut

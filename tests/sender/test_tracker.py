@@ -7,11 +7,13 @@ import ast
 import dataclasses
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import trackhelpers
 
 from inkface.protocol import PARAMETERS
+from inkface.sender import _track_colour as colour
 from inkface.sender import tracker as tracker_module
 from inkface.sender.capture import open_source
 from inkface.sender.profile import calibrate
@@ -158,3 +160,29 @@ def test_every_config_field_is_documented() -> None:
         ):
             documented.add(field.target.id)
     assert documented == {f.name for f in dataclasses.fields(TrackerConfig)}
+
+
+def test_the_fast_colour_statistics_give_numpys_numbers() -> None:
+    """The colour models' mean, covariance, trimming quantile, Otsu histogram and lip
+    features are numpy's own numbers bit for bit (issue 16: faster, same output)."""
+    rng = np.random.default_rng(16)
+    for trial in range(200):
+        n, d = int(rng.integers(2, 1500)), int(rng.choice([3, 4]))
+        x = rng.normal(size=(n, d)) * rng.uniform(1, 30) + 100
+        if trial % 2:
+            x = np.round(x)  # integer levels, as OpenCV's 8-bit Lab and YCrCb give
+        mean, cov = colour._moments(x)
+        assert mean.tobytes() == x.mean(axis=0).tobytes()
+        assert cov.tobytes() == (np.cov(x.T) + colour._MIN_VAR * np.eye(d)).tobytes()
+        d2 = rng.gamma(2.0, size=n)
+        assert colour._quantile(d2, 0.8) == np.quantile(d2, 0.8)
+        values = rng.normal(size=n).astype(np.float32).astype(np.float64)
+        lo, hi = float(values.min()), float(values.max())
+        counts, edges = colour._histogram(values, 64, lo, hi)
+        expected_counts, expected_edges = np.histogram(values, bins=64, range=(lo, hi))
+        assert (counts == expected_counts).all() and edges.tobytes() == expected_edges.tobytes()
+    bgr = rng.integers(0, 256, size=(30, 40, 3), dtype=np.uint8)
+    red, green = bgr[:, :, 2].astype(np.float32), bgr[:, :, 1].astype(np.float32)
+    lab = cv2.cvtColor(bgr, cv2.COLOR_BGR2Lab).astype(np.float32)
+    expected = np.dstack([lab, 255.0 * red / (red + green + 1.0)])
+    assert colour.lip_features(bgr).tobytes() == expected.tobytes()

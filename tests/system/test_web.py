@@ -112,6 +112,40 @@ def test_a_frame_matches_inkface_render(server: Any, artset_path: Path, tmp_path
     assert difference <= 3.0, difference
 
 
+def test_every_part_program_matches_the_gl_renderer(server: Any, artset_path: Path) -> None:
+    """part.frag is compiled for 1, 2 and 3 drawings of weight > 0 (the rest left out),
+    and a part no other part overlaps gets the head over it in its own pass: frames whose
+    blends use these programs match receiver.gl like the general path."""
+    from inkface.bench.web import gl_difference
+    from inkface.protocol import NEUTRAL, quantise
+
+    rng = np.random.default_rng(11)
+    neutral = quantise(NEUTRAL).astype(int)
+    cases = [neutral, *(np.clip(neutral + rng.integers(-90, 90, 10), 0, 255) for _ in range(5))]
+    for low_or_high in (0, 255):
+        extreme = neutral.copy()
+        extreme[3:] = low_or_high
+        cases.append(extreme)
+
+    async def drive() -> list[tuple[str, list[int]]]:
+        async with Browser() as browser:
+            page = await _open(browser, server.server.url)
+            out = []
+            drawings = "window.inkface.renderer.parts.map((part) => part.drawings)"
+            for codes in cases:
+                capture = f"window.inkface.capture({json.dumps(codes.tolist())})"
+                out.append((await page.evaluate(capture), await page.evaluate(drawings)))
+            return out
+
+    used: set[int] = set()
+    for codes, (pixels, drawings) in zip(cases, asyncio.run(drive()), strict=True):
+        rgba = base64.b64decode(pixels)
+        difference = gl_difference(str(artset_path), codes.tolist(), rgba, (640, 480))
+        assert difference <= 3.0, (codes.tolist(), drawings, difference)
+        used.update(drawings)
+    assert len(used) >= 2, used  # more than one of the programs was drawn with
+
+
 @pytest.mark.parametrize("server", [{"udp": ("127.0.0.1", 0)}], indirect=True)
 def test_two_viewers_get_every_frame_of_a_live_udp_stream(server: Any, tmp_path: Path) -> None:
     from inkface import cli

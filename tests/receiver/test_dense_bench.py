@@ -2,21 +2,13 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
+from typing import Any
 
-import pytest
-
-from inkface import cli
 from inkface.bench.morph import GHOST_PATHS
 
 
-def test_bench_morph_reports_ghost_ink_per_path_and_part(
-    tiny_artset_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    argv = ["bench", "morph", "--json", "--frames", "1", "--queries", "20"]
-    assert cli.main([*argv, "--artset", str(tiny_artset_path)]) == 0
-    ghost = json.loads(capsys.readouterr().out)["ghost_ink"]
+def test_bench_morph_reports_ghost_ink_per_path_and_part(tiny_bench_morph: dict[str, Any]) -> None:
+    ghost = tiny_bench_morph["ghost_ink"]
     assert set(ghost) == set(GHOST_PATHS) == {"exact", "tables", "dense", "default"}
     for path in GHOST_PATHS:
         assert set(ghost[path]) == {"eyes", "mouths"}

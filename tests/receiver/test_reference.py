@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -244,22 +245,8 @@ BENCH_KEYS = (
 )
 
 
-def test_bench_morph_prints_the_figures(
-    tiny_artset_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    argv = [
-        "bench",
-        "morph",
-        "--json",
-        "--frames",
-        "2",
-        "--queries",
-        "200",
-        "--artset",
-        str(tiny_artset_path),
-    ]
-    assert cli.main(argv) == 0
-    result = json.loads(capsys.readouterr().out)
+def test_bench_morph_prints_the_figures(tiny_bench_morph: dict[str, Any]) -> None:
+    result = tiny_bench_morph
     for key in BENCH_KEYS:
         assert isinstance(result[key], float) and result[key] >= 0
     assert result["artset"] == "tiny" and result["artset_source"] == "given"

@@ -188,15 +188,6 @@ class ChromaVeto:
         return vetoed
 
 
-def _chroma_veto(
-    model: MouthModel, features: npt.NDArray[np.float32]
-) -> npt.NDArray[np.bool_] | None:
-    """Pixels whose chroma alone says skin (less than a quarter of the way from the skin's
-    chroma to the lips'): shading (a cheek's fold, the shadow under the lower lip) darkens
-    skin without reddening it. None where chroma does not separate lips from skin."""
-    return model.veto.skin(features) if model.veto is not None else None
-
-
 # -- skin: is the face still there? ------------------------------------------------------
 
 
@@ -237,20 +228,31 @@ def _prior(model: MouthModel) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uin
     return grown, region
 
 
-def _with_usual_width(model: MouthModel, region: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
-    """``region`` plus an ellipse of the usual mouth's width around the expected centre.
+def _usual_mouth(model: MouthModel, shape: tuple[int, ...]) -> npt.NDArray[np.uint8] | None:
+    """An ellipse of the usual mouth's width around the expected centre, below the nose
+    (patch pixels; None until the usual width is known), which the search always covers.
 
     A mouth does not shrink to a part of itself from one frame to the next, but its colour
     can fade over a part of it for a frame (motion blur, a highlight): with the search
     grown only from last frame's blob, a partial blob stays partial (d12: a third of the
     mouth for 7 frames)."""
     if len(model.widths) < _USUAL_AREA_AFTER:
-        return region
+        return None
     half = 0.5 * float(np.median(model.widths)) + _USUAL_MARGIN
     centre = (int(round(patch_x(model.centre[0]))), int(round(patch_y(model.centre[1]))))
     axes = (int(round(half * PX)), int(round(_USUAL_HALF_HEIGHT * PX)))
-    widened = region.copy()
-    cv2.ellipse(widened, centre, axes, 0.0, 0.0, 360.0, 1, thickness=cv2.FILLED)
+    usual = np.zeros(shape, np.uint8)
+    cv2.ellipse(usual, centre, axes, 0.0, 0.0, 360.0, 1, thickness=cv2.FILLED)
+    return usual
+
+
+def _with_usual(
+    model: MouthModel, region: npt.NDArray[np.uint8], usual: npt.NDArray[np.uint8] | None
+) -> npt.NDArray[np.uint8]:
+    """``region`` plus ``usual`` (``_usual_mouth``), nothing above the highest lip."""
+    if usual is None:
+        return region
+    widened = np.maximum(region, usual)
     top = int(round((model.top - Y_RANGE[0]) * PX))
     widened[: max(top, 0)] = 0
     return widened
@@ -294,9 +296,8 @@ def _segment(
     threshold = otsu_threshold(inside) if inside.size > 30 else 0.0
     threshold = float(np.clip(threshold, low + 0.25 * (high - low), low + 0.75 * (high - low)))
     keep = (score > threshold) & ((region if allowed is None else allowed) > 0)
-    veto = _chroma_veto(model, features)
-    if veto is not None:
-        keep &= ~veto
+    if model.veto is not None:  # shading: chroma alone says skin
+        keep &= ~model.veto.skin(features)
     lips = keep.astype(np.uint8)
     mask = cast(npt.NDArray[np.uint8], cv2.morphologyEx(lips, cv2.MORPH_OPEN, _OPEN))
     mask = cast(npt.NDArray[np.uint8], cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE))
@@ -814,10 +815,11 @@ def track_mouth(
         near, region = _prior(model)
     else:
         region = _reacquire_region(model, features, patch)
-    lips = _segment(model, features, region, _with_usual_width(model, region))
+    usual_mouth = _usual_mouth(model, region.shape)
+    lips = _segment(model, features, region, _with_usual(model, region, usual_mouth))
     blob = _select_blob(lips.mask, patch, model.centre)
     if blob is not None:
-        near_allowed = _with_usual_width(model, near) if near is not None else None
+        near_allowed = _with_usual(model, near, usual_mouth) if near is not None else None
         blob = _guard_chin(model, features, lips, blob, near_allowed, patch)
     light = cast(npt.NDArray[np.float32], cv2.GaussianBlur(features[:, :, 0], (3, 3), 0))
     shape = _measure(blob, light, lips.excess) if blob is not None else None

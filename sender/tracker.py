@@ -476,7 +476,7 @@ class _Face:
     lids: LidCalibration = field(default_factory=LidCalibration)
     motion: FaceMotion = field(default_factory=FaceMotion)
     # the roll of the last frames whose pupils were both matched (``pair_history``)
-    rolls: deque[float] = field(default_factory=deque)
+    rolls: deque[float] = field(default_factory=deque)  # maxlen: ``pair_history``
     both_matched: bool = False  # this frame's pupils both matched, neither slipped
 
 
@@ -586,7 +586,15 @@ class FaceTracker:
             model_left.open_ref = max(self.profile.eye_open[0], cfg.min_profile_open)
             model_right.open_ref = max(self.profile.eye_open[1], cfg.min_profile_open)
         return _Face(
-            model_left, model_right, mouth, skin, skin_ref, pupil_left, pupil_right, axes.scale
+            model_left,
+            model_right,
+            mouth,
+            skin,
+            skin_ref,
+            pupil_left,
+            pupil_right,
+            axes.scale,
+            rolls=deque(maxlen=cfg.pair_history),
         )
 
     # -- tracking: one frame, step by step -----------------------------------------------
@@ -854,10 +862,8 @@ class FaceTracker:
         learn from it."""
         cfg = self.config
         face.pupil_right, face.pupil_left = pupil_right, pupil_left
-        if face.both_matched and cfg.pair_history:
-            face.rolls.append(axes.angle)
-            while len(face.rolls) > cfg.pair_history:
-                face.rolls.popleft()
+        if face.both_matched:
+            face.rolls.append(axes.angle)  # the last ``pair_history`` kept (its maxlen)
         rate = cfg.scale_smoothing
         face.scale = (1.0 - rate) * face.scale + rate * axes.scale
         self._last_centre = axes.origin

@@ -73,14 +73,7 @@ class Judge:
 
     def middle(self, cells: Floats, alpha: float) -> Floats:
         """The in-between at ``alpha`` of the map ``cells`` through the mesh, ink blend."""
-        vertices = mesh_grid(self.size, self.mesh).astype(np.float64)
-        flat = vertices.reshape(-1, 2)
-        source = invert_flow(cells, self.size, flat, alpha)
-        target = source + flow_at(cells, self.size, source)
-        width, height = self.size
-        centres = pixel_centres(width, height)
-        at_source = centres + mesh_field((source - flat).reshape(vertices.shape), self.size)
-        at_target = centres + mesh_field((target - flat).reshape(vertices.shape), self.size)
+        at_source, at_target = _read_at(cells, self.size, self.mesh, alpha)
         drawn = [sample_crisp(self.first, at_source), sample_crisp(self.second, at_target)]
         return blend_samples(drawn, [1.0 - alpha, alpha])
 
@@ -96,15 +89,24 @@ def _mid_images(
 ) -> tuple[Floats, Floats, Field]:
     """Both drawings' ink at the in-between alpha = 1/2 (read through the mesh, as drawn),
     and T (H, W, 2): where drawing j is read for each in-between pixel."""
+    at_source, at_target = _read_at(cells, size, mesh, 0.5)
+    return _remap(first, at_source), _remap(second, at_target), at_target
+
+
+def _read_at(
+    cells: Floats, size: tuple[int, int], mesh: tuple[int, int], alpha: float
+) -> tuple[Field, Field]:
+    """Where the in-between at ``alpha`` of the map ``cells`` reads its two drawings, per
+    pixel (H, W, 2) each, through the renderers' mesh."""
     vertices = mesh_grid(size, mesh).astype(np.float64)
     flat = vertices.reshape(-1, 2)
-    source = invert_flow(cells, size, flat, 0.5)
+    source = invert_flow(cells, size, flat, alpha)
     target = source + flow_at(cells, size, source)
     width, height = size
     centres = pixel_centres(width, height)
     at_source = centres + mesh_field((source - flat).reshape(vertices.shape), size)
     at_target = centres + mesh_field((target - flat).reshape(vertices.shape), size)
-    return _remap(first, at_source), _remap(second, at_target), at_target
+    return at_source, at_target
 
 
 def _remap(image: npt.NDArray[np.floating], positions: Field) -> Floats:
@@ -174,7 +176,7 @@ def refine(
     folded: Callable[[Floats], bool],
     steps: Sequence[tuple[float, float]] = STEPS,
 ) -> Floats:
-    """The map ``cells`` after the chamfer steps that lower ``judge.score`` (each step from
+    """The map ``cells`` after those of the ``steps`` that lower ``judge.score`` (each from
     the best map so far; ``folded(cells)``: whether a map tears the in-betweens)."""
     best, best_score = cells, judge.score(cells)
     for reach, spread in steps:

@@ -129,8 +129,8 @@ def test_the_chroma_veto_marks_shadow_and_spares_lips() -> None:
     model = mouth.learn_mouth(frame, AXES)
     assert model is not None
     patch = mouth.mouth_patch(frame, AXES)
-    veto = mouth._chroma_veto(model, mouth.lip_features(patch.image))
-    assert veto is not None
+    assert model.veto is not None
+    veto = model.veto.skin(mouth.lip_features(patch.image))
     row = int(round(mouth.patch_y(1.1 + 0.2)))  # the shadow under the lower lip
     lip_row = int(round(mouth.patch_y(1.1 + 0.06)))  # the lower lip
     centre = int(round(mouth.patch_x(0.0)))
@@ -144,8 +144,7 @@ def test_a_grey_picture_has_no_chroma_to_veto_with() -> None:
     model = mouth.learn_mouth(frame, AXES)
     if model is None:
         pytest.skip("no mouth learnt on grey")
-    patch = mouth.mouth_patch(frame, AXES)
-    assert mouth._chroma_veto(model, mouth.lip_features(patch.image)) is None
+    assert model.veto is None
 
 
 def test_a_mouth_faded_for_a_frame_is_whole_again_the_next() -> None:
